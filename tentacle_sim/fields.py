@@ -1,0 +1,119 @@
+"""Magnetic field sources: B(t) and its spatial gradient, in the world frame.
+
+A field source is any object with ``field(t) -> (3,)`` [T] and ``gradient(t) -> (3, 3)`` [T/m]
+(``gradient[i, j] = dB_i/dx_j``). The fields the paper uses are homogeneous, so their gradient is
+zero; the hook is there for sources that have one (external permanent magnets).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField"]
+
+
+@runtime_checkable
+class FieldSource(Protocol):
+    """Anything that gives a homogeneous or slowly varying field at time t."""
+
+    def field(self, t: float) -> np.ndarray:
+        """Flux density B(t) in [T], world frame, shape (3,)."""
+        ...
+
+    def gradient(self, t: float) -> np.ndarray:
+        """Spatial gradient dB_i/dx_j in [T/m], shape (3, 3)."""
+        ...
+
+
+@dataclass(frozen=True)
+class ConstantField:
+    """A homogeneous, constant field.
+
+    Attributes:
+        value: Flux density in [T], world frame, shape (3,).
+    """
+
+    value: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "value", np.asarray(self.value, dtype=float).reshape(3))
+
+    def field(self, t: float) -> np.ndarray:
+        return self.value
+
+    def gradient(self, t: float) -> np.ndarray:
+        return np.zeros((3, 3))
+
+
+def _unit_orthogonal(direction: np.ndarray, seed_vector: np.ndarray) -> np.ndarray:
+    """Unit vector orthogonal to `direction`, as close to `seed_vector` as possible."""
+    n = np.linalg.norm(direction)
+    if n == 0.0:
+        return np.zeros(3)
+    d = direction / n
+    w = seed_vector - np.dot(seed_vector, d) * d
+    wn = np.linalg.norm(w)
+    if wn < 1e-9:  # seed parallel to the field: take any perpendicular
+        w = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
+        wn = np.linalg.norm(w)
+    return w / wn
+
+
+@dataclass(frozen=True)
+class FieldError:
+    """Seeded out-of-plane field error, as real coils have.
+
+    The applied field is ``B + |B| * (relative * u + noise * xi(t))`` where ``u`` is a fixed
+    unit vector orthogonal to B (drawn once from the seed) and ``xi(t)`` is a seeded random vector
+    orthogonal to B, redrawn every ``noise_interval`` seconds.
+
+    Attributes:
+        relative: Constant error magnitude relative to |B| [-] (0.02 is about a 1.1 degree tilt).
+        seed: Seed of the random generator [-].
+        noise: Random error magnitude relative to |B| [-].
+        noise_interval: Time between random error draws [s].
+    """
+
+    relative: float = 0.0
+    seed: int = 0
+    noise: float = 0.0
+    noise_interval: float = 0.01
+
+    def _seed_vector(self) -> np.ndarray:
+        return np.random.default_rng(self.seed).standard_normal(3)
+
+    def apply(self, b: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """The erroneous field for the nominal field `b` [T] at time `t` [s]."""
+        b = np.asarray(b, dtype=float)
+        if self.relative == 0.0 and self.noise == 0.0:
+            return b
+        magnitude = np.linalg.norm(b)
+        out = b + magnitude * self.relative * _unit_orthogonal(b, self._seed_vector())
+        if self.noise:
+            k = int(np.floor(t / self.noise_interval))
+            rng = np.random.default_rng([self.seed, 1, max(k, 0)])
+            xi = _unit_orthogonal(b, rng.standard_normal(3)) * rng.standard_normal()
+            out = out + magnitude * self.noise * xi
+        return out
+
+
+@dataclass(frozen=True)
+class PerturbedField:
+    """A field source with a `FieldError` applied on top.
+
+    Attributes:
+        nominal: The commanded field source.
+        error: The field-error model.
+    """
+
+    nominal: FieldSource
+    error: FieldError = field(default_factory=FieldError)
+
+    def field(self, t: float) -> np.ndarray:
+        return self.error.apply(self.nominal.field(t), t)
+
+    def gradient(self, t: float) -> np.ndarray:
+        return self.nominal.gradient(t)

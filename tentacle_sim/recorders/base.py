@@ -1,0 +1,133 @@
+"""The recorder interface: what a replay hands to every recorder.
+
+A recorder is opened once with a `RecordingInfo` (what does not change during a run), receives one
+`Frame` per recorded instant, and is closed in every exit path (normal end, Ctrl-C, divergence).
+Recorders never import the physics; the physics never imports a recorder.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Obstacle", "MagnetInfo", "RecordingInfo", "Frame", "Recorder"]
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle, world frame.
+
+    Attributes:
+        kind: ``"box"``, ``"capsule"`` or ``"plane"``.
+        position: Centre [m], shape (3,).
+        quaternion: Orientation (w, x, y, z) [-], shape (4,).
+        size: ``box``: half extents (3,) [m]; ``capsule``: (radius, half_length) [m], axis along
+            local z; ``plane``: (half_x, half_y) [m] of the drawn patch, normal along local z.
+        name: Label.
+    """
+
+    kind: str
+    position: np.ndarray
+    quaternion: np.ndarray
+    size: np.ndarray
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class MagnetInfo:
+    """A rigid magnet embedded in the tentacle.
+
+    Attributes:
+        name: Label (``"magnet_1"`` is nearest the clamp).
+        body_index: Index into `Frame.body_positions` of the body that carries it.
+        diameter: Magnet diameter [m].
+        length: Magnet length [m].
+        offset: Centre of the magnet in its body frame [m], shape (3,).
+    """
+
+    name: str
+    body_index: int
+    diameter: float
+    length: float
+    offset: np.ndarray
+
+
+@dataclass(frozen=True)
+class RecordingInfo:
+    """What stays fixed during a run.
+
+    Attributes:
+        name: Scenario name.
+        body_names: Names of the tentacle's rigid bodies, clamp outwards.
+        body_radii: Section radius of each body [m].
+        body_lengths: Length of each body along its local z [m] (the body spans z in [0, length]).
+        magnets: The magnets.
+        obstacles: Static obstacles.
+        desired_path: Optional path the tip should follow, shape (n, 3) [m], or None.
+        metric_names: Names of the scalar metrics each `Frame.metrics` carries, in order.
+        attachments: Files to embed (for example the scenario and design), name -> bytes.
+        base_position: Clamp/introducer exit position [m], world frame.
+        base_quaternion: Clamp orientation (w, x, y, z).
+    """
+
+    name: str
+    body_names: tuple[str, ...]
+    body_radii: np.ndarray
+    body_lengths: np.ndarray
+    magnets: tuple[MagnetInfo, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    desired_path: np.ndarray | None = None
+    metric_names: tuple[str, ...] = ()
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One recorded instant.
+
+    Attributes:
+        time: Simulation time [s].
+        body_positions: Body frame origins, world frame [m], shape (nbody, 3).
+        body_quaternions: Body orientations (w, x, y, z), shape (nbody, 4).
+        centreline: Centreline polyline from clamp to tip [m], shape (npoint, 3).
+        magnet_positions: Magnet centres [m], shape (nmagnet, 3).
+        magnet_moments: Magnet dipole moments, world frame [A m^2], shape (nmagnet, 3).
+        field: Applied field (with errors) [T], shape (3,).
+        metrics: Values for `RecordingInfo.metric_names`, same order, shape (nmetric,).
+    """
+
+    time: float
+    body_positions: np.ndarray
+    body_quaternions: np.ndarray
+    centreline: np.ndarray
+    magnet_positions: np.ndarray
+    magnet_moments: np.ndarray
+    field: np.ndarray
+    metrics: np.ndarray
+
+
+class Recorder(abc.ABC):
+    """Writes a run to some sink. `close` must be safe to call twice and after a failed `write`."""
+
+    @abc.abstractmethod
+    def open(self, info: RecordingInfo) -> None:
+        """Start the recording."""
+
+    @abc.abstractmethod
+    def write(self, frame: Frame) -> None:
+        """Record one frame."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Finish the recording so the file is valid."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
