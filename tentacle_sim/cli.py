@@ -1,0 +1,73 @@
+"""The `tentacle-sim` command line: a thin shell that parses, calls `run_*`, and reports errors.
+
+Each subcommand lives in `tentacle_sim/commands/<name>.py` and exposes
+``register(subparsers) -> None``, which adds its parser and sets ``func`` to a ``run(args) -> int``.
+Heavy imports happen inside ``run``, so ``tentacle-sim --help`` starts fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import re
+import sys
+
+from tentacle_sim.errors import SimulationDiverged, TentacleSimError
+
+__all__ = ["main", "ArgumentParser", "COMMANDS"]
+
+COMMANDS = ("static", "sweep", "homogenize", "design_sweep", "check", "replay", "plan")
+"""Subcommand modules under `tentacle_sim.commands`, in the order `--help` lists them."""
+
+# A negative number in any notation (-2, -2.5, -.5, -2e-2) is a value, never an option.
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that reads `-2e-2` as a number and reports errors with exit code 2."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
+
+def build_parser() -> ArgumentParser:
+    parser = ArgumentParser(
+        prog="tentacle-sim",
+        description="Simulate magnetically actuated, fibre-reinforced soft tentacles (SI units).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"tentacle_sim.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"tentacle_sim.commands.{name}":
+                continue  # command not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return int(args.func(args) or 0)
+    except SimulationDiverged as exc:
+        print(f"tentacle-sim: simulation diverged: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
+    except TentacleSimError as exc:
+        print(f"tentacle-sim: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("tentacle-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

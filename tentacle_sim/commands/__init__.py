@@ -1,0 +1,1 @@
+"""Subcommands of `tentacle-sim`; each module has `register(subparsers)`."""
