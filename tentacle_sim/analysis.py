@@ -1,0 +1,140 @@
+"""Quasi-static studies of a design: one equilibrium, a field sweep, the loss of stability."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from tentacle_sim.builder import Chain, build_chain
+from tentacle_sim.design import Design
+from tentacle_sim.energy import ChainState, set_hinges
+from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium, sweep
+from tentacle_sim.errors import InputError
+from tentacle_sim.fields import FieldError
+from tentacle_sim.metrics import MagnetPose, centreline, magnet_poses, tip_position
+
+__all__ = ["StaticResult", "static_equilibrium", "field_sweep", "planar_mask", "critical_field"]
+
+
+@dataclass(frozen=True)
+class StaticResult:
+    """One equilibrium with what a person reads off it.
+
+    Attributes:
+        field: Applied field including errors [T], shape (3,).
+        equilibrium: Solver result.
+        magnets: Per-magnet bend, twist, position and moment.
+        tip: Tip position [m], shape (3,).
+        centreline: Clamp -> tip polyline [m], shape (npoint, 3).
+    """
+
+    field: np.ndarray
+    equilibrium: Equilibrium
+    magnets: tuple[MagnetPose, ...]
+    tip: np.ndarray
+    centreline: np.ndarray
+
+    def as_dict(self) -> dict:
+        e = self.equilibrium
+        return {
+            "field": self.field.tolist(),
+            "stable": bool(e.stable),
+            "residual": e.residual,
+            "min_eigenvalue": e.min_eigenvalue,
+            "status": e.status.name.lower(),
+            "magnets": [{"name": m.name, "bend_deg": float(np.degrees(m.bend)),
+                         "twist_deg": float(np.degrees(m.twist)), "position": m.position.tolist()}
+                        for m in self.magnets],
+            "tip": self.tip.tolist(),
+        }
+
+
+def _result(state: ChainState, eq: Equilibrium) -> StaticResult:
+    set_hinges(state, eq.q)
+    c = state.chain
+    return StaticResult(eq.field, eq, tuple(magnet_poses(c, state.data)), tip_position(c, state.data),
+                        centreline(c, state.data))
+
+
+def static_equilibrium(design: Design | Chain, field: np.ndarray, *, error: FieldError = FieldError(),
+                       gravity: bool = True, ramp_steps: int = 20) -> StaticResult:
+    """Equilibrium under `field` [T] reached by ramping the field up from zero (rest state)."""
+    chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
+    state = ChainState.create(chain)
+    b = np.asarray(field, dtype=float)
+    steps = [error.apply(s * b) for s in np.linspace(0.0, 1.0, max(ramp_steps, 1) + 1)[1:]]
+    eq = sweep(state, steps, ramp_steps=1)[-1]
+    return _result(state, eq)
+
+
+def field_sweep(design: Design | Chain, direction: np.ndarray, magnitudes: np.ndarray, *,
+                error: FieldError = FieldError(), gravity: bool = True, ramp_steps: int = 20,
+                progress: Callable[[int], None] | None = None) -> list[StaticResult]:
+    """Quasi-static sweep of B = magnitude * direction through `magnitudes` [T], in order."""
+    direction = np.asarray(direction, dtype=float)
+    norm = np.linalg.norm(direction)
+    if not np.isfinite(norm) or norm == 0:
+        raise InputError("--direction", "direction", "a non-zero finite vector", direction.tolist())
+    direction = direction / norm
+    chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
+    state = ChainState.create(chain)
+    fields = [error.apply(m * direction) for m in magnitudes]
+    out = []
+
+    def collect(i, eq):
+        out.append(_result(state, eq))
+        if progress is not None:
+            progress(i)
+
+    sweep(state, fields, ramp_steps=ramp_steps, callback=collect)
+    return out
+
+
+def planar_mask(chain: Chain, normal_local: int = 1) -> np.ndarray:
+    """Hinges that keep the tentacle in its rest plane: bending about local axis `normal_local`."""
+    names = ("bend1", "bend2", "twist")
+    return np.array([names[i % 3] == names[normal_local] for i in range(chain.stiffness.size)])
+
+
+def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, *, gravity: bool = True,
+                   normal_local: int = 1, samples: int = 41, tolerance: float = 1e-6) -> tuple[float | None, list]:
+    """Field magnitude [T] at which the in-plane (untwisted) equilibrium branch loses stability.
+
+    The branch is followed with only the in-plane hinges free (so it exists even where it is
+    unstable); its stability is the smallest eigenvalue of the full Hessian there.
+
+    Returns:
+        (critical magnitude or None if stable up to `b_max`, [(magnitude, min eigenvalue), ...]).
+    """
+    chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
+    state = ChainState.create(chain)
+    direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    mask = planar_mask(chain, normal_local)
+
+    def lam(q, b):
+        from tentacle_sim.energy import hessian
+
+        return float(np.linalg.eigvalsh(hessian(state, q, b))[0])
+
+    q = np.zeros(chain.stiffness.size)
+    table = []
+    prev = None
+    for b in np.linspace(0.0, b_max, samples):
+        eq = solve_equilibrium(state, b * direction, q, free=mask)
+        value = lam(eq.q, b * direction)
+        table.append((float(b), value))
+        if value <= 0 and prev is not None:
+            lo, hi, q_lo = prev[0], b, prev[1]
+            while hi - lo > tolerance * b_max:
+                mid = 0.5 * (lo + hi)
+                em = solve_equilibrium(state, mid * direction, q_lo, free=mask)
+                if lam(em.q, mid * direction) > 0:
+                    lo, q_lo = mid, em.q
+                else:
+                    hi = mid
+            return 0.5 * (lo + hi), table
+        prev = (b, eq.q)
+        q = eq.q
+    return None, table

@@ -1,0 +1,295 @@
+"""Design -> `mujoco.MjSpec` -> `MjModel`: a chain of rigid links with elastic hinge joints.
+
+Discretization. Every elastic interval (the tentacle minus the magnets, split at segment
+boundaries) of length L is cut into n = round(L / link_length) elements of length h = L/n. Each
+element's compliance is lumped into one joint at its midpoint: two bending hinges (about d1, d2,
+k = EI/h) and one twist hinge (about d3, k = GJ/h). So the compliances between the clamp and a
+magnet add up to exactly L/EI and L/GJ (a tip-moment cantilever is exact at any n), and the
+half-elements at the clamp and at each magnet face belong to the clamp or to the rigid magnet body.
+
+Damping is stiffness-proportional, c = damping_time * k: every quasi-static mode relaxes on the
+same time scale and the equilibria are untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from tentacle_sim.constants import MU0
+from tentacle_sim.design import Design
+from tentacle_sim.section import segment_stiffness
+
+__all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain"]
+
+TENTACLE_CONTYPE, TENTACLE_CONAFFINITY = 1, 2  # tentacle touches obstacles, never itself
+OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 2, 1
+
+
+@dataclass(frozen=True)
+class BodyLayout:
+    """One rigid body of the chain in the straight rest configuration.
+
+    Attributes:
+        name: MuJoCo body name.
+        start: Arc length of its proximal end (its joint) [m].
+        end: Arc length of its distal end [m].
+        mass: [kg].
+        com: Centre of mass on the local z axis [m] (from `start`).
+        inertia: Principal moments about the COM (x, y, z) [kg m^2].
+        moment: Magnetic dipole moment in the local rest frame [A m^2], shape (3,).
+        radius: Section radius (for drawing and contact) [m].
+        stiffness: Joint stiffness (bend d1, bend d2, twist d3) at `start` [N m/rad].
+        magnets: Indices into `Design.magnets` of the magnets it carries.
+    """
+
+    name: str
+    start: float
+    end: float
+    mass: float
+    com: float
+    inertia: np.ndarray
+    moment: np.ndarray
+    radius: float
+    stiffness: np.ndarray
+    magnets: tuple[int, ...]
+
+    @property
+    def length(self) -> float:
+        return self.end - self.start
+
+
+@dataclass(frozen=True)
+class ChainLayout:
+    """The discretized tentacle.
+
+    Attributes:
+        bodies: Movable bodies, clamp outwards.
+        fixed_length: Arc length rigidly held by the clamp [m] (half the first element).
+        magnet_bodies: For each magnet, the index of the body that carries it.
+    """
+
+    bodies: tuple[BodyLayout, ...]
+    fixed_length: float
+    magnet_bodies: tuple[int, ...]
+
+
+def _elastic_intervals(design: Design) -> list[tuple[float, float, int]]:
+    """(start, end, segment index) of every stretch with no magnet in it."""
+    cuts = sorted({0.0, design.total_length, *[s.end for s in design.segments],
+                   *[m.start for m in design.magnets], *[m.end for m in design.magnets]})
+    out = []
+    for a, b in zip(cuts, cuts[1:]):
+        if b - a < 1e-12:
+            continue
+        mid = 0.5 * (a + b)
+        if any(m.start <= mid <= m.end for m in design.magnets):
+            continue
+        out.append((a, b, design.segment_at(mid).index))
+    return out
+
+
+class _MassSum:
+    """Accumulates cylinders and shells on the local z axis into mass, COM and inertia."""
+
+    def __init__(self, origin: float):
+        self.origin = origin
+        self.parts: list[tuple[float, float, float, float]] = []  # mass, centre z, Ixx_c, Izz_c
+
+    def add(self, density: float, r_out: float, r_in: float, a: float, b: float) -> None:
+        length = b - a
+        if length <= 0:
+            return
+        mass = density * math.pi * (r_out**2 - r_in**2) * length
+        rr = r_out**2 + r_in**2
+        self.parts.append((mass, 0.5 * (a + b) - self.origin, mass * (3 * rr + length**2) / 12, mass * rr / 2))
+
+    def totals(self) -> tuple[float, float, np.ndarray]:
+        mass = sum(p[0] for p in self.parts)
+        com = sum(p[0] * p[1] for p in self.parts) / mass
+        ixx = sum(p[2] + p[0] * (p[1] - com) ** 2 for p in self.parts)
+        izz = sum(p[3] for p in self.parts)
+        return mass, com, np.array([ixx, ixx, izz])
+
+
+def chain_layout(design: Design) -> ChainLayout:
+    """Discretize `design` into rigid bodies and joints (pure; no MuJoCo)."""
+    stiff = [segment_stiffness(s, design.source) for s in design.segments]
+    joints: list[tuple[float, np.ndarray]] = []  # (arc length, stiffness triple)
+    for a, b, seg in _elastic_intervals(design):
+        n = max(1, round((b - a) / design.link_length))
+        h = (b - a) / n
+        ei1, ei2 = stiff[seg].bending
+        k = np.array([ei1 / h, ei2 / h, stiff[seg].GJ / h])
+        joints += [(a + (e + 0.5) * h, k) for e in range(n)]
+    joints.sort(key=lambda j: j[0])
+    ends = [j[0] for j in joints[1:]] + [design.total_length]
+    bodies = []
+    magnet_bodies = [-1] * len(design.magnets)
+    for i, ((s0, k), s1) in enumerate(zip(joints, ends)):
+        mass = _MassSum(s0)
+        moment = np.zeros(3)
+        carried = tuple(mi for mi, m in enumerate(design.magnets) if s0 <= m.position < s1)
+        for seg in design.segments:
+            a, b = max(s0, seg.start), min(s1, seg.end)
+            if b <= a:
+                continue
+            r = seg.diameter / 2
+            # cut the magnets' spans out of this piece of elastomer
+            pieces, cursor = [], a
+            for m in design.magnets:
+                ma, mb = max(m.start, a), min(m.end, b)
+                if mb <= ma:
+                    continue
+                pieces.append((cursor, ma, 0.0))
+                pieces.append((ma, mb, m.diameter / 2))
+                cursor = mb
+            pieces.append((cursor, b, 0.0))
+            for pa, pb, r_in in pieces:
+                mass.add(seg.elastomer.density, r, r_in, pa, pb)
+                if seg.magnetization is not None and pb > pa:
+                    volume = math.pi * (r**2 - r_in**2) * (pb - pa)
+                    moment += seg.magnetization.remanence / MU0 * volume * seg.magnetization.direction
+        for mi in carried:
+            m = design.magnets[mi]
+            mass.add(m.density, m.diameter / 2, 0.0, m.start, m.end)
+            moment += m.remanence / MU0 * m.volume * m.direction
+            magnet_bodies[mi] = i
+        total_mass, com, inertia = mass.totals()
+        radius = design.segment_at(0.5 * (s0 + s1)).diameter / 2
+        bodies.append(BodyLayout(f"link_{i}", s0, s1, total_mass, com, inertia, moment, radius, k, carried))
+    return ChainLayout(tuple(bodies), joints[0][0], tuple(magnet_bodies))
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A compiled tentacle.
+
+    Attributes:
+        design: The design it came from.
+        layout: Its discretization.
+        model: The compiled model.
+        body_ids: MuJoCo body id of each layout body, shape (nbody,).
+        dof_body: Layout body index of each hinge dof, shape (nv_hinge,).
+        hinge_dofs: dof addresses of the hinges, in chain order, shape (nv_hinge,).
+        hinge_qpos: qpos addresses of the hinges, shape (nv_hinge,).
+        stiffness: Hinge stiffness [N m/rad], shape (nv_hinge,).
+        moments_local: Dipole moment of each body in its local frame [A m^2], shape (nbody, 3).
+        slide_qpos: qpos address of the insertion slide joint, or -1.
+    """
+
+    design: Design
+    layout: ChainLayout
+    model: mujoco.MjModel
+    body_ids: np.ndarray
+    dof_body: np.ndarray
+    hinge_dofs: np.ndarray
+    hinge_qpos: np.ndarray
+    stiffness: np.ndarray
+    moments_local: np.ndarray
+    slide_qpos: int = -1
+
+    @property
+    def magnet_body_ids(self) -> np.ndarray:
+        """MuJoCo body id of each magnet's body."""
+        return self.body_ids[list(self.layout.magnet_bodies)]
+
+    def magnet_offsets(self) -> np.ndarray:
+        """Centre of each magnet in its body's frame [m], shape (nmagnet, 3)."""
+        out = np.zeros((len(self.design.magnets), 3))
+        for i, m in enumerate(self.design.magnets):
+            out[i, 2] = m.position - self.layout.bodies[self.layout.magnet_bodies[i]].start
+        return out
+
+    def to_xml(self) -> str:
+        """The MJCF of this chain, for inspection."""
+        return build_spec(self.design, self.layout, insertion=self.slide_qpos >= 0).to_xml()
+
+
+def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: float = 1e-3,
+               gravity: bool = True, insertion: bool = False) -> mujoco.MjSpec:
+    """The MuJoCo spec of `design`.
+
+    Args:
+        design: The tentacle.
+        layout: Its discretization (computed when None).
+        timestep: Integration step [s].
+        gravity: Whether gravity (-9.81 m/s^2 along world z) acts.
+        insertion: Add a slide joint along the clamp axis so the tentacle can be pushed out of an
+            introducer (see `tentacle_sim.insertion`).
+    """
+    layout = layout or chain_layout(design)
+    spec = mujoco.MjSpec()
+    spec.modelname = design.name
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
+    spec.option.timestep = timestep
+    spec.option.gravity = [0.0, 0.0, -9.81 if gravity else 0.0]
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+    spec.stat.extent = max(design.total_length, 0.01)
+    spec.stat.center = design.base_position
+    world = spec.worldbody
+    world.add_light(pos=[0, 0, 0.2], dir=[0, 0, -1])
+    clamp = world.add_body(name="clamp", pos=design.base_position, quat=design.base_quaternion)
+    r0 = layout.bodies[0].radius
+    clamp.add_geom(name="clamp_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=[1.6 * r0, 1.6 * r0, 0.5 * r0],
+                   pos=[0, 0, -0.5 * r0], contype=0, conaffinity=0, rgba=[0.5, 0.5, 0.55, 1])
+    parent, parent_start = clamp, 0.0
+    if insertion:
+        parent = clamp.add_body(name="carriage", pos=[0, 0, 0], mass=1e-4, inertia=[1e-10] * 3)
+        parent.add_joint(name="insertion", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    if layout.fixed_length > 0:
+        parent.add_geom(name="clamped_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r0, 0, 0],
+                        fromto=[0, 0, 0, 0, 0, layout.fixed_length], contype=0, conaffinity=0,
+                        rgba=[0.3, 0.75, 0.4, 1])
+    for body in layout.bodies:
+        b = parent.add_body(name=body.name, pos=[0, 0, body.start - parent_start])
+        b.explicitinertial = True
+        b.mass = body.mass
+        b.ipos = [0, 0, body.com]
+        b.inertia = body.inertia
+        for axis, name, k in zip(np.eye(3), ("bend1", "bend2", "twist"), body.stiffness):
+            j = b.add_joint(name=f"{body.name}_{name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis)
+            j.stiffness = [k, 0.0, 0.0]
+            j.damping = [design.damping_time * k, 0.0, 0.0]
+        b.add_geom(name=f"{body.name}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[body.radius, 0, 0],
+                   fromto=[0, 0, 0, 0, 0, body.length], contype=TENTACLE_CONTYPE,
+                   conaffinity=TENTACLE_CONAFFINITY, rgba=[0.3, 0.75, 0.4, 0.6])
+        for mi in body.magnets:
+            m = design.magnets[mi]
+            b.add_geom(name=f"{m.name}_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                       size=[m.diameter / 2, m.length / 2, 0], pos=[0, 0, m.position - body.start],
+                       contype=0, conaffinity=0, rgba=[0.8, 0.2, 0.2, 1])
+            b.add_site(name=m.name, pos=[0, 0, m.position - body.start])
+        parent, parent_start = b, body.start
+    parent.add_site(name="tip", pos=[0, 0, design.total_length - parent_start])
+    return spec
+
+
+def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
+                insertion: bool = False, obstacles=()) -> Chain:
+    """Compile `design` (plus optional obstacles, see `tentacle_sim.obstacles`) into a `Chain`."""
+    layout = chain_layout(design)
+    spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion)
+    if obstacles:
+        from tentacle_sim.obstacles import add_obstacles
+
+        add_obstacles(spec, obstacles)
+    model = spec.compile()
+    body_ids = np.array([model.body(b.name).id for b in layout.bodies])
+    dofs, qpos, dof_body, stiffness = [], [], [], []
+    for i, b in enumerate(layout.bodies):
+        for name in ("bend1", "bend2", "twist"):
+            jid = model.joint(f"{b.name}_{name}").id
+            dofs.append(model.jnt_dofadr[jid])
+            qpos.append(model.jnt_qposadr[jid])
+            dof_body.append(i)
+            stiffness.append(model.jnt_stiffness[jid])
+    slide = model.jnt_qposadr[model.joint("insertion").id] if insertion else -1
+    moments = np.array([b.moment for b in layout.bodies])
+    return Chain(design, layout, model, body_ids, np.array(dof_body), np.array(dofs), np.array(qpos),
+                 np.array(stiffness), moments, int(slide))

@@ -1,0 +1,189 @@
+"""Quasi-static equilibria: local minima of the chain's potential energy, and their stability.
+
+The solver is a saddle-free Newton method on U(q) with exact Hessians (see `energy`): it descends
+from the current state, steps off saddles along negative curvature, and reports the smallest
+Hessian eigenvalue, so an unstable equilibrium is never returned without saying so.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import numpy as np
+
+from tentacle_sim.energy import ChainState, energy, gradient, hessian
+from tentacle_sim.errors import SimulationDiverged
+
+__all__ = ["Status", "Equilibrium", "solve_equilibrium", "sweep"]
+
+
+class Status(enum.Enum):
+    CONVERGED = "converged to a stable equilibrium"
+    UNSTABLE = "converged to an unstable equilibrium (a saddle): not a state the tentacle can hold"
+    MAX_ITERATIONS = "did not converge within the iteration limit"
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """A solver result.
+
+    Attributes:
+        q: Hinge angles [rad], shape (nv_hinge,).
+        field: The field it balances [T], shape (3,).
+        energy: U(q) [J].
+        residual: Largest net generalized torque on a free hinge [N m].
+        min_eigenvalue: Smallest eigenvalue of the free-hinge Hessian [N m/rad].
+        stable: min_eigenvalue > 0 and converged.
+        iterations: Newton iterations used.
+        status: What happened.
+    """
+
+    q: np.ndarray
+    field: np.ndarray
+    energy: float
+    residual: float
+    min_eigenvalue: float
+    stable: bool
+    iterations: int
+    status: Status
+
+
+def _free_mask(state: ChainState, free: np.ndarray | None) -> np.ndarray:
+    n = state.chain.stiffness.size
+    return np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
+
+
+def solve_equilibrium(
+    state: ChainState,
+    b: np.ndarray,
+    q0: np.ndarray | None = None,
+    *,
+    free: np.ndarray | None = None,
+    tolerance: float = 1e-10,
+    max_iterations: int = 200,
+    max_step: float = 0.3,
+) -> Equilibrium:
+    """The equilibrium reached from `q0` under the homogeneous field `b`.
+
+    Args:
+        state: Chain and scratch data.
+        b: Field [T], world frame, shape (3,).
+        q0: Starting hinge angles [rad] (rest when None).
+        free: Mask of hinges free to move (others stay at q0), shape (nv_hinge,).
+        tolerance: Converged when the residual is below tolerance * max joint stiffness [N m].
+        max_iterations: Newton iteration limit.
+        max_step: Largest change of any hinge angle in one iteration [rad].
+
+    Raises:
+        SimulationDiverged: the state became non-finite.
+    """
+    b = np.asarray(b, dtype=float)
+    if not np.all(np.isfinite(b)):
+        raise SimulationDiverged(f"field {b} is not finite")
+    k = state.chain.stiffness
+    q = np.zeros_like(k) if q0 is None else np.array(q0, dtype=float)
+    mask = _free_mask(state, free)
+    tol = tolerance * float(k.max())
+    u = energy(state, q, b)
+    status = Status.MAX_ITERATIONS
+    lam_min = np.nan
+    for it in range(1, max_iterations + 1):
+        g_full = gradient(state, q, b)
+        g = g_full[mask]
+        h = hessian(state, q, b)[np.ix_(mask, mask)]
+        residual = float(np.abs(g).max())
+        try:  # positive definite: a plain Newton step (cheap)
+            chol = np.linalg.cholesky(h)
+            lam_min = float(np.min(np.diag(chol)) ** 2)  # a positive stand-in; exact value at the end
+            if residual < tol:
+                status = Status.CONVERGED
+                break
+            direction = -np.linalg.solve(chol.T, np.linalg.solve(chol, g))
+            scale = lam_min
+        except np.linalg.LinAlgError:
+            lam, vec = np.linalg.eigh(h)
+            lam_min = float(lam[0])
+            scale = float(np.abs(lam).max())
+            if residual < tol:
+                if lam_min > 1e-9 * scale:
+                    status = Status.CONVERGED
+                    break
+                if lam_min >= 0:
+                    status = Status.CONVERGED if lam_min > 0 else Status.UNSTABLE
+                    break
+                direction = vec[:, 0]  # at a saddle: leave along the most negative curvature
+            else:
+                # Newton step with the absolute value of the curvature (descends even at saddles)
+                direction = -vec @ ((vec.T @ g) / np.maximum(np.abs(lam), 1e-8 * scale))
+        step = np.zeros_like(q)
+        step[mask] = direction
+        biggest = np.abs(step).max()
+        if biggest > max_step:
+            step *= max_step / biggest
+        if residual < tol:  # a bare eigenvector: pick the side that lowers the energy
+            step *= 1e-2 / max(np.abs(step).max(), 1e-300)
+            if energy(state, q - step, b) < energy(state, q + step, b):
+                step = -step
+        alpha, accepted = 1.0, False
+        slope = float(np.dot(g_full, step))
+        noise = 1e-12 * max(abs(u), 1e-30)  # energy differences below this are round-off
+        for _ in range(40):
+            trial = q + alpha * step
+            u_trial = energy(state, trial, b)
+            if not np.isfinite(u_trial):
+                raise SimulationDiverged(f"energy became non-finite at field {b} T")
+            if u_trial <= u + 1e-4 * alpha * slope:
+                accepted = True
+            elif u_trial <= u + noise:
+                # near the minimum the energy is flat to round-off: judge by the residual instead
+                accepted = np.abs(gradient(state, trial, b)[mask]).max() < 0.9 * residual
+            if accepted:
+                break
+            alpha *= 0.5
+        if not accepted:
+            # no descent possible at machine precision: we are at the bottom
+            status = Status.CONVERGED if lam_min > 0 else Status.UNSTABLE
+            break
+        q, u = trial, u_trial
+    if not np.all(np.isfinite(q)):
+        raise SimulationDiverged(f"hinge angles became non-finite at field {b} T")
+    g = gradient(state, q, b)[mask]
+    residual = float(np.abs(g).max())
+    h = hessian(state, q, b)[np.ix_(mask, mask)]
+    lam_min = float(np.linalg.eigvalsh(h)[0])
+    stable = status is Status.CONVERGED and lam_min > 0
+    if status is Status.CONVERGED and not stable:
+        status = Status.UNSTABLE
+    set_q = energy(state, q, b)  # leaves data's kinematics at the answer
+    return Equilibrium(q, b.copy(), set_q, residual, lam_min, stable, it, status)
+
+
+def sweep(
+    state: ChainState,
+    fields: Iterable[np.ndarray],
+    q0: np.ndarray | None = None,
+    *,
+    ramp_steps: int = 10,
+    free: np.ndarray | None = None,
+    callback: Callable[[int, Equilibrium], None] | None = None,
+) -> list[Equilibrium]:
+    """Quasi-static continuation through `fields` [T], each solve starting from the last.
+
+    The first field is reached from `q0` by `ramp_steps` proportional load steps, as a field
+    switched on slowly would be.
+    """
+    fields = [np.asarray(f, dtype=float) for f in fields]
+    q = None if q0 is None else np.array(q0, dtype=float)
+    if fields and ramp_steps > 1:
+        for s in np.linspace(0.0, 1.0, ramp_steps + 1)[1:-1]:
+            q = solve_equilibrium(state, s * fields[0], q, free=free).q
+    out = []
+    for i, f in enumerate(fields):
+        eq = solve_equilibrium(state, f, q, free=free)
+        q = eq.q
+        out.append(eq)
+        if callback is not None:
+            callback(i, eq)
+    return out

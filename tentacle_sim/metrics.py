@@ -1,0 +1,91 @@
+"""What a person reads off a tentacle: bend and twist per magnet, tip position, centreline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from tentacle_sim.builder import Chain
+
+__all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "tip_position", "quat_of_matrix"]
+
+
+def quat_of_matrix(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix, shape (3, 3)."""
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(rot, dtype=float).reshape(9))
+    return q
+
+
+def swing_twist(q_rel: np.ndarray) -> tuple[float, float]:
+    """Bend and twist [rad] of the rotation `q_rel` (w, x, y, z) from rest, about local z.
+
+    Q = Q_swing * Q_twist, Q_twist about d3 by psi in (-pi, pi], Q_swing about an axis normal to
+    d3 by theta >= 0 (the angle between the rest and current tangent).
+
+    Returns:
+        (theta, psi) [rad].
+    """
+    w, x, y, z = q_rel
+    psi = 2.0 * np.arctan2(z, w)
+    psi = (psi + np.pi) % (2 * np.pi) - np.pi
+    if psi <= -np.pi:
+        psi += 2 * np.pi
+    # the tangent d3 is rotated only by the swing: cos(theta) = R[2, 2]
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    theta = float(np.arccos(np.clip(r22, -1.0, 1.0)))
+    return theta, float(psi)
+
+
+@dataclass(frozen=True)
+class MagnetPose:
+    """Per-magnet result.
+
+    Attributes:
+        name: Magnet name.
+        bend: theta [rad].
+        twist: psi [rad].
+        position: Centre, world frame [m], shape (3,).
+        moment: Dipole moment, world frame [A m^2], shape (3,).
+    """
+
+    name: str
+    bend: float
+    twist: float
+    position: np.ndarray
+    moment: np.ndarray
+
+
+def _rest_rotation(chain: Chain) -> np.ndarray:
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
+    return rot.reshape(3, 3)
+
+
+def magnet_poses(chain: Chain, data: mujoco.MjData) -> list[MagnetPose]:
+    """Bend, twist, position and moment of each magnet (kinematics must be current)."""
+    r0 = _rest_rotation(chain)
+    out = []
+    offsets = chain.magnet_offsets()
+    for i, m in enumerate(chain.design.magnets):
+        bid = chain.magnet_body_ids[i]
+        rot = data.xmat[bid].reshape(3, 3)
+        theta, psi = swing_twist(quat_of_matrix(r0.T @ rot))
+        position = data.xpos[bid] + rot @ offsets[i]
+        moment = rot @ chain.moments_local[chain.layout.magnet_bodies[i]]
+        out.append(MagnetPose(m.name, theta, psi, position.copy(), moment))
+    return out
+
+
+def centreline(chain: Chain, data: mujoco.MjData) -> np.ndarray:
+    """Polyline clamp -> joints -> tip, world frame [m], shape (nbody + 2, 3)."""
+    clamp = chain.model.body("clamp").id
+    tip = data.site("tip").xpos
+    return np.vstack([data.xpos[clamp], data.xpos[chain.body_ids], tip])
+
+
+def tip_position(chain: Chain, data: mujoco.MjData) -> np.ndarray:
+    """Tip of the tentacle, world frame [m], shape (3,)."""
+    return data.site("tip").xpos.copy()

@@ -1,0 +1,36 @@
+"""Section stiffness of a segment: explicit override, homogenized reinforcement, or bare elastomer."""
+
+from __future__ import annotations
+
+from tentacle_sim.design import SegmentSpec, Stiffness
+from tentacle_sim.errors import NotAvailableError
+from tentacle_sim.materials import section_bending_stiffness, section_torsional_stiffness
+
+__all__ = ["elastomer_stiffness", "segment_stiffness"]
+
+
+def elastomer_stiffness(segment: SegmentSpec) -> Stiffness:
+    """EI0 = E*pi*r^4/4 and GJ0 = mu*pi*r^4/2 of the unreinforced elastomer section."""
+    e = segment.elastomer
+    return Stiffness(section_bending_stiffness(e.youngs_modulus, segment.diameter),
+                     section_torsional_stiffness(e.shear_modulus, segment.diameter), None, "elastomer")
+
+
+def segment_stiffness(segment: SegmentSpec, source: str = "") -> Stiffness:
+    """The section stiffness the chain uses for `segment` [N m^2].
+
+    Raises:
+        NotAvailableError: the reinforcement cannot be homogenized in this build.
+        InputError: the reinforcement is invalid.
+    """
+    if segment.stiffness is not None:
+        return segment.stiffness
+    if segment.reinforcement is None:
+        return elastomer_stiffness(segment)
+    try:
+        from tentacle_sim.homogenization import section_stiffness_for
+    except ImportError:
+        raise NotAvailableError(
+            f"{source}: segment[{segment.index}].reinforcement: helix homogenization is not available "
+            "in this build; give stiffness = {{ EI = ..., GJ = ... }} instead") from None
+    return section_stiffness_for(segment, source=f"{source}: segment[{segment.index}].reinforcement")
