@@ -1,0 +1,55 @@
+"""Argument helpers shared by subcommands (kept light: no heavy imports)."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from tentacle_sim.errors import InputError
+
+__all__ = ["finite_vector", "add_field_error_args", "field_error_from_args", "progress_bar", "print_table"]
+
+
+def finite_vector(values, option: str, *, nonzero: bool = False):
+    """A list of finite floats from the command line, else `InputError` naming the option."""
+    import numpy as np
+
+    out = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(out)) or (nonzero and not np.any(out)):
+        raise InputError("command line", option, "finite numbers" + (", not all zero" if nonzero else ""),
+                         list(values))
+    return out
+
+
+def add_field_error_args(parser) -> None:
+    parser.add_argument("--field-error", type=float, default=0.0, metavar="REL",
+                        help="constant out-of-plane field error relative to |B| [-] (default 0)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the field-error direction (default 0)")
+
+
+def field_error_from_args(args):
+    from tentacle_sim.fields import FieldError
+
+    rel = args.field_error
+    if not math.isfinite(rel) or rel < 0 or rel > 1:
+        raise InputError("command line", "--field-error", "a relative error in [0, 1]", rel)
+    return FieldError(relative=rel, seed=args.seed)
+
+
+def progress_bar(total: int, desc: str):
+    """A tqdm bar on stderr when it is a terminal, silent otherwise."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="pt", file=sys.stderr, disable=not sys.stderr.isatty(),
+                leave=False)
+
+
+def print_table(headers: list[str], rows: list[list], file=None) -> None:
+    """A plain aligned text table."""
+    cells = [headers] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+    out = file or sys.stdout
+    for n, r in enumerate(cells):
+        print("  ".join(c.rjust(w) for c, w in zip(r, widths)), file=out)
+        if n == 0:
+            print("  ".join("-" * w for w in widths), file=out)

@@ -1,0 +1,65 @@
+"""`tentacle-sim static`: one quasi-static equilibrium of a design under a homogeneous field."""
+
+from __future__ import annotations
+
+import json
+
+from tentacle_sim.commands.common import add_field_error_args, field_error_from_args, finite_vector, print_table
+from tentacle_sim.paths import DEFAULT_DESIGN
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("static", help="equilibrium of a design under a field (with stability)",
+                              description="Ramp a homogeneous field up from zero and report the "
+                              "equilibrium reached: bend and twist per magnet, stability, residual.")
+    p.add_argument("design", nargs="?", default=str(DEFAULT_DESIGN),
+                   help=f"design file (default: {DEFAULT_DESIGN.name})")
+    p.add_argument("--field", nargs=3, type=float, default=[0.02, 0.0, 0.0], metavar=("BX", "BY", "BZ"),
+                   help="field in the world frame [T] (default: 0.02 0 0)")
+    add_field_error_args(p)
+    p.add_argument("--no-gravity", action="store_true", help="switch gravity off")
+    p.add_argument("--critical", action="store_true",
+                   help="also find the field, along this direction, at which the untwisted branch loses stability")
+    p.add_argument("--mjcf", metavar="PATH", help="write the generated MJCF model to PATH")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from tentacle_sim.analysis import critical_field, static_equilibrium
+    from tentacle_sim.builder import build_chain
+    from tentacle_sim.design import load_design
+
+    field = finite_vector(args.field, "--field")
+    error = field_error_from_args(args)
+    design = load_design(args.design)
+    chain = build_chain(design, gravity=not args.no_gravity)
+    if args.mjcf:
+        with open(args.mjcf, "w", encoding="utf-8") as f:
+            f.write(chain.to_xml())
+    result = static_equilibrium(chain, field, error=error)
+    out = result.as_dict()
+    out["design"] = design.name
+    if args.critical and np.any(field):
+        bc, _ = critical_field(chain, field, 2.0 * float(np.linalg.norm(field)))
+        out["critical_field"] = bc
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    b = result.field
+    print(f"{design.name}: B = [{b[0] * 1e3:.3f}, {b[1] * 1e3:.3f}, {b[2] * 1e3:.3f}] mT"
+          f"{' (with field error)' if error.relative else ''}, gravity {'off' if args.no_gravity else 'on'}")
+    rows = [[m.name, float(np.degrees(m.bend)), float(np.degrees(m.twist)),
+             *[float(x * 1e3) for x in m.position]] for m in result.magnets]
+    print_table(["magnet", "bend [deg]", "twist [deg]", "x [mm]", "y [mm]", "z [mm]"], rows)
+    e = result.equilibrium
+    verdict = "STABLE" if e.stable else "UNSTABLE (a saddle: the tentacle would not stay here)"
+    print(f"equilibrium: {verdict}; residual {e.residual:.2e} N m; smallest stiffness eigenvalue "
+          f"{e.min_eigenvalue:.3e} N m/rad; {e.iterations} Newton iterations")
+    if "critical_field" in out:
+        bc = out["critical_field"]
+        print("untwisted branch: " + ("stable up to 2|B|" if bc is None else
+                                      f"loses stability at |B| = {bc * 1e3:.3f} mT"))
+    return 0 if e.stable else 1

@@ -1,0 +1,507 @@
+"""Scenario files (TOML) -> a validated, frozen `Scenario`. SI units; angles only in ``*_deg`` keys.
+
+A scenario names a design (a file relative to the scenario, or an inline ``[design]`` table), the
+simulation settings, the field sequence B(t) and its seeded errors, an optional insertion schedule,
+obstacles, a desired tip path and expectations on the recorded metrics. Every bad value raises
+`InputError` naming the file and the dotted key (``field.keyframes[2][0]``).
+
+Schema (every key other than those marked *required* is optional)::
+
+    [scenario]
+    name = "fig7"                 # default: the file stem
+    description = "..."
+    design = "../designs/x.toml"  # a design file, relative to this file; or an inline [design]
+                                  # table with the design-file keys ([design.tentacle],
+                                  # [[design.segment]], [[design.magnet]], [design.elastomer])
+    [simulation]
+    duration = 4.0                # required [s] > 0
+    timestep = 1e-3               # [s], 0 < timestep <= duration
+    record_interval = 0.01        # [s] >= timestep (default max(0.01, timestep))
+    gravity = true
+    base_position = [0, 0, 0]     # [m]; default: the design's
+    base_euler_deg = [180, 0, 0]  # intrinsic x-y-z [deg]; default: the design's
+    [field]                       # missing: no field
+    interpolation = "linear"      # "step" | "linear" | "cubic" (PCHIP, see field_sequence)
+    keyframes = [[0.0, 0, 0, 0], [1.0, 0.02, 0, 0]]   # rows [t s, Bx T, By T, Bz T], t >= 0
+                                  # strictly increasing; before the first / after the last: hold
+    rotating = { axis = [0, 0, 1], rate_deg = 90.0, magnitude = 0.02, initial = [1, 0, 0],
+                 start = 0.0, stop = 4.0 }   # added to the keyframes (or alone); rate [deg/s],
+                                  # magnitude [T]; axis, magnitude, rate_deg, initial required;
+                                  # start default 0, stop default never
+    [field.error]                 # -> fields.FieldError; default: no error
+    relative = 0.02               # [-] >= 0
+    noise = 0.0                   # [-] >= 0
+    noise_interval = 0.01         # [s] > 0
+    seed = 1                      # integer >= 0
+    [insertion]
+    keyframes = [[0.0, 0.004], [2.0, 0.040]]   # rows [t s, exposed length m], required;
+                                  # t >= 0 strictly increasing; lengths in (0, design length]
+    [[obstacle]]
+    kind = "box"                  # required: box | capsule | plane
+    position = [0.01, 0, -0.02]   # required [m]
+    size = [0.002, 0.01, 0.01]    # required [m] > 0: box half extents (3) / capsule
+                                  # [radius, half_length] / plane [half_x, half_y]
+    euler_deg = [0, 0, 0]         # intrinsic x-y-z [deg]
+    name = "wall"                 # default: "<kind>_<index>"; unique
+    [path]
+    points = [[0, 0, 0], [0, 0, -0.04]]   # required, >= 2 rows [m]
+    [[expect]]
+    metric = "magnet_2.twist_deg" # required, see expectations.metric_names
+    at = 3.0                      # [s] in [0, duration]; or interval = [2.0, 4.0]; neither: whole run
+    max = 10.0                    # at least one of min, max, abs_max (abs_max >= 0, min <= max)
+    description = "..."
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tentacle_sim.errors import InputError
+from tentacle_sim.expectations import Expectation, metric_names
+from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
+from tentacle_sim.fields import ConstantField, FieldError, FieldSource, PerturbedField
+from tentacle_sim.recorders.base import Obstacle
+from tentacle_sim.tomlio import TableReader, check_number
+
+__all__ = [
+    "SimulationSettings",
+    "InsertionSchedule",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "OBSTACLE_KINDS",
+]
+
+OBSTACLE_KINDS = {"box": 3, "capsule": 2, "plane": 2}
+"""Obstacle kind -> number of entries in its ``size``."""
+
+_TOP_KEYS = ("scenario", "design", "simulation", "field", "insertion", "obstacle", "path", "expect")
+_SCENARIO_KEYS = ("name", "description", "design")
+_SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg")
+_FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error")
+_ROTATING_KEYS = ("axis", "rate_deg", "magnitude", "initial", "start", "stop")
+_ERROR_KEYS = ("relative", "noise", "noise_interval", "seed")
+_INSERTION_KEYS = ("keyframes",)
+_OBSTACLE_KEYS = ("kind", "position", "size", "euler_deg", "name")
+_PATH_KEYS = ("points",)
+_EXPECT_KEYS = ("metric", "at", "interval", "min", "max", "abs_max", "description")
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationSettings:
+    """How to run a scenario.
+
+    Attributes:
+        duration: Simulated time [s] > 0.
+        timestep: Integration step [s], 0 < timestep <= duration.
+        record_interval: Time between recorded frames [s] >= timestep.
+        gravity: Whether gravity (-z world, `constants.STANDARD_GRAVITY`) acts.
+        base_position: Clamp (introducer exit) position, world frame [m], shape (3,).
+        base_quaternion: Clamp orientation (w, x, y, z), shape (4,).
+    """
+
+    duration: float
+    timestep: float = 1e-3
+    record_interval: float = 0.01
+    gravity: bool = True
+    base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
+
+
+@dataclass(frozen=True, eq=False)
+class InsertionSchedule:
+    """Exposed length of the tentacle outside a rigid introducer at the base, s(t).
+
+    Linear between keyframes, held before the first and after the last.
+
+    Attributes:
+        times: Keyframe times [s], strictly increasing, shape (n,), n >= 1.
+        lengths: Exposed length at each keyframe [m] > 0, shape (n,).
+    """
+
+    times: np.ndarray
+    lengths: np.ndarray
+
+    def __post_init__(self):
+        times = np.array(self.times, dtype=float).reshape(-1)
+        lengths = np.array(self.lengths, dtype=float).reshape(-1)
+        if len(times) == 0 or len(times) != len(lengths):
+            raise ValueError(f"need n >= 1 times and n lengths, got {len(times)} and {len(lengths)}")
+        if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+            raise ValueError("insertion times must be finite and strictly increasing")
+        if not np.all(np.isfinite(lengths)) or np.any(lengths <= 0):
+            raise ValueError("insertion lengths must be finite and > 0")
+        object.__setattr__(self, "times", _readonly(times))
+        object.__setattr__(self, "lengths", _readonly(lengths))
+
+    @property
+    def max_length(self) -> float:
+        """Largest exposed length [m]."""
+        return float(self.lengths.max())
+
+    def exposed_length(self, t: float) -> float:
+        """Exposed length at time `t` [s], in [m]."""
+        return float(np.interp(t, self.times, self.lengths))
+
+    def exposed_length_many(self, ts) -> np.ndarray:
+        """Exposed length at each of `ts` [s], shape (n,) -> (n,) [m]."""
+        return np.interp(np.asarray(ts, dtype=float), self.times, self.lengths)
+
+    def rate(self, t: float) -> float:
+        """ds/dt at time `t` [s], in [m/s]; negative while retracting.
+
+        At a keyframe time the slope of the segment that starts there is returned; before the
+        first and from the last keyframe on the rate is 0.
+        """
+        x = self.times
+        if len(x) < 2 or t < x[0] or t >= x[-1]:
+            return 0.0
+        k = int(np.searchsorted(x, t, side="right")) - 1
+        return float((self.lengths[k + 1] - self.lengths[k]) / (x[k + 1] - x[k]))
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario.
+
+    Attributes:
+        name: Label (default: the file stem).
+        description: Free text.
+        path: The scenario file.
+        design: The tentacle design (`tentacle_sim.design.Design`).
+        design_path: The design file, or None for an inline ``[design]``.
+        design_text: Bytes of the design file (b"" for an inline design: it is in `scenario_text`).
+        scenario_text: Bytes of the scenario file.
+        simulation: Run settings.
+        field: The nominal (commanded) field B(t) [T].
+        field_error: The seeded field-error model; `applied_field` combines the two.
+        keyframes: The keyframe part of `field`, or None.
+        rotating: The rotating part of `field`, or None.
+        insertion: Exposed length schedule, or None (the whole tentacle is out).
+        obstacles: Static obstacles, world frame.
+        desired_path: Desired tip path [m], shape (n, 3), or None.
+        expectations: Bounds on recorded metrics.
+    """
+
+    name: str
+    description: str
+    path: Path
+    design: Any
+    design_path: Path | None
+    design_text: bytes
+    scenario_text: bytes
+    simulation: SimulationSettings
+    field: FieldSource
+    field_error: FieldError
+    keyframes: KeyframeField | None
+    rotating: RotatingField | None
+    insertion: InsertionSchedule | None
+    obstacles: tuple[Obstacle, ...]
+    desired_path: np.ndarray | None
+    expectations: tuple[Expectation, ...]
+
+    @property
+    def applied_field(self) -> PerturbedField:
+        """The field the tentacle feels: `field` with `field_error` applied [T]."""
+        return PerturbedField(self.field, self.field_error)
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        """Metric names for this design (see `expectations.metric_names`)."""
+        return metric_names(m.name for m in self.design.magnets)
+
+    @property
+    def attachments(self) -> dict[str, bytes]:
+        """Files to embed in recordings: ``scenario.toml`` and, for a design file, ``design.toml``."""
+        out = {"scenario.toml": self.scenario_text}
+        if self.design_path is not None:
+            out["design.toml"] = self.design_text
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Reading
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file and the design it names.
+
+    Args:
+        path: The scenario file (TOML).
+
+    Returns:
+        The validated scenario.
+
+    Raises:
+        InputError: the file (or its design) is missing, malformed or inconsistent; the message
+            names the file, the dotted key, what was expected and what was found.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(path, "<file>", "an existing scenario file", "<no such file>") from None
+    except OSError as exc:
+        raise InputError(path, "<file>", "a readable scenario file", f"<{exc.strerror}>") from None
+    try:
+        table = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(path, "<file>", "a UTF-8 text file", "<undecodable bytes>") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, "<syntax>", "valid TOML", f"<{exc}>") from None
+    return parse_scenario(table, path, scenario_text=data)
+
+
+def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"") -> Scenario:
+    """Validate a parsed scenario table.
+
+    Args:
+        table: The parsed TOML.
+        path: The file it came from: names it in messages and anchors a relative design path.
+        scenario_text: The file's bytes, kept for recordings.
+
+    Raises:
+        InputError: as `load_scenario`.
+    """
+    path = Path(path)
+    source = str(path)
+    root = TableReader(table, source)
+    root.check_keys(_TOP_KEYS)
+    head = root.sub("scenario", {})
+    head.check_keys(_SCENARIO_KEYS)
+    name = head.string("name", path.stem)
+    description = head.string("description", "")
+
+    design, design_path, design_text = _read_design(root, head, path)
+    simulation = _read_simulation(root.sub("simulation", {}), design)
+    keyframes, rotating, field_error = _read_field(root.sub("field", {}))
+    parts = [p for p in (keyframes, rotating) if p is not None]
+    nominal = parts[0] if len(parts) == 1 else SumField(tuple(parts)) if parts else ConstantField(np.zeros(3))
+    insertion = _read_insertion(root.sub("insertion"), design) if root.has("insertion") else None
+    obstacles = _read_obstacles(root)
+    desired_path = _read_path(root.sub("path")) if root.has("path") else None
+    names = metric_names(m.name for m in design.magnets)
+    expectations = _read_expectations(root, names, simulation.duration, desired_path is not None)
+    return Scenario(name, description, path, design, design_path, design_text, bytes(scenario_text),
+                    simulation, nominal, field_error, keyframes, rotating, insertion, obstacles,
+                    desired_path, expectations)
+
+
+def _read_design(root: TableReader, head: TableReader, path: Path):
+    from tentacle_sim.design import load_design, parse_design
+
+    source = str(path)
+    if head.has("design") and root.has("design"):
+        raise head.error("design", "either scenario.design (a file) or an inline [design] table, not both",
+                         "<both given>")
+    if head.has("design"):
+        relative = head.string("design")
+        design_path = Path(os.path.normpath(path.parent / relative))
+        if not design_path.is_file():
+            raise head.error("design", "an existing design file (path relative to the scenario file)",
+                             str(design_path))
+        try:
+            design_text = design_path.read_bytes()
+        except OSError as exc:
+            raise head.error("design", "a readable design file", f"<{exc.strerror}>") from None
+        return load_design(design_path), design_path, design_text
+    if root.has("design"):
+        if not isinstance(root.raw("design"), dict):
+            raise root.error("design", "an inline [design] table (a design file goes in scenario.design)",
+                             root.raw("design"))
+        try:
+            return parse_design(root.raw("design"), source), None, b""
+        except InputError as exc:
+            if exc.source != source or exc.key.startswith("design"):
+                raise
+            key = "design" if exc.key.startswith("<") else f"design.{exc.key}"
+            raise InputError(source, key, exc.expected, exc.found) from None
+    raise head.error("design", "a design file (scenario.design) or an inline [design] table", "<missing key>")
+
+
+def _read_simulation(t: TableReader, design) -> SimulationSettings:
+    from tentacle_sim.design import euler_xyz_to_quat
+
+    t.check_keys(_SIMULATION_KEYS)
+    _require(t, "duration", "a positive number [s] (the simulated time)")
+    duration = t.number("duration", positive=True, unit="s")
+    timestep = t.number("timestep", 1e-3, positive=True, unit="s")
+    if timestep > duration:
+        raise t.error("timestep", f"a timestep <= duration ({duration:g} s)", timestep)
+    record_interval = t.number("record_interval", max(0.01, timestep), positive=True, unit="s")
+    if record_interval < timestep:
+        raise t.error("record_interval", f"a record interval >= timestep ({timestep:g} s)", record_interval)
+    gravity = t.boolean("gravity", True)
+    base_position = t.vector("base_position", 3, unit="m") if t.has("base_position") else design.base_position
+    if t.has("base_euler_deg"):
+        base_quaternion = euler_xyz_to_quat(np.radians(t.vector("base_euler_deg", 3, unit="deg")))
+    else:
+        base_quaternion = design.base_quaternion
+    return SimulationSettings(duration, timestep, record_interval, gravity,
+                              _readonly(np.array(base_position, dtype=float)),
+                              _readonly(np.array(base_quaternion, dtype=float)))
+
+
+def _require(t: TableReader, name: str, expected: str) -> None:
+    if not t.has(name):
+        raise t.error(name, expected, "<missing key>")
+
+
+def _rows(t: TableReader, name: str, width: int, units: tuple[str, ...], *, min_rows: int = 1) -> np.ndarray:
+    """An array of `width`-number rows, every entry checked; shape (n, width)."""
+    key = t.key(name)
+    value = t.raw(name)
+    layout = "[" + ", ".join(units) + "]"
+    if not isinstance(value, list) or len(value) < min_rows:
+        raise InputError(t.source, key, f"a list of at least {min_rows} rows {layout}", value)
+    out = np.empty((len(value), width))
+    for i, row in enumerate(value):
+        if not isinstance(row, list) or len(row) != width:
+            raise InputError(t.source, f"{key}[{i}]", f"a row of {width} numbers {layout}", row)
+        for j, entry in enumerate(row):
+            out[i, j] = check_number(entry, t.source, f"{key}[{i}][{j}]", unit=units[j].split(" ")[-1])
+    return out
+
+
+def _check_times(t: TableReader, name: str, times: np.ndarray) -> None:
+    key = t.key(name)
+    for i, ti in enumerate(times):
+        if ti < 0:
+            raise InputError(t.source, f"{key}[{i}][0]", "a time >= 0 [s]", float(ti))
+        if i and ti <= times[i - 1]:
+            raise InputError(t.source, f"{key}[{i}][0]",
+                             f"a time > {times[i - 1]:g} s (keyframe times strictly increasing)", float(ti))
+
+
+def _read_field(t: TableReader):
+    t.check_keys(_FIELD_KEYS)
+    interpolation = t.string("interpolation", "linear")
+    if interpolation not in INTERPOLATIONS:
+        raise t.error("interpolation", "one of " + ", ".join(f'"{v}"' for v in INTERPOLATIONS), interpolation)
+    keyframes = None
+    if t.has("keyframes"):
+        rows = _rows(t, "keyframes", 4, ("t s", "Bx T", "By T", "Bz T"))
+        _check_times(t, "keyframes", rows[:, 0])
+        keyframes = KeyframeField(rows[:, 0], rows[:, 1:], interpolation)
+    rotating = _read_rotating(t.sub("rotating")) if t.has("rotating") else None
+    error = FieldError()
+    if t.has("error"):
+        e = t.sub("error")
+        e.check_keys(_ERROR_KEYS)
+        error = FieldError(relative=e.number("relative", 0.0, nonnegative=True),
+                           seed=e.integer("seed", 0, minimum=0),
+                           noise=e.number("noise", 0.0, nonnegative=True),
+                           noise_interval=e.number("noise_interval", 0.01, positive=True, unit="s"))
+    return keyframes, rotating, error
+
+
+def _read_rotating(t: TableReader) -> RotatingField:
+    t.check_keys(_ROTATING_KEYS)
+    for key in ("axis", "rate_deg", "magnitude", "initial"):
+        _require(t, key, "axis, rate_deg [deg/s], magnitude [T] and initial (a direction)")
+    axis = t.vector("axis", 3, nonzero=True)
+    initial = t.vector("initial", 3, nonzero=True)
+    if np.linalg.norm(np.cross(axis / np.linalg.norm(axis), initial / np.linalg.norm(initial))) < 1e-9:
+        raise t.error("initial", "an initial field direction not parallel to axis", t.raw("initial"))
+    rate_deg = t.number("rate_deg", unit="deg/s")
+    magnitude = t.number("magnitude", nonnegative=True, unit="T")
+    start = t.number("start", 0.0, nonnegative=True, unit="s")
+    stop = math.inf
+    if t.has("stop"):
+        stop = t.number("stop", unit="s")
+        if stop <= start:
+            raise t.error("stop", f"a stop time > start ({start:g} s)", stop)
+    return RotatingField(axis, math.radians(rate_deg), magnitude, initial, start, stop)
+
+
+def _read_insertion(t: TableReader, design) -> InsertionSchedule:
+    t.check_keys(_INSERTION_KEYS)
+    _require(t, "keyframes", "rows [t s, exposed length m]")
+    rows = _rows(t, "keyframes", 2, ("t s", "exposed length m"))
+    _check_times(t, "keyframes", rows[:, 0])
+    total = design.total_length
+    for i, s in enumerate(rows[:, 1]):
+        if not 0.0 < s <= total * (1 + 1e-12):
+            raise InputError(t.source, f"{t.key('keyframes')}[{i}][1]",
+                             f"an exposed length in (0, {total:g}] m (the design is {total:g} m long)", float(s))
+    return InsertionSchedule(rows[:, 0], np.minimum(rows[:, 1], total))
+
+
+def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
+    from tentacle_sim.design import euler_xyz_to_quat
+
+    out = []
+    names: dict[str, int] = {}
+    for i, t in enumerate(root.tables("obstacle")):
+        t.check_keys(_OBSTACLE_KEYS)
+        for key in ("kind", "position", "size"):
+            _require(t, key, "kind, position [m] and size [m] for every obstacle")
+        kind = t.string("kind")
+        if kind not in OBSTACLE_KINDS:
+            raise t.error("kind", "one of " + ", ".join(f'"{k}"' for k in OBSTACLE_KINDS), kind)
+        position = t.vector("position", 3, unit="m")
+        size = t.vector("size", OBSTACLE_KINDS[kind], unit="m")
+        if np.any(size <= 0):
+            raise t.error("size", f"{OBSTACLE_KINDS[kind]} positive sizes [m] for a {kind}", t.raw("size"))
+        quaternion = euler_xyz_to_quat(np.radians(t.vector("euler_deg", 3, [0.0, 0.0, 0.0], unit="deg")))
+        name = t.string("name", f"{kind}_{i}")
+        if name in names:
+            raise t.error("name", f"a name not used by obstacle[{names[name]}]", name)
+        names[name] = i
+        out.append(Obstacle(kind, _readonly(position), _readonly(np.array(quaternion, dtype=float)),
+                            _readonly(size), name))
+    return tuple(out)
+
+
+def _read_path(t: TableReader) -> np.ndarray:
+    t.check_keys(_PATH_KEYS)
+    _require(t, "points", "rows [x m, y m, z m], at least 2")
+    return _readonly(_rows(t, "points", 3, ("x m", "y m", "z m"), min_rows=2))
+
+
+def _read_expectations(root: TableReader, names: tuple[str, ...], duration: float,
+                       has_path: bool) -> tuple[Expectation, ...]:
+    out = []
+    for t in root.tables("expect"):
+        t.check_keys(_EXPECT_KEYS)
+        _require(t, "metric", "a metric name (see expectations.metric_names)")
+        metric = t.string("metric")
+        if metric not in names:
+            raise t.error("metric", "one of " + ", ".join(names), metric)
+        if metric == "path.error" and not has_path:
+            raise t.error("metric", "a metric other than path.error (the scenario has no [path])", metric)
+        if t.has("at") and t.has("interval"):
+            raise t.error("interval", "either at or interval, not both", "<both given>")
+        at = interval = None
+        if t.has("at"):
+            at = t.number("at", unit="s")
+            if not 0.0 <= at <= duration:
+                raise t.error("at", f"a time in [0, {duration:g}] s (the simulation duration)", at)
+        if t.has("interval"):
+            a, b = t.vector("interval", 2, unit="s")
+            if not 0.0 <= a <= b <= duration:
+                raise t.error("interval", f"[start, end] with 0 <= start <= end <= {duration:g} s",
+                              t.raw("interval"))
+            interval = (float(a), float(b))
+        bounds = {k: t.number(k) if t.has(k) else None for k in ("min", "max", "abs_max")}
+        if all(v is None for v in bounds.values()):
+            raise t.error("max", "at least one of min, max, abs_max", "<missing key>")
+        if bounds["min"] is not None and bounds["max"] is not None and bounds["min"] > bounds["max"]:
+            raise t.error("max", f"max >= min ({bounds['min']:g})", bounds["max"])
+        if bounds["abs_max"] is not None and bounds["abs_max"] < 0:
+            raise t.error("abs_max", "a non-negative number", bounds["abs_max"])
+        out.append(Expectation(metric, at, interval, bounds["min"], bounds["max"], bounds["abs_max"],
+                               t.string("description", "")))
+    return tuple(out)
