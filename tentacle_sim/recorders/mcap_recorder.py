@@ -1,0 +1,562 @@
+"""MCAP recorder that Foxglove opens without configuration.
+
+Topics (log time = publish time = simulation time in [ns], epoch 0):
+
+- ``/tf`` (protobuf ``foxglove.FrameTransforms``): ``world -> base`` (the clamp pose) and
+  ``base -> <body name>`` for every tentacle body.
+- ``/scene`` (protobuf ``foxglove.SceneUpdate``), all entities in frame ``world``:
+  ``tentacle`` (centreline as a line strip, thickness = mean section diameter),
+  ``<magnet name>`` (cylinder), ``<magnet name>/moment`` (arrow along m), ``field`` (arrow along B,
+  anchored beside the base), ``obstacle/<name>`` (cube; cylinder and two spheres for a capsule;
+  thin cube for a plane) and ``desired_path`` (line strip). Static entities are repeated in every
+  message so that seeking in Foxglove never loses them (serialized once; zstd shrinks the repeats).
+- ``/metrics`` (JSON with a JSON schema): ``time`` [s], one number per
+  `RecordingInfo.metric_names` entry (``null`` when not finite) and ``field`` with ``x``, ``y``,
+  ``z``, ``magnitude`` [T].
+
+The file also carries one metadata record ``tentacle_sim`` (scenario name, tentacle_sim version)
+and every `RecordingInfo.attachments` entry as an attachment (create and log time 0). Nothing in
+the file depends on the wall clock: the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import json
+import signal
+import threading
+from pathlib import Path
+
+import numpy as np
+from foxglove_schemas_protobuf.ArrowPrimitive_pb2 import ArrowPrimitive
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CubePrimitive_pb2 import CubePrimitive
+from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.KeyValuePair_pb2 import KeyValuePair
+from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.Point3_pb2 import Point3
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, IndexType
+from mcap.writer import Writer as McapWriter
+from mcap_protobuf.schema import register_schema
+
+from .. import __version__
+from .base import Frame, Recorder, RecordingInfo
+
+__all__ = ["McapRecorder"]
+
+WORLD_FRAME = "world"
+BASE_FRAME = "base"
+TOPIC_TF = "/tf"
+TOPIC_SCENE = "/scene"
+TOPIC_METRICS = "/metrics"
+METADATA_NAME = "tentacle_sim"
+_RESERVED_METRIC_KEYS = ("time", "field")
+
+_MEDIA_TYPES = {
+    ".toml": "application/toml",
+    ".json": "application/json",
+    ".xml": "application/xml",
+    ".yaml": "application/yaml",
+    ".yml": "application/yaml",
+    ".txt": "text/plain",
+    ".md": "text/markdown",
+    ".csv": "text/csv",
+    ".npz": "application/octet-stream",
+}
+
+_TENTACLE_COLOR = Color(r=0.85, g=0.55, b=0.35, a=1.0)
+_MAGNET_COLOR = Color(r=0.6, g=0.6, b=0.65, a=1.0)
+_MOMENT_COLOR = Color(r=0.9, g=0.1, b=0.1, a=1.0)
+_FIELD_COLOR = Color(r=0.1, g=0.4, b=0.95, a=1.0)
+_OBSTACLE_COLOR = Color(r=0.5, g=0.8, b=0.5, a=0.5)
+_PATH_COLOR = Color(r=0.95, g=0.8, b=0.1, a=1.0)
+
+
+def media_type_for(name: str) -> str:
+    """Media type of an attachment from its file extension (a fixed table, not the OS's)."""
+    return _MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
+
+
+def time_to_ns(time: float) -> int:
+    """Simulation time [s] to an MCAP log time [ns] (epoch 0), rounded to the nearest ns."""
+    return int(round(float(time) * 1e9))
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate of (w, x, y, z) quaternions, shape (..., 4)."""
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a * b of (w, x, y, z) quaternions, broadcast over (..., 4)."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of one unit (w, x, y, z) quaternion, shape (3, 3)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_x_to(v: np.ndarray) -> np.ndarray:
+    """Unit (w, x, y, z) quaternions rotating +x onto the directions v, shape (n, 3) -> (n, 4).
+
+    A zero vector gives the identity.
+    """
+    v = np.asarray(v, dtype=float).reshape(-1, 3)
+    norm = np.linalg.norm(v, axis=1)
+    u = np.divide(v, norm[:, None], out=np.tile([1.0, 0.0, 0.0], (len(v), 1)), where=norm[:, None] > 0)
+    q = np.stack([1.0 + u[:, 0], np.zeros(len(u)), -u[:, 2], u[:, 1]], axis=1)
+    opposite = q[:, 0] < 1e-9
+    q[opposite] = [0.0, 0.0, 0.0, 1.0]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def _pose(position, quaternion=(1.0, 0.0, 0.0, 0.0)) -> Pose:
+    p = [float(c) for c in position]
+    w, x, y, z = (float(c) for c in quaternion)
+    return Pose(position=Vector3(x=p[0], y=p[1], z=p[2]), orientation=Quaternion(x=x, y=y, z=z, w=w))
+
+
+def _timestamp(t_ns: int) -> Timestamp:
+    return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
+
+
+def _finite_or_none(value: float):
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold back Ctrl-C while the MCAP writer's state changes, then raise it.
+
+    A KeyboardInterrupt raised half-way through the writer's bookkeeping would leave a chunk or
+    an index half-built; deferring it keeps every exit path able to finish a valid file. Only the
+    default handler in the main thread is swapped; anything else is left alone.
+    """
+    if threading.current_thread() is not threading.main_thread() or (
+        signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    received = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if received:
+        raise KeyboardInterrupt
+
+
+class McapRecorder(Recorder):
+    """Writes a run to an MCAP file for Foxglove (see the module docstring for the layout).
+
+    Args:
+        path: Output file; parent folders are created.
+        chunk_size: Uncompressed chunk size [bytes]; a chunk is compressed and written to disk
+            when full, so a hard kill loses at most one chunk.
+        compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+        moment_arrow_length: Drawn length of a magnet's moment arrow [m]; default a quarter of the
+            tentacle's length.
+        field_arrow_scale: Drawn length of the field arrow per tesla [m/T]; default half the
+            tentacle's length per 20 mT.
+        field_anchor: Tail of the field arrow, world frame [m], shape (3,); default beside the
+            base, offset by 0.4 tentacle lengths along world +x.
+
+    Raises:
+        ValueError: ``compression`` is not one of the choices, or a frame's arrays do not match
+            the `RecordingInfo` (the message names the field, the expected and the found shape).
+        RuntimeError: `write` before `open` or after `close`, or `open` twice.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        chunk_size: int = 1024 * 1024,
+        compression: str = "zstd",
+        moment_arrow_length: float | None = None,
+        field_arrow_scale: float | None = None,
+        field_anchor: np.ndarray | None = None,
+    ):
+        choices = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        if compression not in choices:
+            raise ValueError(f"compression must be one of {sorted(choices)}, found {compression!r}")
+        self.path = Path(path)
+        self._chunk_size = int(chunk_size)
+        self._compression = choices[compression]
+        self._moment_arrow_length = moment_arrow_length
+        self._field_arrow_scale = field_arrow_scale
+        self._field_anchor = None if field_anchor is None else np.asarray(field_anchor, dtype=float)
+        self._info: RecordingInfo | None = None
+        self._writer: McapWriter | None = None
+        self._stream = None
+        self._closed = False
+        self._frame_count = 0
+        self._tf_template: FrameTransforms | None = None
+        self._line_template: SceneEntity | None = None
+
+    # -- Recorder interface ----------------------------------------------------------------------
+
+    def open(self, info: RecordingInfo) -> None:
+        """Create the file; write the header, metadata, attachments, schemas and channels."""
+        if self._writer is not None or self._closed:
+            raise RuntimeError(f"McapRecorder({str(self.path)!r}) can be opened only once")
+        for key in _RESERVED_METRIC_KEYS:
+            if key in info.metric_names:
+                raise ValueError(
+                    f"metric_names must not contain the reserved keys {_RESERVED_METRIC_KEYS}, "
+                    f"found {key!r}"
+                )
+        self._info = info
+        nbody = len(info.body_names)
+        self._base_q = np.asarray(info.base_quaternion, dtype=float)
+        self._base_p = np.asarray(info.base_position, dtype=float)
+        self._base_R = quat_to_matrix(self._base_q)
+        self._base_q_conj = quat_conj(self._base_q / np.linalg.norm(self._base_q))
+        length = float(np.sum(info.body_lengths)) if nbody else 0.05
+        length = length if length > 0 else 0.05
+        self._moment_len = self._moment_arrow_length or 0.25 * length
+        self._field_scale = self._field_arrow_scale or 0.5 * length / 0.02
+        self._anchor = (
+            self._field_anchor
+            if self._field_anchor is not None
+            else self._base_p + np.array([0.4 * length, 0.0, 0.0])
+        )
+        self._thickness = 2.0 * float(np.mean(info.body_radii)) if nbody else 0.001
+        self._body_names = list(info.body_names)
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        index_types = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
+        if info.attachments:
+            index_types |= IndexType.ATTACHMENT
+        with _sigint_deferred():
+            self._stream = open(self.path, "wb")
+            self._writer = McapWriter(
+                self._stream,
+                chunk_size=self._chunk_size,
+                compression=self._compression,
+                index_types=index_types,
+            )
+            self._writer.start(profile="", library=f"tentacle_sim/{__version__}")
+            atexit.register(self.close)
+            self._writer.add_metadata(
+                METADATA_NAME,
+                {
+                    "scenario": str(info.name),
+                    "tentacle_sim_version": __version__,
+                    "body_count": str(nbody),
+                    "magnet_count": str(len(info.magnets)),
+                    "metric_names": json.dumps(list(info.metric_names)),
+                },
+            )
+            for name, data in info.attachments.items():
+                self._writer.add_attachment(
+                    create_time=0, log_time=0, name=name, media_type=media_type_for(name), data=bytes(data)
+                )
+            self._channels = {
+                TOPIC_TF: self._register_protobuf(TOPIC_TF, FrameTransforms),
+                TOPIC_SCENE: self._register_protobuf(TOPIC_SCENE, SceneUpdate),
+                TOPIC_METRICS: self._register_json_metrics(info.metric_names),
+            }
+        self._static_scene = self._static_entities(info).SerializeToString()
+
+    def write(self, frame: Frame) -> None:
+        """Write one frame: one message on each of ``/tf``, ``/scene`` and ``/metrics``."""
+        if self._writer is None or self._closed:
+            raise RuntimeError(f"McapRecorder({str(self.path)!r}): write() needs an open recorder")
+        info = self._info
+        self._check_frame(frame)
+        t_ns = time_to_ns(frame.time)
+        if t_ns < 0:
+            raise ValueError(f"frame.time must be >= 0 [s], found {frame.time!r}")
+        # Serialize first (an interrupt here leaves the writer untouched), then hand over.
+        tf = self._transforms(frame, t_ns).SerializeToString()
+        scene = self._static_scene + self._dynamic_entities(frame, t_ns).SerializeToString()
+        metrics = {"time": float(frame.time)}
+        for name, value in zip(info.metric_names, np.asarray(frame.metrics, dtype=float)):
+            metrics[name] = _finite_or_none(value)
+        b = np.asarray(frame.field, dtype=float)
+        metrics["field"] = {
+            "x": _finite_or_none(b[0]),
+            "y": _finite_or_none(b[1]),
+            "z": _finite_or_none(b[2]),
+            "magnitude": _finite_or_none(np.linalg.norm(b)),
+        }
+        metrics_bytes = json.dumps(metrics, separators=(",", ":"), allow_nan=False).encode()
+        seq = self._frame_count
+        with _sigint_deferred():
+            for topic, data in ((TOPIC_TF, tf), (TOPIC_SCENE, scene), (TOPIC_METRICS, metrics_bytes)):
+                self._writer.add_message(
+                    channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns, sequence=seq
+                )
+            self._frame_count += 1
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer; safe to call twice, also after errors."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        with _sigint_deferred():
+            try:
+                if self._writer is not None:
+                    self._writer.finish()
+            finally:
+                if self._stream is not None:
+                    self._stream.close()
+
+    @property
+    def frame_count(self) -> int:
+        """Frames written so far."""
+        return self._frame_count
+
+    # -- helpers ---------------------------------------------------------------------------------
+
+    def _register_protobuf(self, topic: str, message_class) -> int:
+        schema_id = register_schema(self._writer, message_class)
+        return self._writer.register_channel(
+            topic=topic, message_encoding=MessageEncoding.Protobuf, schema_id=schema_id
+        )
+
+    def _register_json_metrics(self, metric_names) -> int:
+        # Plain "number" (Foxglove's schema parser wants one type); a non-finite value is null.
+        number = {"type": "number"}
+        schema = {
+            "$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": "tentacle_sim.Metrics",
+            "type": "object",
+            "properties": {
+                "time": {"type": "number", "description": "simulation time [s]"},
+                **{name: number for name in metric_names},
+                "field": {
+                    "type": "object",
+                    "description": "applied field, world frame [T]",
+                    "properties": {k: number for k in ("x", "y", "z", "magnitude")},
+                },
+            },
+        }
+        schema_id = self._writer.register_schema(
+            name="tentacle_sim.Metrics",
+            encoding=SchemaEncoding.JSONSchema,
+            data=json.dumps(schema, separators=(",", ":")).encode(),
+        )
+        return self._writer.register_channel(
+            topic=TOPIC_METRICS, message_encoding=MessageEncoding.JSON, schema_id=schema_id
+        )
+
+    def _check_frame(self, frame: Frame) -> None:
+        info = self._info
+        expected = {
+            "body_positions": (len(info.body_names), 3),
+            "body_quaternions": (len(info.body_names), 4),
+            "magnet_positions": (len(info.magnets), 3),
+            "magnet_moments": (len(info.magnets), 3),
+            "field": (3,),
+            "metrics": (len(info.metric_names),),
+        }
+        for key, shape in expected.items():
+            found = np.shape(getattr(frame, key))
+            if found != shape:
+                raise ValueError(f"frame.{key} must have shape {shape}, found {found}")
+        cl = np.shape(frame.centreline)
+        if len(cl) != 2 or cl[1] != 3:
+            raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
+
+    def _transforms(self, frame: Frame, t_ns: int) -> FrameTransforms:
+        # One message reused frame after frame: setting fields in place is ~4x faster than
+        # building 40 nested messages, and serializes to the same bytes.
+        if self._tf_template is None:
+            p, q = self._base_p.tolist(), self._base_q.tolist()
+            self._tf_template = FrameTransforms(
+                transforms=[
+                    FrameTransform(
+                        parent_frame_id=WORLD_FRAME,
+                        child_frame_id=BASE_FRAME,
+                        translation=Vector3(x=p[0], y=p[1], z=p[2]),
+                        rotation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3]),
+                    )
+                ]
+                + [FrameTransform(parent_frame_id=BASE_FRAME, child_frame_id=name) for name in self._body_names]
+            )
+            self._tf_list = list(self._tf_template.transforms)
+        seconds, nanos = divmod(t_ns, 1_000_000_000)
+        rel_p = (np.asarray(frame.body_positions, dtype=float) - self._base_p) @ self._base_R
+        rel_q = quat_mul(self._base_q_conj, np.asarray(frame.body_quaternions, dtype=float))
+        transforms = self._tf_list
+        stamp = transforms[0].timestamp
+        stamp.seconds, stamp.nanos = seconds, nanos
+        for t, p, q in zip(transforms[1:], rel_p.tolist(), rel_q.tolist()):
+            stamp = t.timestamp
+            stamp.seconds, stamp.nanos = seconds, nanos
+            tr = t.translation
+            tr.x, tr.y, tr.z = p
+            rot = t.rotation
+            rot.w, rot.x, rot.y, rot.z = q
+        return self._tf_template
+
+    def _static_entities(self, info: RecordingInfo) -> SceneUpdate:
+        entities = []
+        for i, ob in enumerate(info.obstacles):
+            pose = _pose(ob.position, ob.quaternion)
+            size = np.asarray(ob.size, dtype=float)
+            kv = [KeyValuePair(key="kind", value=ob.kind)]
+            entity = SceneEntity(
+                frame_id=WORLD_FRAME, id=f"obstacle/{ob.name or i}", metadata=kv
+            )
+            if ob.kind == "box":
+                entity.cubes.append(
+                    CubePrimitive(pose=pose, size=Vector3(x=2 * size[0], y=2 * size[1], z=2 * size[2]), color=_OBSTACLE_COLOR)
+                )
+            elif ob.kind == "capsule":
+                r, h = float(size[0]), float(size[1])
+                entity.cylinders.append(
+                    CylinderPrimitive(pose=pose, size=Vector3(x=2 * r, y=2 * r, z=2 * h), color=_OBSTACLE_COLOR)
+                )
+                axis = quat_to_matrix(ob.quaternion)[:, 2]
+                for sign in (-1.0, 1.0):
+                    entity.spheres.append(
+                        SpherePrimitive(
+                            pose=_pose(np.asarray(ob.position, dtype=float) + sign * h * axis, ob.quaternion),
+                            size=Vector3(x=2 * r, y=2 * r, z=2 * r),
+                            color=_OBSTACLE_COLOR,
+                        )
+                    )
+            elif ob.kind == "plane":
+                entity.cubes.append(
+                    CubePrimitive(pose=pose, size=Vector3(x=2 * size[0], y=2 * size[1], z=1e-4), color=_OBSTACLE_COLOR)
+                )
+            else:
+                raise ValueError(
+                    f"obstacle {ob.name or i}: kind must be 'box', 'capsule' or 'plane', found {ob.kind!r}"
+                )
+            entities.append(entity)
+        if info.desired_path is not None:
+            path = np.asarray(info.desired_path, dtype=float)
+            if path.ndim != 2 or path.shape[1] != 3:
+                raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
+            entities.append(
+                SceneEntity(
+                    frame_id=WORLD_FRAME,
+                    id="desired_path",
+                    lines=[
+                        LinePrimitive(
+                            type=LinePrimitive.LINE_STRIP,
+                            pose=_pose((0, 0, 0)),
+                            thickness=0.25 * self._thickness,
+                            points=[Point3(x=p[0], y=p[1], z=p[2]) for p in path.tolist()],
+                            color=_PATH_COLOR,
+                        )
+                    ],
+                )
+            )
+        return SceneUpdate(entities=entities)
+
+    def _dynamic_entities(self, frame: Frame, t_ns: int) -> SceneUpdate:
+        info = self._info
+        stamp = _timestamp(t_ns)
+        entities = [self._tentacle_entity(frame, t_ns)]
+        moments = np.asarray(frame.magnet_moments, dtype=float)
+        b = np.asarray(frame.field, dtype=float)
+        arrow_q = quat_x_to(np.vstack([moments.reshape(-1, 3), b]))  # moments..., field
+        quats = np.asarray(frame.body_quaternions, dtype=float)
+        for k, magnet in enumerate(info.magnets):
+            pos = np.asarray(frame.magnet_positions[k], dtype=float)
+            entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=WORLD_FRAME,
+                    id=magnet.name,
+                    cylinders=[
+                        CylinderPrimitive(
+                            pose=_pose(pos, quats[magnet.body_index]),
+                            size=Vector3(x=magnet.diameter, y=magnet.diameter, z=magnet.length),
+                            color=_MAGNET_COLOR,
+                        )
+                    ],
+                )
+            )
+            entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=WORLD_FRAME,
+                    id=f"{magnet.name}/moment",
+                    arrows=[self._arrow(pos, arrow_q[k], self._moment_len, _MOMENT_COLOR)],
+                    metadata=[KeyValuePair(key="moment_A_m2", value=repr(float(np.linalg.norm(moments[k]))))],
+                )
+            )
+        b_norm = float(np.linalg.norm(b))
+        entities.append(
+            SceneEntity(
+                timestamp=stamp,
+                frame_id=WORLD_FRAME,
+                id="field",
+                arrows=[self._arrow(self._anchor, arrow_q[-1], self._field_scale * b_norm, _FIELD_COLOR)]
+                if b_norm > 0
+                else [],
+                metadata=[KeyValuePair(key="field_T", value=repr(b_norm))],
+            )
+        )
+        return SceneUpdate(entities=entities)
+
+    def _tentacle_entity(self, frame: Frame, t_ns: int) -> SceneEntity:
+        points = np.asarray(frame.centreline, dtype=float).tolist()
+        entity = self._line_template
+        if entity is None or len(entity.lines[0].points) != len(points):
+            entity = self._line_template = SceneEntity(
+                frame_id=WORLD_FRAME,
+                id="tentacle",
+                lines=[
+                    LinePrimitive(
+                        type=LinePrimitive.LINE_STRIP,
+                        pose=_pose((0, 0, 0)),
+                        thickness=self._thickness,
+                        points=[Point3() for _ in points],
+                        color=_TENTACLE_COLOR,
+                    )
+                ],
+            )
+        entity.timestamp.seconds, entity.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+        for point, p in zip(entity.lines[0].points, points):
+            point.x, point.y, point.z = p
+        return entity
+
+    def _arrow(self, tail, q, length: float, color: Color) -> ArrowPrimitive:
+        head = min(0.3 * length, 3.0 * self._thickness)
+        return ArrowPrimitive(
+            pose=_pose(tail, q),
+            shaft_length=max(length - head, 0.0),
+            shaft_diameter=0.3 * self._thickness,
+            head_length=head,
+            head_diameter=0.8 * self._thickness,
+            color=color,
+        )

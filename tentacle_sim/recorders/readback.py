@@ -1,0 +1,175 @@
+"""Read a recording back: for tests, and for users who want numbers out of a log.
+
+`read_mcap` decodes every message of an MCAP file (protobuf through mcap-protobuf-support's
+decoder, JSON through `json`); `read_rrd` summarizes an .rrd with Rerun's own loader
+(`rerun.chunk.RrdReader`). Both import their libraries only when called.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["McapContents", "RrdContents", "read_mcap", "read_rrd"]
+
+
+@dataclass(frozen=True)
+class McapContents:
+    """Everything in an MCAP file, decoded.
+
+    Attributes:
+        topics: Topic -> list of (log_time [ns], decoded message), in log-time order. Protobuf
+            messages are message objects, JSON messages are dicts.
+        schemas: Topic -> schema name (for example ``"foxglove.SceneUpdate"``).
+        attachments: Name -> (media type, data).
+        metadata: Metadata record name -> key/value dict.
+        library: The header's library string.
+    """
+
+    topics: dict[str, list[tuple[int, Any]]]
+    schemas: dict[str, str]
+    attachments: dict[str, tuple[str, bytes]]
+    metadata: dict[str, dict[str, str]]
+    library: str
+
+    def __getitem__(self, key: str):
+        return getattr(self, key)
+
+
+def _json_decoder_factory():
+    from mcap.decoder import DecoderFactory
+
+    class JsonDecoderFactory(DecoderFactory):
+        def decoder_for(self, message_encoding, schema):
+            if message_encoding != "json":
+                return None
+            return lambda data: json.loads(data)
+
+    return JsonDecoderFactory()
+
+
+def read_mcap(path: str | Path, *, validate_crcs: bool = True) -> McapContents:
+    """Decode a whole MCAP file.
+
+    Args:
+        path: The file.
+        validate_crcs: Check chunk CRCs while reading.
+
+    Returns:
+        The decoded contents (also subscriptable: ``contents["topics"]``).
+
+    Raises:
+        mcap.exceptions.McapError: The file is not a complete, valid MCAP (for example no footer).
+    """
+    from mcap.reader import SeekingReader
+    from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+
+    topics: dict[str, list[tuple[int, Any]]] = defaultdict(list)
+    schemas: dict[str, str] = {}
+    with open(path, "rb") as stream:
+        reader = SeekingReader(
+            stream,
+            validate_crcs=validate_crcs,
+            decoder_factories=[ProtobufDecoderFactory(), _json_decoder_factory()],
+        )
+        library = reader.get_header().library
+        if reader.get_summary() is None:
+            from mcap.exceptions import McapError
+
+            raise McapError(f"{path}: no summary section (was the recording closed?)")
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+            topics[channel.topic].append((message.log_time, decoded))
+            schemas[channel.topic] = schema.name if schema is not None else ""
+        attachments = {a.name: (a.media_type, bytes(a.data)) for a in reader.iter_attachments()}
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    return McapContents(dict(topics), schemas, attachments, metadata, library)
+
+
+@dataclass(frozen=True)
+class RrdContents:
+    """A summary of an .rrd file's first recording.
+
+    Attributes:
+        application_id: The recording's application id.
+        recording_id: The recording's id.
+        entity_rows: Entity path -> number of rows (temporal and static chunks together).
+        entity_components: Entity path -> sorted component column names
+            (for example ``"Scalars:scalars"``).
+        timelines: Entity path -> sorted timeline names.
+        static_entities: Entity paths that hold only static data.
+        blueprint_count: Blueprint stores in the file.
+        scalars: Entity path -> list of scalar values (only for entities with ``Scalars:scalars``),
+            in timeline order.
+    """
+
+    application_id: str
+    recording_id: str
+    entity_rows: dict[str, int]
+    entity_components: dict[str, list[str]]
+    timelines: dict[str, list[str]]
+    static_entities: set[str]
+    blueprint_count: int
+    scalars: dict[str, list[float]] = field(default_factory=dict)
+
+    def __getitem__(self, key: str):
+        return getattr(self, key)
+
+
+def read_rrd(path: str | Path) -> RrdContents:
+    """Read an .rrd file with Rerun's loader and summarize its first recording.
+
+    Args:
+        path: The file.
+
+    Returns:
+        Entity paths with their row counts, components and timelines, and the values of every
+        scalar time series.
+
+    Raises:
+        ValueError: The file holds no recording.
+    """
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    recordings = reader.recordings()
+    if not recordings:
+        raise ValueError(f"{path}: expected at least one recording, found none")
+    entry = recordings[0]
+    rows: dict[str, int] = defaultdict(int)
+    components: dict[str, set[str]] = defaultdict(set)
+    timelines: dict[str, set[str]] = defaultdict(set)
+    temporal: set[str] = set()
+    scalar_parts: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for chunk in reader.stream(store=entry).to_chunks():
+        if chunk.is_empty:
+            continue
+        entity = chunk.entity_path
+        rows[entity] += chunk.num_rows
+        timelines[entity].update(chunk.timeline_names)
+        if not chunk.is_static:
+            temporal.add(entity)
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if not n.startswith("rerun.controls")]
+        components[entity].update(n for n in names if n not in chunk.timeline_names)
+        if "Scalars:scalars" in names:
+            index = batch.column(chunk.timeline_names[0]).to_pylist() if chunk.timeline_names else None
+            values = batch.column("Scalars:scalars").to_pylist()
+            for i, v in enumerate(values):
+                key = index[i] if index is not None else i
+                if hasattr(key, "total_seconds"):
+                    key = key.total_seconds()
+                scalar_parts[entity].append((key, v[0] if isinstance(v, list) else v))
+    scalars = {e: [v for _, v in sorted(parts, key=lambda kv: kv[0])] for e, parts in scalar_parts.items()}
+    return RrdContents(
+        application_id=entry.application_id,
+        recording_id=entry.recording_id,
+        entity_rows=dict(rows),
+        entity_components={e: sorted(c) for e, c in components.items()},
+        timelines={e: sorted(t) for e, t in timelines.items()},
+        static_entities=set(rows) - temporal,
+        blueprint_count=len(reader.blueprints()),
+        scalars=scalars,
+    )

@@ -1,0 +1,332 @@
+"""Rerun (.rrd) recorder, written headless, logged in bulk on close.
+
+Frames are buffered in memory as arrays and sent with ``send_columns`` on `close` (1000 frames in
+about 0.1 s, against about 2 s with one ``log`` per frame). Timeline: ``sim_time`` (a duration,
+simulation time in [s]). Entities (world frame, metres, z up):
+
+- ``world``: static view coordinates (right-handed, z up).
+- ``world/tentacle/bodies`` (Capsules3D): one capsule per body, from its frame origin along its
+  local z by its length, with its section radius.
+- ``world/tentacle/centreline`` (LineStrips3D): the centreline polyline.
+- ``world/magnets`` (Cylinders3D): the magnets; ``world/magnets/moments`` (Arrows3D): their
+  moments, drawn with a fixed length.
+- ``world/field`` (Arrows3D): the applied field, anchored beside the base, length ∝ |B|.
+- ``world/obstacles/<name>`` (static Boxes3D; Capsules3D for a capsule; a thin box for a plane).
+- ``world/desired_path`` (static LineStrips3D), when given.
+- ``metrics/<name>`` (Scalars): every `RecordingInfo.metric_names` entry (the name with characters
+  other than letters, digits, ``_``, ``-`` and ``.`` replaced by ``_``).
+- ``field/magnitude``, ``field/x``, ``field/y``, ``field/z`` (Scalars) [T].
+
+The default blueprint puts a 3D view of ``world`` beside a column of time-series views (one per
+metric, one for the field). ``rerun`` is imported only when a recorder is opened.
+"""
+
+from __future__ import annotations
+
+import atexit
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .base import Frame, Recorder, RecordingInfo
+
+__all__ = ["RerunRecorder", "metric_entity_path"]
+
+APPLICATION_ID = "tentacle_sim"
+TIMELINE = "sim_time"
+_MAX_METRIC_VIEWS = 8
+
+_TENTACLE_COLOR = (217, 140, 89)
+_MAGNET_COLOR = (153, 153, 166)
+_MOMENT_COLOR = (230, 25, 25)
+_FIELD_COLOR = (25, 102, 242)
+_OBSTACLE_COLOR = (128, 204, 128, 128)
+_PATH_COLOR = (242, 204, 25)
+
+
+def metric_entity_path(name: str) -> str:
+    """Entity path of a metric's time series, for example ``"metrics/bend_magnet_1"``."""
+    return "metrics/" + (re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_")
+
+
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    """(w, x, y, z) -> (x, y, z, w), shape (..., 4)."""
+    return np.roll(np.asarray(q_wxyz, dtype=float), -1, axis=-1)
+
+
+class RerunRecorder(Recorder):
+    """Writes a run to a Rerun .rrd file (see the module docstring for the entities).
+
+    Args:
+        path: Output file; parent folders are created.
+        recording_id: Rerun recording id; default a fresh random one (recordings sharing an id are
+            merged by the viewer).
+        moment_arrow_length: Drawn length of a magnet's moment arrow [m]; default a quarter of the
+            tentacle's length.
+        field_arrow_scale: Drawn length of the field arrow per tesla [m/T]; default half the
+            tentacle's length per 20 mT.
+        field_anchor: Tail of the field arrow, world frame [m], shape (3,); default beside the
+            base, offset by 0.4 tentacle lengths along world +x.
+
+    Raises:
+        ValueError: A frame's arrays do not match the `RecordingInfo`.
+        RuntimeError: `write` before `open` or after `close`, or `open` twice.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        recording_id: str | None = None,
+        moment_arrow_length: float | None = None,
+        field_arrow_scale: float | None = None,
+        field_anchor: np.ndarray | None = None,
+    ):
+        self.path = Path(path)
+        self._recording_id = recording_id
+        self._moment_arrow_length = moment_arrow_length
+        self._field_arrow_scale = field_arrow_scale
+        self._field_anchor = None if field_anchor is None else np.asarray(field_anchor, dtype=float)
+        self._info: RecordingInfo | None = None
+        self._rec = None
+        self._closed = False
+        self._frames: list[tuple] = []
+        self._frame_count = 0
+
+    # -- Recorder interface ----------------------------------------------------------------------
+
+    def open(self, info: RecordingInfo) -> None:
+        """Create the file, write the blueprint and the static entities."""
+        import rerun as rr
+
+        if self._rec is not None or self._closed:
+            raise RuntimeError(f"RerunRecorder({str(self.path)!r}) can be opened only once")
+        self._info = info
+        nbody = len(info.body_names)
+        length = float(np.sum(info.body_lengths)) if nbody else 0.0
+        length = length if length > 0 else 0.05
+        self._moment_len = self._moment_arrow_length or 0.25 * length
+        self._field_scale = self._field_arrow_scale or 0.5 * length / 0.02
+        base = np.asarray(info.base_position, dtype=float)
+        self._anchor = self._field_anchor if self._field_anchor is not None else base + [0.4 * length, 0.0, 0.0]
+        self._thickness = 2.0 * float(np.mean(info.body_radii)) if nbody else 0.001
+        self._metric_paths = [metric_entity_path(n) for n in info.metric_names]
+        if len(set(self._metric_paths)) != len(self._metric_paths):
+            raise ValueError(
+                f"metric_names must map to distinct entity paths, found {list(info.metric_names)}"
+            )
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        rec = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=self._recording_id)
+        rec.save(str(self.path), default_blueprint=self._blueprint())
+        self._rec = rec
+        atexit.register(self.close)
+        rec.send_recording_name(str(info.name))
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for i, ob in enumerate(info.obstacles):
+            self._log_obstacle(rr, ob, i)
+        if info.desired_path is not None:
+            path = np.asarray(info.desired_path, dtype=float)
+            if path.ndim != 2 or path.shape[1] != 3:
+                raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
+            rec.log(
+                "world/desired_path",
+                rr.LineStrips3D([path], radii=0.125 * self._thickness, colors=[_PATH_COLOR]),
+                static=True,
+            )
+
+    def write(self, frame: Frame) -> None:
+        """Buffer one frame (copies its arrays); nothing reaches the file before `close`."""
+        if self._rec is None or self._closed:
+            raise RuntimeError(f"RerunRecorder({str(self.path)!r}): write() needs an open recorder")
+        info = self._info
+        expected = {
+            "body_positions": (len(info.body_names), 3),
+            "body_quaternions": (len(info.body_names), 4),
+            "magnet_positions": (len(info.magnets), 3),
+            "magnet_moments": (len(info.magnets), 3),
+            "field": (3,),
+            "metrics": (len(info.metric_names),),
+        }
+        for key, shape in expected.items():
+            found = np.shape(getattr(frame, key))
+            if found != shape:
+                raise ValueError(f"frame.{key} must have shape {shape}, found {found}")
+        cl = np.shape(frame.centreline)
+        if len(cl) != 2 or cl[1] != 3:
+            raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
+        self._frames.append(
+            (
+                float(frame.time),
+                np.array(frame.body_positions, dtype=np.float32),
+                np.array(frame.body_quaternions, dtype=np.float32),
+                np.array(frame.centreline, dtype=np.float32),
+                np.array(frame.magnet_positions, dtype=np.float32),
+                np.array(frame.magnet_moments, dtype=float),
+                np.array(frame.field, dtype=float),
+                np.array(frame.metrics, dtype=float),
+            )
+        )
+        self._frame_count += 1
+
+    def close(self) -> None:
+        """Send the buffered frames, then disconnect so the footer is written.
+
+        Safe to call twice and after an exception (what was buffered is still written).
+        """
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        if self._rec is None:
+            return
+        try:
+            if self._frames:
+                self._send_frames()
+        finally:
+            self._frames = []
+            self._rec.flush()
+            self._rec.disconnect()
+
+    @property
+    def frame_count(self) -> int:
+        """Frames accepted by `write` so far."""
+        return self._frame_count
+
+    # -- helpers ---------------------------------------------------------------------------------
+
+    def _blueprint(self):
+        import rerun.blueprint as rrb
+
+        info = self._info
+        if len(self._metric_paths) <= _MAX_METRIC_VIEWS:
+            plots = [
+                rrb.TimeSeriesView(origin="/" + p, name=name)
+                for p, name in zip(self._metric_paths, info.metric_names)
+            ]
+        else:
+            plots = [rrb.TimeSeriesView(origin="/metrics", name="metrics")]
+        plots.append(rrb.TimeSeriesView(origin="/field", name="field [T]"))
+        return rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="/world", name=f"{info.name} 3D"),
+                rrb.Vertical(*plots),
+                column_shares=[3, 2],
+            ),
+            collapse_panels=True,
+        )
+
+    def _log_obstacle(self, rr, ob, i: int) -> None:
+        entity = f"world/obstacles/{re.sub(r'[^A-Za-z0-9_.-]', '_', ob.name) if ob.name else i}"
+        q = _xyzw(ob.quaternion)
+        size = np.asarray(ob.size, dtype=float)
+        if ob.kind == "box":
+            archetype = rr.Boxes3D(
+                centers=[ob.position], half_sizes=[size], quaternions=[q], colors=[_OBSTACLE_COLOR], fill_mode="solid"
+            )
+        elif ob.kind == "capsule":
+            r, h = float(size[0]), float(size[1])
+            # Rerun's capsule runs from its origin along +z; shift by -h along the local axis.
+            axis = _quat_rotate(np.asarray(ob.quaternion, dtype=float), np.array([0.0, 0.0, 1.0]))
+            archetype = rr.Capsules3D(
+                lengths=[2 * h],
+                radii=[r],
+                translations=[np.asarray(ob.position, dtype=float) - h * axis],
+                quaternions=[q],
+                colors=[_OBSTACLE_COLOR],
+            )
+        elif ob.kind == "plane":
+            archetype = rr.Boxes3D(
+                centers=[ob.position],
+                half_sizes=[[size[0], size[1], 0.0]],
+                quaternions=[q],
+                colors=[_OBSTACLE_COLOR],
+                fill_mode="solid",
+            )
+        else:
+            raise ValueError(f"obstacle {ob.name or i}: kind must be 'box', 'capsule' or 'plane', found {ob.kind!r}")
+        self._rec.log(entity, archetype, static=True)
+
+    def _send_frames(self) -> None:
+        import rerun as rr
+
+        info, rec = self._info, self._rec
+        frames = self._frames
+        n = len(frames)
+        nbody, nmag = len(info.body_names), len(info.magnets)
+        times = np.array([f[0] for f in frames])
+        index = [rr.TimeColumn(TIMELINE, duration=times)]
+
+        if nbody:
+            pos = np.concatenate([f[1] for f in frames])
+            quat = _xyzw(np.concatenate([f[2] for f in frames]))
+            rec.send_columns(
+                "world/tentacle/bodies",
+                indexes=index,
+                columns=rr.Capsules3D.columns(
+                    translations=pos,
+                    quaternions=quat,
+                    lengths=np.tile(np.asarray(info.body_lengths, dtype=np.float32), n),
+                    radii=np.tile(np.asarray(info.body_radii, dtype=np.float32), n),
+                ).partition(np.full(n, nbody)),
+            )
+        rec.send_columns(
+            "world/tentacle/centreline",
+            indexes=index,
+            columns=rr.LineStrips3D.columns(
+                strips=[f[3] for f in frames], radii=np.full(n, 0.1 * self._thickness, dtype=np.float32)
+            ),
+        )
+        if nmag:
+            mpos = np.concatenate([f[4] for f in frames])
+            body_idx = np.array([m.body_index for m in info.magnets])
+            mquat = _xyzw(np.concatenate([f[2][body_idx] for f in frames]))
+            rec.send_columns(
+                "world/magnets",
+                indexes=index,
+                columns=rr.Cylinders3D.columns(
+                    centers=mpos,
+                    quaternions=mquat,
+                    lengths=np.tile([m.length for m in info.magnets], n),
+                    radii=np.tile([0.5 * m.diameter for m in info.magnets], n),
+                    colors=np.tile(np.array(_MAGNET_COLOR, dtype=np.uint8), (n * nmag, 1)),
+                ).partition(np.full(n, nmag)),
+            )
+            moments = np.concatenate([f[5] for f in frames])
+            norm = np.linalg.norm(moments, axis=1, keepdims=True)
+            unit = np.divide(moments, norm, out=np.zeros_like(moments), where=norm > 0)
+            rec.send_columns(
+                "world/magnets/moments",
+                indexes=index,
+                columns=rr.Arrows3D.columns(
+                    origins=mpos,
+                    vectors=self._moment_len * unit,
+                    radii=np.full(n * nmag, 0.15 * self._thickness, dtype=np.float32),
+                    colors=np.tile(np.array(_MOMENT_COLOR, dtype=np.uint8), (n * nmag, 1)),
+                ).partition(np.full(n, nmag)),
+            )
+        fields = np.stack([f[6] for f in frames])
+        rec.send_columns(
+            "world/field",
+            indexes=index,
+            columns=rr.Arrows3D.columns(
+                origins=np.tile(self._anchor, (n, 1)),
+                vectors=self._field_scale * fields,
+                radii=np.full(n, 0.15 * self._thickness, dtype=np.float32),
+                colors=np.tile(np.array(_FIELD_COLOR, dtype=np.uint8), (n, 1)),
+            ),
+        )
+        metrics = np.stack([f[7] for f in frames]) if info.metric_names else np.zeros((n, 0))
+        for j, entity in enumerate(self._metric_paths):
+            rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=metrics[:, j]))
+        magnitude = np.linalg.norm(fields, axis=1)
+        for name, values in (("magnitude", magnitude), ("x", fields[:, 0]), ("y", fields[:, 1]), ("z", fields[:, 2])):
+            rec.send_columns(f"field/{name}", indexes=index, columns=rr.Scalars.columns(scalars=values))
+
+
+def _quat_rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vector v (3,) by the unit quaternion (w, x, y, z)."""
+    w, x, y, z = q_wxyz / np.linalg.norm(q_wxyz)
+    u = np.array([x, y, z])
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)

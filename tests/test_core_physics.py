@@ -1,0 +1,182 @@
+"""The chain against closed forms and independent reference solutions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_bvp
+from scipy.optimize import brentq
+
+from helpers import magnetized_rod_design, n52_moment, tip_magnet_design
+from tentacle_sim.analysis import static_equilibrium
+from tentacle_sim.builder import build_chain
+from tentacle_sim.energy import ChainState, energy, gradient, hessian
+from tentacle_sim.equilibrium import solve_equilibrium
+from tentacle_sim.materials import ELASTOMERS, section_bending_stiffness, section_torsional_stiffness
+
+ECOFLEX = ELASTOMERS["ecoflex-00-30"]
+EI0 = section_bending_stiffness(ECOFLEX.youngs_modulus, 0.006)
+GJ0 = section_torsional_stiffness(ECOFLEX.shear_modulus, 0.006)
+ELASTIC_LENGTH = 0.018 - 0.0016  # clamp to the magnet's proximal face [m]
+
+
+def test_design_numbers_match_the_paper():
+    # DESIGN.md: E ~ 98.3 kPa, nu ~ 0.445, EI0 ~ 6.25e-6, GJ0 ~ 4.33e-6, |m| ~ 0.0298
+    assert ECOFLEX.youngs_modulus == pytest.approx(98.3e3, rel=2e-3)
+    assert ECOFLEX.poisson_ratio == pytest.approx(0.445, abs=1e-3)
+    assert EI0 == pytest.approx(6.25e-6, rel=2e-3)
+    assert GJ0 == pytest.approx(4.33e-6, rel=2e-3)
+    assert n52_moment() == pytest.approx(0.0298, rel=2e-3)
+
+
+def closed_form_angle(m, b, phi, length, stiffness):
+    """theta = m B sin(phi - theta) l / K, the tip-couple cantilever."""
+    return brentq(lambda t: t - m * b * math.sin(phi - t) * length / stiffness, 0.0, phi)
+
+
+@pytest.mark.parametrize("b", [0.005, 0.010, 0.020])
+@pytest.mark.parametrize("phi_deg", [45.0, 90.0, 135.0])
+def test_tip_magnet_bend_matches_closed_form(b, phi_deg):
+    phi = math.radians(phi_deg)
+    design = tip_magnet_design()
+    # m = local x = world x; B in the world x-z plane at phi from m bends about world y
+    field = b * np.array([math.cos(phi), 0.0, math.sin(phi)])
+    result = static_equilibrium(build_chain(design, gravity=False), field)
+    expected = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, EI0)
+    assert result.equilibrium.stable
+    assert result.magnets[0].bend == pytest.approx(expected, rel=5e-3)
+    assert abs(result.magnets[0].twist) < 1e-6
+
+
+@pytest.mark.parametrize("b", [0.005, 0.010])
+@pytest.mark.parametrize("phi_deg", [60.0, 90.0, 120.0])
+def test_tip_magnet_twist_matches_closed_form(b, phi_deg):
+    phi = math.radians(phi_deg)
+    design = tip_magnet_design()
+    # B in the world x-y plane, normal to the tangent: a pure twist about the long axis
+    field = b * np.array([math.cos(phi), math.sin(phi), 0.0])
+    result = static_equilibrium(build_chain(design, gravity=False), field)
+    expected = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, GJ0)
+    assert result.equilibrium.stable
+    assert abs(result.magnets[0].twist) == pytest.approx(expected, rel=5e-3)
+    assert result.magnets[0].bend < 1e-6
+
+
+def elastica_tip_angle(lam, phi):
+    """Wang et al. 2020 hard-magnetic elastica, by continuation in lam with solve_bvp.
+
+    theta'' + lam sin(phi - theta) = 0 on [0, 1], theta(0) = 0, theta'(1) = 0.
+    """
+    x = np.linspace(0.0, 1.0, 201)
+    y = np.zeros((2, x.size))
+    for lam_k in np.linspace(0.0, lam, 41)[1:]:
+        sol = solve_bvp(lambda s, u: np.vstack([u[1], -lam_k * np.sin(phi - u[0])]),
+                        lambda ua, ub: np.array([ua[0], ub[1]]), x, y, tol=1e-10, max_nodes=100000)
+        assert sol.success
+        y = sol.sol(x)
+    return float(y[0, -1])
+
+
+def rod_tip_bend(lam, phi, link_length):
+    length, diameter, b = 0.020, 0.006, 0.010
+    area = math.pi * diameter**2 / 4
+    remanence = lam * EI0 * 4e-7 * math.pi / (area * b * length**2)
+    design = magnetized_rod_design(remanence, link_length=link_length)
+    chain = build_chain(design, gravity=False)
+    # rest tangent is world -z; the field makes angle phi with it in the x-z plane
+    field = b * np.array([math.sin(phi), 0.0, -math.cos(phi)])
+    result = static_equilibrium(chain, field, ramp_steps=40)
+    assert result.equilibrium.stable
+    from tentacle_sim.metrics import quat_of_matrix, swing_twist
+    from tentacle_sim.energy import set_hinges
+
+    state = ChainState.create(chain)
+    set_hinges(state, result.equilibrium.q)
+    r0 = np.diag([1.0, -1.0, -1.0])
+    tip_body = chain.body_ids[-1]
+    return swing_twist(quat_of_matrix(r0.T @ state.data.xmat[tip_body].reshape(3, 3)))[0]
+
+
+@pytest.mark.parametrize("phi_deg", [30.0, 90.0, 150.0])
+@pytest.mark.parametrize("lam", [1.0, 5.0, 10.0])
+def test_hard_magnetic_elastica_tip_angle(phi_deg, lam):
+    phi = math.radians(phi_deg)
+    reference = elastica_tip_angle(lam, phi)
+    assert rod_tip_bend(lam, phi, 0.5e-3) == pytest.approx(reference, rel=1e-2)
+
+
+def test_hard_magnetic_elastica_converges_with_link_length():
+    phi, lam = math.radians(90.0), 10.0
+    reference = elastica_tip_angle(lam, phi)
+    h = np.array([2e-3, 1e-3, 0.5e-3, 0.25e-3])
+    errors = np.array([abs(rod_tip_bend(lam, phi, hk) - reference) for hk in h])
+    rate = np.polyfit(np.log(h), np.log(errors), 1)[0]
+    assert np.all(np.diff(errors) < 0)
+    assert rate > 1.5  # midpoint lumping is second order
+
+
+@pytest.fixture
+def two_segment_state():
+    from tentacle_sim.design import load_design
+    from helpers import DESIGNS
+
+    return ChainState.create(build_chain(load_design(DESIGNS / "two_segment_unreinforced.toml")))
+
+
+def test_gradient_and_hessian_against_finite_differences(two_segment_state):
+    state = two_segment_state
+    rng = np.random.default_rng(3)
+    q = 0.2 * rng.standard_normal(state.chain.stiffness.size)
+    b = np.array([0.015, -0.004, 0.008])
+    eps = 1e-6
+    g = gradient(state, q, b)
+    eye = np.eye(q.size)
+    g_fd = np.array([(energy(state, q + eps * e, b) - energy(state, q - eps * e, b)) / (2 * eps) for e in eye])
+    assert np.abs(g - g_fd).max() < 1e-7 * np.abs(g).max()
+    h = hessian(state, q, b)
+    h_fd = np.array([(gradient(state, q + eps * e, b) - gradient(state, q - eps * e, b)) / (2 * eps) for e in eye])
+    assert np.abs(h - h_fd).max() < 1e-6 * np.abs(h).max()
+    assert np.allclose(h, h.T)
+
+
+def test_anti_aligned_tip_magnet_loses_stability_at_the_closed_form_field():
+    # m along +x, B along -x: straight is an equilibrium; it is stable while m B l / GJ < 1
+    # (twist is softer than bend), exactly, for any number of links in series.
+    chain = build_chain(tip_magnet_design(), gravity=False)
+    state = ChainState.create(chain)
+    b_crit = GJ0 / (n52_moment() * ELASTIC_LENGTH)
+    q0 = np.zeros(chain.stiffness.size)
+    below = np.linalg.eigvalsh(hessian(state, q0, np.array([-0.99 * b_crit, 0, 0])))[0]
+    above = np.linalg.eigvalsh(hessian(state, q0, np.array([-1.01 * b_crit, 0, 0])))[0]
+    assert below > 0 > above
+    # from the exact saddle (zero gradient) the solver must leave and report a stable twisted state
+    eq = solve_equilibrium(state, np.array([-1.2 * b_crit, 0, 0]), q0)
+    assert eq.stable and eq.min_eigenvalue > 0
+    assert eq.energy < energy(state, q0, np.array([-1.2 * b_crit, 0, 0]))
+    twist = eq.q[2::3].sum()
+    closed = brentq(lambda t: t - n52_moment() * 1.2 * b_crit * math.sin(t) * ELASTIC_LENGTH / GJ0, 0.1, math.pi)
+    assert abs(twist) == pytest.approx(closed, rel=5e-3)
+
+
+def test_dynamics_settle_to_the_static_equilibrium():
+    from tentacle_sim.design import load_design
+    from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
+    from tentacle_sim.magnetics import MagneticWrench
+    from tentacle_sim.metrics import magnet_poses
+    from tentacle_sim.simulator import Simulator
+    from helpers import DESIGNS
+    import mujoco
+
+    design = load_design(DESIGNS / "two_segment_unreinforced.toml")
+    chain = build_chain(design, timestep=2e-3)
+    error = FieldError(0.02, seed=1)
+    sim = Simulator(chain, [MagneticWrench(chain, PerturbedField(ConstantField([0.02, 0, 0]), error))])
+    sim.run_until(1.5)
+    mujoco.mj_kinematics(chain.model, sim.data)
+    dynamic = magnet_poses(chain, sim.data)
+    static = static_equilibrium(chain, [0.02, 0, 0], error=error).magnets
+    for d, s in zip(dynamic, static):
+        assert d.bend == pytest.approx(s.bend, abs=math.radians(0.2))
+        assert d.twist == pytest.approx(s.twist, abs=math.radians(0.2))

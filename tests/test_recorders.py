@@ -1,0 +1,432 @@
+"""Recorders: what a recording holds when read back (MCAP and Rerun)."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tentacle_sim import __version__
+from tentacle_sim.recorders.base import Frame, MagnetInfo, Obstacle, RecordingInfo
+
+NBODY = 8
+BODY_LENGTH = 0.005  # [m]
+RADIUS = 0.003  # [m]
+METRICS = ("bend_magnet_1", "twist_magnet_1", "bend_magnet_2", "twist_magnet_2", "field_norm")
+ATTACHMENTS = {"scenario.toml": b'name = "synthetic"\n[field]\nB = [0.0, 0.02, 0.0]\n', "design.toml": b"\x00\x01binary\xff"}
+
+
+def make_info(*, attachments=ATTACHMENTS, desired_path=True) -> RecordingInfo:
+    """A straight 8-body tentacle hanging from the origin along world -z, 2 magnets, 1 box."""
+    return RecordingInfo(
+        name="synthetic",
+        body_names=tuple(f"link_{i}" for i in range(NBODY)),
+        body_radii=np.full(NBODY, RADIUS),
+        body_lengths=np.full(NBODY, BODY_LENGTH),
+        magnets=(
+            MagnetInfo("magnet_1", 3, 0.0032, 0.0032, np.array([0.0, 0.0, BODY_LENGTH / 2])),
+            MagnetInfo("magnet_2", NBODY - 1, 0.0032, 0.0032, np.array([0.0, 0.0, BODY_LENGTH / 2])),
+        ),
+        obstacles=(Obstacle("box", np.array([0.02, 0.0, -0.03]), np.array([1.0, 0, 0, 0]), np.array([0.005, 0.01, 0.01]), "wall"),),
+        desired_path=np.stack([np.zeros(5), np.zeros(5), -np.linspace(0, 0.04, 5)], axis=1) if desired_path else None,
+        metric_names=METRICS,
+        attachments=dict(attachments),
+    )
+
+
+def make_frame(k: int, n: int, dt: float = 0.01) -> Frame:
+    """Frame k of n: a planar arc whose total bend grows linearly from 0 to 90 deg about world y."""
+    bend = 0.5 * math.pi * k / max(n - 1, 1)
+    kappa_len = bend / NBODY  # rotation per body
+    positions, quats = [], []
+    p = np.zeros(3)
+    # Base pose: 180 deg about x, tangent = world -z. Bending rotates about world y.
+    for i in range(NBODY):
+        angle = i * kappa_len
+        positions.append(p.copy())
+        q_bend = np.array([math.cos(angle / 2), 0.0, math.sin(angle / 2), 0.0])
+        w1, x1, y1, z1 = q_bend
+        # q = q_bend * q_base, q_base = (0, 1, 0, 0)
+        quats.append(np.array([-x1, w1, z1, -y1]))
+        tangent = np.array([-math.sin(angle), 0.0, -math.cos(angle)])
+        p = p + BODY_LENGTH * tangent
+    positions = np.array(positions)
+    centreline = np.vstack([positions, p])
+    mpos = positions[[3, NBODY - 1]] + 0.5 * BODY_LENGTH * np.array([[-math.sin(3 * kappa_len), 0, -math.cos(3 * kappa_len)], [-math.sin((NBODY - 1) * kappa_len), 0, -math.cos((NBODY - 1) * kappa_len)]])
+    moments = np.array([[0.0298, 0.0, 0.0], [0.0, 0.0, -0.0298]])
+    field = np.array([0.0, 0.0, -0.02 * k / max(n - 1, 1)])
+    metrics = np.array([3 * kappa_len, 0.01 * k, bend, -0.02 * k, np.linalg.norm(field)])
+    return Frame(k * dt, positions, np.array(quats), centreline, mpos, moments, field, metrics)
+
+
+def _quat_rotate(q, v):
+    """Rotate v by the unit quaternion q = (w, x, y, z) (independent of the recorders' helpers)."""
+    w, x, y, z = q
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    return R @ np.asarray(v, dtype=float)
+
+
+def _record(recorder, n: int, info: RecordingInfo | None = None) -> list[Frame]:
+    frames = [make_frame(k, n) for k in range(n)]
+    recorder.open(info or make_info())
+    try:
+        for f in frames:
+            recorder.write(f)
+    finally:
+        recorder.close()
+    return frames
+
+
+# ---------------------------------------------------------------------------------------- MCAP
+
+
+N = 25
+
+
+@pytest.fixture(scope="module")
+def mcap_run(tmp_path_factory):
+    from tentacle_sim.recorders import McapRecorder, read_mcap
+
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    frames = _record(McapRecorder(path), N)
+    return path, frames, read_mcap(path)
+
+
+def test_mcap_topics_schemas_and_log_times(mcap_run):
+    _, frames, contents = mcap_run
+    assert contents.schemas == {
+        "/tf": "foxglove.FrameTransforms",
+        "/scene": "foxglove.SceneUpdate",
+        "/metrics": "tentacle_sim.Metrics",
+    }
+    expected_ns = [int(round(f.time * 1e9)) for f in frames]
+    for topic in ("/tf", "/scene", "/metrics"):
+        assert len(contents.topics[topic]) == N
+        assert [t for t, _ in contents.topics[topic]] == expected_ns
+    assert expected_ns[1] == 10_000_000  # 0.01 s, epoch 0
+
+
+def test_mcap_metrics_last_values(mcap_run):
+    _, frames, contents = mcap_run
+    _, last = contents.topics["/metrics"][-1]
+    assert last["time"] == frames[-1].time
+    for name, value in zip(METRICS, frames[-1].metrics):
+        assert last[name] == value
+    assert last["field"]["z"] == pytest.approx(-0.02)
+    assert last["field"]["magnitude"] == pytest.approx(0.02)
+
+
+def test_mcap_attachments_and_metadata(mcap_run):
+    _, _, contents = mcap_run
+    assert {name: data for name, (_, data) in contents.attachments.items()} == ATTACHMENTS
+    assert contents.attachments["scenario.toml"][0] == "application/toml"
+    meta = contents.metadata["tentacle_sim"]
+    assert meta["scenario"] == "synthetic"
+    assert meta["tentacle_sim_version"] == __version__
+
+
+def test_mcap_scene_entities(mcap_run):
+    _, frames, contents = mcap_run
+    _, scene = contents.topics["/scene"][-1]
+    ids = [e.id for e in scene.entities]
+    assert sorted(ids) == sorted(
+        ["tentacle", "magnet_1", "magnet_1/moment", "magnet_2", "magnet_2/moment", "field", "obstacle/wall", "desired_path"]
+    )
+    by_id = {e.id: e for e in scene.entities}
+    line = by_id["tentacle"].lines[0]
+    assert line.thickness == pytest.approx(2 * RADIUS)
+    points = np.array([[p.x, p.y, p.z] for p in line.points])
+    np.testing.assert_allclose(points, frames[-1].centreline)
+    cube = by_id["obstacle/wall"].cubes[0]
+    assert (cube.size.x, cube.size.y, cube.size.z) == pytest.approx((0.01, 0.02, 0.02))
+    assert len(by_id["desired_path"].lines[0].points) == 5
+    # Arrows point along their pose's +x: moment 1 is +x, moment 2 is -z, the last field is -z.
+    for entity_id, direction in (("magnet_1/moment", [1, 0, 0]), ("magnet_2/moment", [0, 0, -1]), ("field", [0, 0, -1])):
+        o = by_id[entity_id].arrows[0].pose.orientation
+        np.testing.assert_allclose(_quat_rotate([o.w, o.x, o.y, o.z], [1, 0, 0]), direction, atol=1e-12)
+    cyl = by_id["magnet_2"].cylinders[0]
+    np.testing.assert_allclose([cyl.pose.position.x, cyl.pose.position.y, cyl.pose.position.z], frames[-1].magnet_positions[1])
+
+
+def test_mcap_transforms_straight_tentacle(mcap_run):
+    """Frame 0 is straight along the base's +z: body i sits at (0, 0, i*L) in the base frame."""
+    _, _, contents = mcap_run
+    _, tf = contents.topics["/tf"][0]
+    assert tf.transforms[0].parent_frame_id == "world" and tf.transforms[0].child_frame_id == "base"
+    bodies = tf.transforms[1:]
+    assert [t.child_frame_id for t in bodies] == [f"link_{i}" for i in range(NBODY)]
+    for i, t in enumerate(bodies):
+        assert t.parent_frame_id == "base"
+        np.testing.assert_allclose([t.translation.x, t.translation.y, t.translation.z], [0, 0, i * BODY_LENGTH], atol=1e-15)
+        np.testing.assert_allclose(abs(t.rotation.w), 1.0)
+
+
+def test_mcap_summary_has_no_empty_groups(mcap_run):
+    from mcap.records import SummaryOffset
+    from mcap.stream_reader import StreamReader
+
+    path, _, _ = mcap_run
+    with open(path, "rb") as f:
+        offsets = [r for r in StreamReader(f).records if isinstance(r, SummaryOffset)]
+    assert offsets and all(o.group_length > 0 for o in offsets)
+
+
+def test_mcap_identical_inputs_identical_bytes(tmp_path):
+    from tentacle_sim.recorders import McapRecorder
+
+    _record(McapRecorder(tmp_path / "a.mcap"), 10)
+    _record(McapRecorder(tmp_path / "b.mcap"), 10)
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+
+
+def test_mcap_valid_after_exception_mid_run(tmp_path):
+    from tentacle_sim.recorders import McapRecorder, read_mcap
+
+    path = tmp_path / "crash.mcap"
+    recorder = McapRecorder(path, chunk_size=4096)
+    with pytest.raises(RuntimeError, match="diverged"):
+        recorder.open(make_info())
+        try:
+            for k in range(30):
+                if k == 17:
+                    raise RuntimeError("diverged")
+                recorder.write(make_frame(k, 30))
+        finally:
+            recorder.close()
+    recorder.close()  # idempotent
+    contents = read_mcap(path)
+    assert all(len(contents.topics[t]) == 17 for t in ("/tf", "/scene", "/metrics"))
+    assert contents.topics["/metrics"][-1][0] == int(round(16 * 0.01 * 1e9))
+
+
+def test_mcap_zero_frames_and_no_attachments(tmp_path):
+    from tentacle_sim.recorders import McapRecorder, read_mcap
+
+    path = tmp_path / "empty.mcap"
+    recorder = McapRecorder(path)
+    recorder.open(make_info(attachments={}, desired_path=False))
+    recorder.close()
+    contents = read_mcap(path)
+    assert contents.topics == {} and contents.attachments == {}
+    assert contents.metadata["tentacle_sim"]["scenario"] == "synthetic"
+
+
+def test_mcap_bad_input_names_the_field(tmp_path):
+    from tentacle_sim.recorders import McapRecorder
+
+    recorder = McapRecorder(tmp_path / "bad.mcap")
+    with pytest.raises(RuntimeError, match="open"):
+        recorder.write(make_frame(0, 2))
+    recorder.open(make_info())
+    good = make_frame(0, 2)
+    bad = Frame(good.time, good.body_positions[:-1], good.body_quaternions, good.centreline,
+                good.magnet_positions, good.magnet_moments, good.field, good.metrics)
+    with pytest.raises(ValueError, match=r"frame.body_positions must have shape \(8, 3\), found \(7, 3\)"):
+        recorder.write(bad)
+    recorder.close()
+    with pytest.raises(ValueError, match="compression"):
+        McapRecorder(tmp_path / "x.mcap", compression="gzip")
+
+
+_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from test_recorders import make_frame, make_info
+    from tentacle_sim.recorders import McapRecorder
+
+    recorder = McapRecorder({path!r}, chunk_size=2048)
+    written = 0
+    try:
+        recorder.open(make_info())
+        while True:
+            recorder.write(make_frame(written, 1000))
+            written += 1
+            if written == 40:
+                print("ready", flush=True)
+            {tail}
+    except KeyboardInterrupt:
+        pass
+    finally:
+        {close}
+        print("written", recorder.frame_count, flush=True)
+    """
+)
+
+
+def _child_env():
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def test_mcap_readable_after_sigint(tmp_path):
+    from tentacle_sim.recorders import read_mcap
+
+    path = tmp_path / "sigint.mcap"
+    # No pause between frames: the interrupt usually lands inside write(), the worst case.
+    code = _CHILD.format(tests=str(Path(__file__).parent), path=str(path), tail="pass", close="recorder.close()")
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=_child_env())
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        child.send_signal(signal.SIGINT)
+        out, _ = child.communicate(timeout=20)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    written = int(out.split()[-1])
+    assert written >= 40
+    contents = read_mcap(path)
+    assert len(contents.topics["/metrics"]) == written
+    assert contents.topics["/metrics"][-1][0] == int(round((written - 1) * 0.01 * 1e9))
+
+
+def test_mcap_closed_at_exit_when_caller_forgets(tmp_path):
+    from tentacle_sim.recorders import read_mcap
+
+    path = tmp_path / "atexit.mcap"
+    code = _CHILD.format(
+        tests=str(Path(__file__).parent), path=str(path), tail="if written == 60: break", close="pass"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=20, env=_child_env())
+    assert len(read_mcap(path).topics["/scene"]) == 60
+
+
+def test_mcap_passes_rerun_mcap_check(mcap_run):
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    if not rerun_cli.exists():
+        pytest.skip("rerun CLI not installed")
+    path, _, _ = mcap_run
+    result = subprocess.run([str(rerun_cli), "mcap", "check", str(path)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+# ---------------------------------------------------------------------------------------- Rerun
+
+
+@pytest.fixture(scope="module")
+def rrd_run(tmp_path_factory):
+    from tentacle_sim.recorders import RerunRecorder, read_rrd
+
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    frames = _record(RerunRecorder(path), N)
+    return path, frames, read_rrd(path)
+
+
+def test_rrd_entities_and_rows(rrd_run):
+    _, _, contents = rrd_run
+    assert contents.application_id == "tentacle_sim"
+    assert contents.blueprint_count == 1
+    temporal = ["/world/tentacle/bodies", "/world/tentacle/centreline", "/world/magnets", "/world/magnets/moments",
+                "/world/field", "/field/magnitude", "/field/x", "/field/y", "/field/z"]
+    temporal += [f"/metrics/{m}" for m in METRICS]
+    for entity in temporal:
+        assert contents.entity_rows[entity] == N, entity
+        assert contents.timelines[entity] == ["sim_time"], entity
+    for entity in ("/world/obstacles/wall", "/world/desired_path", "/world"):
+        assert entity in contents.static_entities
+    assert "Capsules3D:translations" in contents.entity_components["/world/tentacle/bodies"]
+    assert "Arrows3D:vectors" in contents.entity_components["/world/magnets/moments"]
+    assert "Boxes3D:half_sizes" in contents.entity_components["/world/obstacles/wall"]
+
+
+def test_rrd_scalar_values(rrd_run):
+    _, frames, contents = rrd_run
+    for j, name in enumerate(METRICS):
+        values = contents.scalars[f"/metrics/{name}"]
+        np.testing.assert_array_equal(values, [f.metrics[j] for f in frames])
+    assert contents.scalars["/field/magnitude"][-1] == pytest.approx(0.02)
+
+
+def test_rrd_verify(rrd_run):
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    if not rerun_cli.exists():
+        pytest.skip("rerun CLI not installed")
+    path, _, _ = rrd_run
+    result = subprocess.run([str(rerun_cli), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_rrd_valid_after_exception_mid_run(tmp_path):
+    from tentacle_sim.recorders import RerunRecorder, read_rrd
+
+    path = tmp_path / "crash.rrd"
+    recorder = RerunRecorder(path)
+    with pytest.raises(RuntimeError, match="diverged"):
+        recorder.open(make_info())
+        try:
+            for k in range(30):
+                if k == 12:
+                    raise RuntimeError("diverged")
+                recorder.write(make_frame(k, 30))
+        finally:
+            recorder.close()
+    recorder.close()
+    contents = read_rrd(path)
+    assert contents.entity_rows["/world/tentacle/bodies"] == 12
+    assert contents.entity_rows["/metrics/bend_magnet_2"] == 12
+
+
+def test_capsule_and_plane_obstacles_and_non_finite_metric(tmp_path):
+    from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap, read_rrd
+
+    base = make_info()
+    obstacles = (
+        Obstacle("capsule", np.array([0.0, 0.02, -0.02]), np.array([1.0, 0, 0, 0]), np.array([0.002, 0.01]), "post"),
+        Obstacle("plane", np.array([0.0, 0.0, -0.05]), np.array([1.0, 0, 0, 0]), np.array([0.05, 0.05]), "floor"),
+    )
+    info = RecordingInfo(**{**base.__dict__, "obstacles": obstacles})
+    frame = make_frame(3, 5)
+    frame = Frame(**{**frame.__dict__, "metrics": np.array([np.nan, 0.0, np.inf, 1.0, 2.0])})
+    for recorder in (McapRecorder(tmp_path / "o.mcap"), RerunRecorder(tmp_path / "o.rrd")):
+        recorder.open(info)
+        try:
+            recorder.write(frame)
+        finally:
+            recorder.close()
+    _, scene = read_mcap(tmp_path / "o.mcap").topics["/scene"][0]
+    by_id = {e.id: e for e in scene.entities}
+    post = by_id["obstacle/post"]
+    assert post.cylinders[0].size.z == pytest.approx(0.02) and len(post.spheres) == 2
+    assert sorted(s.pose.position.z for s in post.spheres) == pytest.approx([-0.03, -0.01])
+    assert by_id["obstacle/floor"].cubes[0].size.x == pytest.approx(0.1)
+    _, metrics = read_mcap(tmp_path / "o.mcap").topics["/metrics"][0]
+    assert metrics["bend_magnet_1"] is None and metrics["bend_magnet_2"] is None and metrics["field_norm"] == 2.0
+    rrd = read_rrd(tmp_path / "o.rrd")
+    assert {"/world/obstacles/post", "/world/obstacles/floor"} <= rrd.static_entities
+    assert "Capsules3D:lengths" in rrd.entity_components["/world/obstacles/post"]
+
+
+def test_rrd_closed_at_exit_when_caller_forgets(tmp_path):
+    from tentacle_sim.recorders import read_rrd
+
+    path = tmp_path / "atexit.rrd"
+    code = textwrap.dedent(
+        f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from test_recorders import make_frame, make_info
+        from tentacle_sim.recorders import RerunRecorder
+
+        recorder = RerunRecorder({str(path)!r})
+        recorder.open(make_info())
+        for k in range(15):
+            recorder.write(make_frame(k, 15))
+        """
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=30, env=_child_env())
+    assert read_rrd(path).entity_rows["/world/tentacle/centreline"] == 15
