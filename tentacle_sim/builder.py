@@ -178,7 +178,7 @@ class Chain:
         hinge_qpos: qpos addresses of the hinges, shape (nv_hinge,).
         stiffness: Hinge stiffness [N m/rad], shape (nv_hinge,).
         moments_local: Dipole moment of each body in its local frame [A m^2], shape (nbody, 3).
-        slide_qpos: qpos address of the insertion slide joint, or -1.
+        slide_qpos: mocap index of the insertion carriage, or -1 without an introducer.
     """
 
     design: Design
@@ -218,8 +218,8 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
         layout: Its discretization (computed when None).
         timestep: Integration step [s].
         gravity: Whether gravity (-9.81 m/s^2 along world z) acts.
-        insertion: Add a slide joint along the clamp axis so the tentacle can be pushed out of an
-            introducer (see `tentacle_sim.insertion`).
+        insertion: Hang the chain from a kinematic carriage that slides along the clamp axis, so
+            the tentacle can be pushed out of an introducer (see `tentacle_sim.insertion`).
     """
     layout = layout or chain_layout(design)
     spec = mujoco.MjSpec()
@@ -240,8 +240,12 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
                    pos=[0, 0, -0.5 * r0], contype=0, conaffinity=0, rgba=[0.5, 0.5, 0.55, 1])
     parent, parent_start = clamp, 0.0
     if insertion:
-        parent = clamp.add_body(name="carriage", pos=[0, 0, 0], mass=1e-4, inertia=[1e-10] * 3)
-        parent.add_joint(name="insertion", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+        # a kinematic (mocap) carriage pushes the tentacle along the introducer; see `insertion`
+        parent = world.add_body(name="carriage", pos=design.base_position, quat=design.base_quaternion,
+                                mocap=True)
+        clamp.add_geom(name="introducer_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                       size=[1.25 * r0, design.total_length / 2, 0], pos=[0, 0, -design.total_length / 2],
+                       contype=0, conaffinity=0, rgba=[0.6, 0.6, 0.7, 0.25])
     if layout.fixed_length > 0:
         parent.add_geom(name="clamped_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r0, 0, 0],
                         fromto=[0, 0, 0, 0, 0, layout.fixed_length], contype=0, conaffinity=0,
@@ -289,7 +293,7 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
             qpos.append(model.jnt_qposadr[jid])
             dof_body.append(i)
             stiffness.append(model.jnt_stiffness[jid])
-    slide = model.jnt_qposadr[model.joint("insertion").id] if insertion else -1
+    slide = model.body("carriage").mocapid[0] if insertion else -1
     moments = np.array([b.moment for b in layout.bodies])
     return Chain(design, layout, model, body_ids, np.array(dof_body), np.array(dofs), np.array(qpos),
                  np.array(stiffness), moments, int(slide))

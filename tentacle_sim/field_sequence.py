@@ -156,6 +156,16 @@ class KeyframeField:
 
     def field(self, t: float) -> np.ndarray:
         """B(t) [T], shape (3,)."""
+        x, y = self.times, self.values
+        if self.interpolation == "linear" and len(x) > 1:
+            # scalar fast path: this runs every simulation step
+            if t <= x[0]:
+                return y[0].copy()
+            if t >= x[-1]:
+                return y[-1].copy()
+            k = int(np.searchsorted(x, t, side="right")) - 1
+            s = (t - x[k]) / (x[k + 1] - x[k])
+            return y[k] + s * (y[k + 1] - y[k])
         return self.field_many([t])[0]
 
     def gradient(self, t: float) -> np.ndarray:

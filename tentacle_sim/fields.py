@@ -7,6 +7,8 @@ zero; the hook is there for sources that have one (external permanent magnets).
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -45,21 +47,29 @@ class ConstantField:
         return self.value
 
     def gradient(self, t: float) -> np.ndarray:
-        return np.zeros((3, 3))
+        return _NO_GRADIENT
+
+
+_NO_GRADIENT = np.zeros((3, 3))
+_NO_GRADIENT.flags.writeable = False
 
 
 def _unit_orthogonal(direction: np.ndarray, seed_vector: np.ndarray) -> np.ndarray:
     """Unit vector orthogonal to `direction`, as close to `seed_vector` as possible."""
-    n = np.linalg.norm(direction)
+    # plain float arithmetic: this runs every simulation step
+    dx, dy, dz = float(direction[0]), float(direction[1]), float(direction[2])
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
     if n == 0.0:
         return np.zeros(3)
-    d = direction / n
-    w = seed_vector - np.dot(seed_vector, d) * d
-    wn = np.linalg.norm(w)
+    dx, dy, dz = dx / n, dy / n, dz / n
+    sx, sy, sz = float(seed_vector[0]), float(seed_vector[1]), float(seed_vector[2])
+    p = sx * dx + sy * dy + sz * dz
+    wx, wy, wz = sx - p * dx, sy - p * dy, sz - p * dz
+    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
     if wn < 1e-9:  # seed parallel to the field: take any perpendicular
-        w = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
-        wn = np.linalg.norm(w)
-    return w / wn
+        w = np.cross([dx, dy, dz], [1.0, 0.0, 0.0] if abs(dx) < 0.9 else [0.0, 1.0, 0.0])
+        return w / np.linalg.norm(w)
+    return np.array([wx / wn, wy / wn, wz / wn])
 
 
 @dataclass(frozen=True)
@@ -82,7 +92,9 @@ class FieldError:
     noise: float = 0.0
     noise_interval: float = 0.01
 
+    @functools.cached_property
     def _seed_vector(self) -> np.ndarray:
+        # drawn once: creating a generator costs tens of microseconds, the step budget
         return np.random.default_rng(self.seed).standard_normal(3)
 
     def apply(self, b: np.ndarray, t: float = 0.0) -> np.ndarray:
@@ -90,8 +102,8 @@ class FieldError:
         b = np.asarray(b, dtype=float)
         if self.relative == 0.0 and self.noise == 0.0:
             return b
-        magnitude = np.linalg.norm(b)
-        out = b + magnitude * self.relative * _unit_orthogonal(b, self._seed_vector())
+        magnitude = math.sqrt(float(b @ b))
+        out = b + magnitude * self.relative * _unit_orthogonal(b, self._seed_vector)
         if self.noise:
             k = int(np.floor(t / self.noise_interval))
             rng = np.random.default_rng([self.seed, 1, max(k, 0)])

@@ -28,7 +28,9 @@ class ForceSource(Protocol):
 
 def dipole_torque(moments: np.ndarray, b: np.ndarray) -> np.ndarray:
     """tau = m x B [N m] for moments [A m^2], shape (n, 3), in a field b [T], shape (3,)."""
-    return np.cross(moments, b)
+    # one small matmul with the skew matrix of B: np.cross costs ~20 us on tiny arrays
+    skew = np.array([[0.0, -b[2], b[1]], [b[2], 0.0, -b[0]], [-b[1], b[0], 0.0]])  # m @ [B]x = m x B
+    return moments @ skew
 
 
 def dipole_force(moments: np.ndarray, gradient: np.ndarray) -> np.ndarray:
@@ -61,7 +63,7 @@ class MagneticWrench:
     def moments_world(self, data: mujoco.MjData) -> np.ndarray:
         """World-frame moments of the magnetic bodies [A m^2], shape (n, 3)."""
         rot = data.xmat[self.body_ids].reshape(-1, 3, 3)
-        return np.einsum("bij,bj->bi", rot, self.moments_local)
+        return (rot @ self.moments_local[:, :, None])[:, :, 0]
 
     def apply(self, data: mujoco.MjData, t: float) -> None:
         b = np.asarray(self.field.field(t), dtype=float)
@@ -69,7 +71,7 @@ class MagneticWrench:
         m = self.moments_world(data)
         torque = dipole_torque(m, b)
         grad = self.field.gradient(t)
-        if np.any(grad):
+        if grad.any():
             rot = data.xmat[self.body_ids].reshape(-1, 3, 3)
             at = data.xpos[self.body_ids] + np.einsum("bij,bj->bi", rot, self.offsets)
             force = dipole_force(m, grad)

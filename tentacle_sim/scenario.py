@@ -84,7 +84,8 @@ OBSTACLE_KINDS = {"box": 3, "capsule": 2, "plane": 2}
 
 _TOP_KEYS = ("scenario", "design", "simulation", "field", "insertion", "obstacle", "path", "expect")
 _SCENARIO_KEYS = ("name", "description", "design")
-_SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg")
+_SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg",
+                    "link_length")
 _FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error")
 _ROTATING_KEYS = ("axis", "rate_deg", "magnitude", "initial", "start", "stop")
 _ERROR_KEYS = ("relative", "noise", "noise_interval", "seed")
@@ -110,6 +111,7 @@ class SimulationSettings:
         gravity: Whether gravity (-z world, `constants.STANDARD_GRAVITY`) acts.
         base_position: Clamp (introducer exit) position, world frame [m], shape (3,).
         base_quaternion: Clamp orientation (w, x, y, z), shape (4,).
+        link_length: Target link length [m] overriding the design's (the run's resolution), or None.
     """
 
     duration: float
@@ -118,6 +120,7 @@ class SimulationSettings:
     gravity: bool = True
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
+    link_length: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -349,9 +352,13 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
         base_quaternion = euler_xyz_to_quat(np.radians(t.vector("base_euler_deg", 3, unit="deg")))
     else:
         base_quaternion = design.base_quaternion
+    link_length = t.number("link_length", positive=True, unit="m") if t.has("link_length") else None
+    if link_length is not None and link_length > design.total_length:
+        raise t.error("link_length", f"a link length <= the tentacle's length ({design.total_length:g} m)",
+                      link_length)
     return SimulationSettings(duration, timestep, record_interval, gravity,
                               _readonly(np.array(base_position, dtype=float)),
-                              _readonly(np.array(base_quaternion, dtype=float)))
+                              _readonly(np.array(base_quaternion, dtype=float)), link_length)
 
 
 def _require(t: TableReader, name: str, expected: str) -> None:

@@ -1,0 +1,119 @@
+"""`tentacle-sim replay`: run a scenario headless and write MCAP and Rerun recordings."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from tentacle_sim.commands.common import print_table
+from tentacle_sim.paths import LOGS_DIR, SCENARIOS_DIR
+
+DEFAULT_SCENARIO = SCENARIOS_DIR / "fig7_unreinforced.toml"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("replay", help="replay a scenario headless, record MCAP and Rerun files",
+                              description="Replay a scenario's field sequence (and insertion), faster than "
+                              "real time, writing logs/<scenario>.mcap (Foxglove) and logs/<scenario>.rrd "
+                              "(Rerun). Exit 0 when every expectation holds, 1 when one fails, 2 for bad "
+                              "input, 3 when the simulation diverged.")
+    p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
+                   help=f"scenario file (default: {DEFAULT_SCENARIO.name})")
+    p.add_argument("--mcap", metavar="PATH", help="MCAP output (default: logs/<scenario>.mcap)")
+    p.add_argument("--rrd", metavar="PATH", help="Rerun output (default: logs/<scenario>.rrd)")
+    p.add_argument("--no-mcap", action="store_true", help="do not write an MCAP file")
+    p.add_argument("--no-rrd", action="store_true", help="do not write a Rerun file")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    p.set_defaults(func=run)
+
+
+def summary(result, scenario, outputs: dict[str, str]) -> dict:
+    import numpy as np
+
+    magnets = {}
+    for m in scenario.design.magnets:
+        twist = result.metrics[f"{m.name}.twist_deg"]
+        bend = result.metrics[f"{m.name}.bend_deg"]
+        magnets[m.name] = {
+            "bend_deg": float(bend[-1]) if len(bend) else None,
+            "twist_deg": float(twist[-1]) if len(twist) else None,
+            "peak_abs_twist_deg": float(np.nanmax(np.abs(twist))) if len(twist) else None,
+        }
+    return {
+        "scenario": scenario.name,
+        "sim_seconds": result.sim_seconds,
+        "wall_seconds": result.wall_seconds,
+        "real_time_factor": result.real_time_factor,
+        "magnets": magnets,
+        "expectations": [{"description": e.expectation.describe(), "passed": bool(e.passed),
+                          "value": None if e.value is None or not np.isfinite(e.value) else float(e.value),
+                          "time": e.time, "message": e.message} for e in result.expectations],
+        "passed": result.passed,
+        "diverged": result.diverged,
+        "interrupted": result.interrupted,
+        "outputs": outputs,
+    }
+
+
+def run(args) -> int:
+    from tentacle_sim.commands.common import progress_bar
+    from tentacle_sim.recorders import McapRecorder, RerunRecorder
+    from tentacle_sim.replay import run_replay
+    from tentacle_sim.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    recorders, outputs = [], {}
+    for enabled, given, ext, cls in ((not args.no_mcap, args.mcap, "mcap", McapRecorder),
+                                     (not args.no_rrd, args.rrd, "rrd", RerunRecorder)):
+        if not enabled:
+            continue
+        path = Path(given) if given else LOGS_DIR / f"{scenario.name}.{ext}"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        recorders.append(cls(str(path)))
+        outputs[ext] = str(path)
+    duration = scenario.simulation.duration
+    bar = progress_bar(1000, f"replay {scenario.name}") if not args.quiet else None
+    state = {"done": 0}
+
+    def progress(t):
+        if bar is not None:
+            n = int(1000 * t / duration)
+            bar.update(n - state["done"])
+            state["done"] = n
+
+    try:
+        result = run_replay(scenario, recorders, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    out = summary(result, scenario, outputs)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    elif not args.quiet:
+        print_summary(out)
+    if result.interrupted:
+        print("tentacle-sim: interrupted; recordings were closed and are readable", file=sys.stderr)
+        return 130
+    if result.diverged:
+        print(f"tentacle-sim: simulation diverged: {result.diverged} (recordings kept up to there)",
+              file=sys.stderr)
+        return 3
+    return 0 if result.passed else 1
+
+
+def print_summary(out: dict) -> None:
+    print(f"{out['scenario']}: {out['sim_seconds']:.3f} s simulated in {out['wall_seconds']:.3f} s "
+          f"= {out['real_time_factor']:.1f}x real time")
+    rows = [[name, m["bend_deg"], m["twist_deg"], m["peak_abs_twist_deg"]] for name, m in out["magnets"].items()]
+    print_table(["magnet", "bend at end [deg]", "twist at end [deg]", "peak |twist| [deg]"], rows)
+    if out["expectations"]:
+        print()
+        print_table(["expectation", "result", "value"],
+                    [[e["description"], "pass" if e["passed"] else "FAIL",
+                      "-" if e["value"] is None else e["value"]] for e in out["expectations"]])
+        n_pass = sum(e["passed"] for e in out["expectations"])
+        print(f"{n_pass} of {len(out['expectations'])} expectations hold")
+    for kind, path in out["outputs"].items():
+        print(f"{kind}: {path}")

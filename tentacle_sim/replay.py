@@ -1,0 +1,234 @@
+"""Replay a scenario headless: step the chain, compute metrics, feed recorders, check expectations."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from tentacle_sim.builder import Chain, build_chain
+from tentacle_sim.energy import ChainState, hessian
+from tentacle_sim.errors import SimulationDiverged
+from tentacle_sim.expectations import ExpectationResult, evaluate_all
+from tentacle_sim.insertion import Introducer
+from tentacle_sim.magnetics import MagneticWrench
+from tentacle_sim.metrics import centreline, magnet_poses
+from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
+from tentacle_sim.simulator import Simulator
+
+__all__ = ["ReplayResult", "build_scenario_chain", "run_replay", "path_distance", "contact_force"]
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """What a replay produced.
+
+    Attributes:
+        name: Scenario name.
+        times: Recorded times [s], shape (n,).
+        metrics: Metric name -> values at `times`, shape (n,) each.
+        expectations: Result of each ``[[expect]]``.
+        wall_seconds: Wall-clock time of the simulation loop [s].
+        sim_seconds: Simulated time reached [s].
+        diverged: The divergence message, or None.
+        interrupted: True when stopped by Ctrl-C.
+    """
+
+    name: str
+    times: np.ndarray
+    metrics: dict[str, np.ndarray]
+    expectations: tuple[ExpectationResult, ...]
+    wall_seconds: float
+    sim_seconds: float
+    diverged: str | None = None
+    interrupted: bool = False
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+
+    @property
+    def passed(self) -> bool:
+        return self.diverged is None and not self.interrupted and all(e.passed for e in self.expectations)
+
+
+def build_scenario_chain(scenario) -> Chain:
+    """The chain for a scenario: its design at the scenario's base pose, introducer, obstacles."""
+    sim = scenario.simulation
+    design = dataclasses.replace(scenario.design, base_position=np.asarray(sim.base_position, float),
+                                 base_quaternion=np.asarray(sim.base_quaternion, float),
+                                 link_length=sim.link_length or scenario.design.link_length)
+    return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
+                       insertion=scenario.insertion is not None, obstacles=scenario.obstacles)
+
+
+def path_distance(point: np.ndarray, path: np.ndarray) -> float:
+    """Distance from `point` to the polyline `path` [m], shape (n, 3)."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30), 0, 1)
+    closest = a + t[:, None] * ab
+    return float(np.min(np.linalg.norm(closest - point, axis=1)))
+
+
+def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Sum of the normal contact forces [N] (the tentacle only touches obstacles)."""
+    total = 0.0
+    wrench = np.zeros(6)
+    for i in range(data.ncon):
+        mujoco.mj_contactForce(model, data, i, wrench)
+        total += abs(wrench[0])
+    return total
+
+
+def recording_info(scenario, chain: Chain) -> RecordingInfo:
+    layout = chain.layout
+    offsets = chain.magnet_offsets()
+    magnets = tuple(MagnetInfo(m.name, layout.magnet_bodies[i], m.diameter, m.length, offsets[i])
+                    for i, m in enumerate(chain.design.magnets))
+    return RecordingInfo(
+        name=scenario.name,
+        body_names=tuple(b.name for b in layout.bodies),
+        body_radii=np.array([b.radius for b in layout.bodies]),
+        body_lengths=np.array([b.length for b in layout.bodies]),
+        magnets=magnets,
+        obstacles=tuple(scenario.obstacles),
+        desired_path=scenario.desired_path,
+        metric_names=tuple(scenario.metric_names),
+        attachments=dict(scenario.attachments),
+        base_position=np.asarray(chain.design.base_position, float),
+        base_quaternion=np.asarray(chain.design.base_quaternion, float),
+    )
+
+
+class _Metrics:
+    """Computes the metric vector of one frame (names from `expectations.metric_names`)."""
+
+    def __init__(self, scenario, chain: Chain, introducer: Introducer | None, stability_interval: float):
+        self.names = tuple(scenario.metric_names)
+        self.index = {n: i for i, n in enumerate(self.names)}
+        self.chain = chain
+        self.path = scenario.desired_path
+        self.introducer = introducer
+        self.state = ChainState.create(chain)
+        self.stability_interval = stability_interval
+        self.last_check = -np.inf
+        self.stable = 1.0
+
+    def compute(self, data: mujoco.MjData, t: float, field: np.ndarray):
+        poses = magnet_poses(self.chain, data)
+        values = np.full(len(self.names), np.nan)
+        for p in poses:
+            values[self.index[f"{p.name}.bend_deg"]] = np.degrees(p.bend)
+            values[self.index[f"{p.name}.twist_deg"]] = np.degrees(p.twist)
+            values[self.index[f"{p.name}.abs_twist_deg"]] = abs(np.degrees(p.twist))
+        tip = data.site("tip").xpos
+        for axis, v in zip("xyz", tip):
+            values[self.index[f"tip.{axis}"]] = v
+        values[self.index["field.magnitude"]] = float(np.linalg.norm(field))
+        values[self.index["contact.force"]] = contact_force(self.chain.model, data)
+        if self.path is not None:
+            values[self.index["path.error"]] = path_distance(tip, self.path)
+        if t - self.last_check >= self.stability_interval - 1e-12:
+            self.last_check = t
+            self.stable = self._stable(data, field)
+        values[self.index["stable"]] = self.stable
+        return poses, values
+
+    def _stable(self, data: mujoco.MjData, field: np.ndarray) -> float:
+        """1.0 when the energy is locally convex in the free hinges here (stable), else 0.0."""
+        st = self.state
+        st.data.qpos[:] = data.qpos
+        st.data.mocap_pos[:] = data.mocap_pos
+        st.data.mocap_quat[:] = data.mocap_quat
+        q = data.qpos[self.chain.hinge_qpos]
+        h = hessian(st, q, field)
+        if self.introducer is not None:
+            free = self.introducer.free
+            h = h[np.ix_(free, free)]
+        if h.size == 0:
+            return 1.0
+        return float(np.linalg.eigvalsh(h)[0] > 0)
+
+
+def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
+               progress: Callable[[float], None] | None = None,
+               stability_interval: float = 0.1) -> ReplayResult:
+    """Replay `scenario`, writing every recorded frame to each recorder.
+
+    Recorders are opened here and closed in every exit path (end, divergence, Ctrl-C). A
+    divergence ends the run early and is reported in the result, not raised.
+
+    Args:
+        scenario: A `tentacle_sim.scenario.Scenario`.
+        recorders: Sinks for the frames.
+        progress: Called with the simulation time [s] after each recorded frame.
+        stability_interval: Time between stability checks (Hessian eigenvalue) [s].
+    """
+    chain = build_scenario_chain(scenario)
+    field = scenario.applied_field
+    wrench = MagneticWrench(chain, field)
+    introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
+    sim = Simulator(chain, [wrench], [introducer] if introducer else [])
+    if introducer is not None:
+        introducer.before_step(sim.data, 0.0)
+        mujoco.mj_forward(chain.model, sim.data)
+    metrics = _Metrics(scenario, chain, introducer, stability_interval)
+    settings = scenario.simulation
+    n_frames = int(np.floor(settings.duration / settings.record_interval + 1e-9)) + 1
+    steps_per_frame = max(1, int(round(settings.record_interval / settings.timestep)))
+    times, rows = [], []
+    diverged, interrupted = None, False
+    info = recording_info(scenario, chain)
+    opened = []
+    try:
+        for rec in recorders:
+            rec.open(info)
+            opened.append(rec)
+        t_start = time.perf_counter()  # the loop's cost; opening (imports) is not per-step work
+        for k in range(n_frames):
+            if k > 0:
+                try:
+                    sim.step(steps_per_frame)
+                except SimulationDiverged as exc:
+                    diverged = str(exc)
+                    break
+            t = round(k * steps_per_frame * settings.timestep, 9)  # no drift from summed steps
+            mujoco.mj_kinematics(chain.model, sim.data)
+            b = np.asarray(field.field(t), dtype=float)
+            poses, values = metrics.compute(sim.data, t, b)
+            times.append(t)
+            rows.append(values)
+            if opened:
+                d = sim.data
+                frame = Frame(
+                    time=t,
+                    body_positions=d.xpos[chain.body_ids].copy(),
+                    body_quaternions=d.xquat[chain.body_ids].copy(),
+                    centreline=centreline(chain, d),
+                    magnet_positions=np.array([p.position for p in poses]).reshape(-1, 3),
+                    magnet_moments=np.array([p.moment for p in poses]).reshape(-1, 3),
+                    field=b,
+                    metrics=values,
+                )
+                for rec in opened:
+                    rec.write(frame)
+            if progress is not None:
+                progress(t)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        for rec in opened:
+            rec.close()
+        wall = time.perf_counter() - t_start if "t_start" in locals() else 0.0
+    times_arr = np.array(times)
+    values = np.array(rows).reshape(len(rows), len(metrics.names))
+    series = {n: values[:, i] for i, n in enumerate(metrics.names)}
+    results = evaluate_all(scenario.expectations, times_arr, series) if len(times_arr) else ()
+    return ReplayResult(scenario.name, times_arr, series, tuple(results), wall,
+                        float(times_arr[-1]) if len(times_arr) else 0.0, diverged, interrupted)
