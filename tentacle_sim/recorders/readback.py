@@ -131,6 +131,8 @@ def read_rrd(path: str | Path) -> RrdContents:
     Raises:
         ValueError: The file holds no recording.
     """
+    import pyarrow as pa
+
     from rerun.chunk import RrdReader
 
     reader = RrdReader(str(path))
@@ -155,12 +157,15 @@ def read_rrd(path: str | Path) -> RrdContents:
         names = [n for n in batch.schema.names if not n.startswith("rerun.controls")]
         components[entity].update(n for n in names if n not in chunk.timeline_names)
         if "Scalars:scalars" in names:
-            index = batch.column(chunk.timeline_names[0]).to_pylist() if chunk.timeline_names else None
+            index = None
+            if chunk.timeline_names:
+                column = batch.column(chunk.timeline_names[0])
+                # durations as integer nanoseconds: datetime.timedelta cannot hold them exactly
+                index = column.cast(pa.int64()).to_pylist() if pa.types.is_duration(column.type) \
+                    else column.to_pylist()
             values = batch.column("Scalars:scalars").to_pylist()
             for i, v in enumerate(values):
                 key = index[i] if index is not None else i
-                if hasattr(key, "total_seconds"):
-                    key = key.total_seconds()
                 scalar_parts[entity].append((key, v[0] if isinstance(v, list) else v))
     scalars = {e: [v for _, v in sorted(parts, key=lambda kv: kv[0])] for e, parts in scalar_parts.items()}
     return RrdContents(

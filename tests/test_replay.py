@@ -1,0 +1,136 @@
+"""Every shipped scenario replays with its expectations holding; recordings read back."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tentacle_sim.recorders import McapRecorder, RerunRecorder
+from tentacle_sim.recorders.readback import read_mcap, read_rrd
+from tentacle_sim.replay import run_replay
+from tentacle_sim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "models" / "scenarios").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_shipped_scenario_meets_its_expectations(path, tmp_path):
+    scenario = load_scenario(path)
+    assert scenario.expectations, "a shipped scenario states what must hold"
+    mcap, rrd = tmp_path / "run.mcap", tmp_path / "run.rrd"
+    result = run_replay(scenario, [McapRecorder(str(mcap)), RerunRecorder(str(rrd))])
+    failed = [e.message for e in result.expectations if not e.passed]
+    assert not failed, failed
+    assert result.diverged is None
+    n = len(result.times)
+    assert n == int(round(scenario.simulation.duration / scenario.simulation.record_interval)) + 1
+
+    content = read_mcap(mcap)
+    metrics = content.topics["/metrics"]
+    assert len(metrics) == n and len(content.topics["/scene"]) == n and len(content.topics["/tf"]) == n
+    assert [t for t, _ in metrics] == [round(t * 1e9) for t in result.times]
+    last = metrics[-1][1]
+    for name in scenario.metric_names:
+        want = result.metrics[name][-1]
+        if np.isfinite(want):
+            assert last[name] == pytest.approx(want, rel=1e-9, abs=1e-12)
+    assert content.attachments["scenario.toml"][1] == path.read_bytes()
+
+    rr = read_rrd(rrd)
+    twist = f"{scenario.design.magnets[-1].name}.twist_deg"
+    assert np.allclose(rr.scalars[f"/metrics/{twist}"], result.metrics[twist])
+    assert rr.entity_rows["/world/tentacle/centreline"] == n
+
+
+def test_replay_is_deterministic(tmp_path):
+    scenario = load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    ra = run_replay(scenario, [McapRecorder(str(a))])
+    rb = run_replay(scenario, [McapRecorder(str(b))])
+    assert a.read_bytes() == b.read_bytes()
+    for name in ra.metrics:
+        assert np.array_equal(ra.metrics[name], rb.metrics[name], equal_nan=True)
+
+
+def test_magnet_inside_introducer_feels_no_bending():
+    scenario = load_scenario(ROOT / "models" / "scenarios" / "insertion.toml")
+    result = run_replay(scenario)
+    # magnet_1 spans 16.4-19.6 mm; with e(t) = 4 + 9 t mm exposed, its proximal face leaves at
+    # e = 40 - 16.4 = 23.6 mm, t = 2.18 s; until its distal face reaches the exit (t = 1.82 s) it is inside
+    inside = result.times < 1.8
+    assert np.abs(result.metrics["magnet_1.bend_deg"][inside]).max() < 0.05
+    assert np.abs(result.metrics["magnet_2.bend_deg"][inside]).max() > 5.0  # magnet_2 is out and bends
+
+
+def run_cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "tentacle_sim.cli", *args], capture_output=True, text=True,
+                          timeout=300, **kw)
+
+
+def test_cli_replay_json_and_exit_codes(tmp_path):
+    proc = run_cli("replay", str(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml"), "--json",
+                   "--mcap", str(tmp_path / "x.mcap"), "--rrd", str(tmp_path / "x.rrd"))
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["passed"] and out["real_time_factor"] > 0
+    assert set(out["magnets"]) == {"magnet_1", "magnet_2"}
+    # the same scenario with an expectation it cannot meet exits 1
+    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
+    failing = tmp_path / "failing.toml"
+    failing.write_text(text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+                       .replace("min = 90.0", "min = 179.0"))
+    proc = run_cli("replay", str(failing), "--no-mcap", "--no-rrd", "--quiet")
+    assert proc.returncode == 1, proc.stderr
+
+
+@pytest.mark.parametrize("edit,key", [
+    (lambda s: s.replace("[simulation]", "[simulation]\ntimestpe = 1e-3"), "simulation.timestpe"),
+    (lambda s: s.replace("[1.0, 0.02, 0.0, 0.0]", "[0.0, 0.02, 0.0, 0.0]"), "field.keyframes"),
+    (lambda s: s.replace("[1.0, 0.02, 0.0, 0.0]", "[1.0, nan, 0.0, 0.0]"), "field.keyframes"),
+    (lambda s: s.replace("two_segment_unreinforced.toml", "missing.toml"), "design"),
+    (lambda s: s + "\n[insertion]\nkeyframes = [[0.0, 0.01], [1.0, 0.05]]\n", "insertion.keyframes"),
+])
+def test_cli_bad_scenario_exits_2(tmp_path, edit, key):
+    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
+    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+    bad = tmp_path / "bad.toml"
+    bad.write_text(edit(text))
+    for command in ("check", "replay"):
+        proc = run_cli(command, str(bad), "--quiet") if command == "replay" else run_cli(command, str(bad))
+        assert proc.returncode == 2, (command, proc.stdout, proc.stderr)
+        assert "Traceback" not in proc.stderr and key in proc.stderr
+
+
+def test_sigint_mid_replay_leaves_a_readable_mcap(tmp_path):
+    # a long run (400 s simulated, several wall seconds) interrupted about a second in
+    text = (ROOT / "models" / "scenarios" / "fig9_twist_vs_field.toml").read_text()
+    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+    text = text.replace("duration = 20.0", "duration = 400.0")
+    long_run = tmp_path / "long.toml"
+    long_run.write_text(text)
+    mcap = tmp_path / "interrupted.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "tentacle_sim.cli", "replay", str(long_run), "--quiet",
+                             "--mcap", str(mcap), "--no-rrd"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and not mcap.exists():
+        time.sleep(0.01)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert b"Traceback" not in err
+    content = read_mcap(mcap)
+    n = len(content.topics["/metrics"])
+    assert 0 < n < 4001  # stopped before the end (4001 frames in the whole run)
+    assert len(content.topics["/scene"]) == n and len(content.topics["/tf"]) == n
+    times = [t for t, _ in content.topics["/metrics"]]
+    assert times == sorted(times) and times[-1] == round((n - 1) * 0.1 * 1e9)
