@@ -14,6 +14,7 @@ from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium, sweep
 from tentacle_sim.errors import InputError
 from tentacle_sim.fields import FieldError
 from tentacle_sim.metrics import MagnetPose, centreline, magnet_poses, tip_position
+from tentacle_sim.threads import single_threaded_blas
 
 __all__ = ["StaticResult", "static_equilibrium", "field_sweep", "planar_mask", "critical_field"]
 
@@ -58,6 +59,7 @@ def _result(state: ChainState, eq: Equilibrium) -> StaticResult:
                         centreline(c, state.data))
 
 
+@single_threaded_blas
 def static_equilibrium(design: Design | Chain, field: np.ndarray, *, error: FieldError = FieldError(),
                        gravity: bool = True, ramp_steps: int = 20) -> StaticResult:
     """Equilibrium under `field` [T] reached by ramping the field up from zero (rest state)."""
@@ -69,6 +71,7 @@ def static_equilibrium(design: Design | Chain, field: np.ndarray, *, error: Fiel
     return _result(state, eq)
 
 
+@single_threaded_blas
 def field_sweep(design: Design | Chain, direction: np.ndarray, magnitudes: np.ndarray, *,
                 error: FieldError = FieldError(), gravity: bool = True, ramp_steps: int = 20,
                 progress: Callable[[int], None] | None = None) -> list[StaticResult]:
@@ -98,6 +101,7 @@ def planar_mask(chain: Chain, normal_local: int = 1) -> np.ndarray:
     return np.array([names[i % 3] == names[normal_local] for i in range(chain.stiffness.size)])
 
 
+@single_threaded_blas
 def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, *, gravity: bool = True,
                    normal_local: int = 1, samples: int = 41, tolerance: float = 1e-6) -> tuple[float | None, list]:
     """Field magnitude [T] at which the in-plane (untwisted) equilibrium branch loses stability.

@@ -19,6 +19,7 @@ from tentacle_sim.magnetics import MagneticWrench
 from tentacle_sim.metrics import centreline, magnet_poses
 from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
 from tentacle_sim.simulator import Simulator
+from tentacle_sim.threads import single_threaded_blas
 
 __all__ = ["ReplayResult", "build_scenario_chain", "run_replay", "path_distance", "contact_force"]
 
@@ -156,6 +157,7 @@ class _Metrics:
         return float(np.linalg.eigvalsh(h)[0] > 0)
 
 
+@single_threaded_blas
 def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
                progress: Callable[[float], None] | None = None,
                stability_interval: float = 0.1) -> ReplayResult:
