@@ -33,4 +33,13 @@ def segment_stiffness(segment: SegmentSpec, source: str = "") -> Stiffness:
         raise NotAvailableError(
             f"{source}: segment[{segment.index}].reinforcement: helix homogenization is not available "
             "in this build; give stiffness = {{ EI = ..., GJ = ... }} instead") from None
-    return section_stiffness_for(segment, source=f"{source}: segment[{segment.index}].reinforcement")
+    r = segment.reinforcement
+    table = {"helices": r.helices, "angle": r.angle, "fiber_diameter": r.fiber_diameter,
+             "fiber_modulus": r.fiber_modulus}
+    if r.fiber is not None:
+        table["fiber"] = r.fiber
+    if r.helix_radius is not None:
+        table["helix_radius"] = r.helix_radius
+    result = section_stiffness_for(segment.elastomer, table, diameter=segment.diameter, source=source,
+                                   prefix=f"segment[{segment.index}].reinforcement")
+    return Stiffness(result.EI1, result.GJ, result.EI2, "homogenization")

@@ -1,0 +1,191 @@
+"""The paper's Fig. 4 design-space study: pure bend and pure twist of the 20 mm sample per design.
+
+For each reinforcement design, the homogenized section stiffness goes into the simulator's chain
+for the 20 mm x 6 mm single segment with its tip magnet (m along local +x), gravity off, and two
+10 mT tests isolate the primitives (paper Sec. 2): B along world -z bends it, B along world +y
+twists it. Responses are normalized by the unreinforced sample (the paper's axes: twist ratio on
+x, bend ratio on y).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from tentacle_sim.design import Design, Stiffness, load_design
+from tentacle_sim.paths import DESIGNS_DIR
+
+__all__ = ["DesignPoint", "SweepPoint", "default_grid", "sample_response", "evaluate_designs",
+           "unit_gradient", "dominance"]
+
+BEND_FIELD = np.array([0.0, 0.0, -0.010])  # [T] paper: B along -z bends the sample
+TWIST_FIELD = np.array([0.0, 0.010, 0.0])  # [T] paper: B along +y twists it
+VARIABLES = ("angle", "helices", "modulus", "diameter")
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """One reinforcement design of a sweep.
+
+    Attributes:
+        variable: Which sweep it belongs to (`VARIABLES`).
+        helices: N [-].
+        angle: Fibre angle from the long axis [rad].
+        fiber_modulus: E_f [Pa].
+        fiber_diameter: d [m].
+    """
+
+    variable: str
+    helices: int
+    angle: float
+    fiber_modulus: float
+    fiber_diameter: float
+
+    @property
+    def fiber_axial_stiffness(self) -> float:
+        """E_f * A [N]."""
+        return self.fiber_modulus * math.pi * self.fiber_diameter**2 / 4
+
+    def homogenization_kwargs(self, mesh: str) -> dict:
+        return {"helices": self.helices, "angle": self.angle, "fiber_modulus": self.fiber_modulus,
+                "fiber_diameter": self.fiber_diameter, "mesh": mesh}
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """A design and its responses.
+
+    Attributes:
+        design: The reinforcement.
+        EI: Mean bending stiffness [N m^2]; EI0 and GJ0 the unreinforced ones.
+        GJ: Torsional stiffness [N m^2].
+        bend: Tip-magnet bend under the bend field [rad].
+        twist: Tip-magnet |twist| under the twist field [rad].
+        bend_ratio: bend / unreinforced bend [-].
+        twist_ratio: twist / unreinforced twist [-].
+    """
+
+    design: DesignPoint
+    EI: float
+    GJ: float
+    EI0: float
+    GJ0: float
+    bend: float
+    twist: float
+    bend_ratio: float
+    twist_ratio: float
+
+    def as_row(self) -> dict:
+        d = self.design
+        return {"variable": d.variable, "helices": d.helices, "angle_deg": math.degrees(d.angle),
+                "fiber_modulus": d.fiber_modulus, "fiber_diameter": d.fiber_diameter,
+                "fiber_EA": d.fiber_axial_stiffness, "EI": self.EI, "GJ": self.GJ,
+                "EI_ratio": self.EI / self.EI0, "GJ_ratio": self.GJ / self.GJ0,
+                "bend_deg": math.degrees(self.bend), "twist_deg": math.degrees(self.twist),
+                "bend_ratio": self.bend_ratio, "twist_ratio": self.twist_ratio}
+
+
+def default_grid(variable: str) -> list[DesignPoint]:
+    """The paper's Fig. 4 grids (A: angle, B: helices, C: modulus, D: diameter)."""
+    rad = math.radians
+    if variable == "angle":  # N = 2, d = 200 um, E = 1 GPa, 30..88 deg plus 90 deg rings
+        angles = list(range(30, 89, 4)) + [80, 82, 84, 85, 86, 87, 88, 90]
+        return [DesignPoint("angle", 2, rad(a), 1e9, 200e-6) for a in sorted(set(angles))]
+    if variable == "helices":  # N = 2, 4, 6, 8 at 50..85 deg
+        return [DesignPoint("helices", n, rad(a), 1e9, 200e-6) for n in (2, 4, 6, 8)
+                for a in (50, 60, 70, 80, 85)]
+    if variable == "modulus":  # 10 MPa .. 100 GPa at d = 200 um, 85 deg, N = 2
+        return [DesignPoint("modulus", 2, rad(85), e, 200e-6) for e in np.logspace(7, 11, 13)]
+    if variable == "diameter":  # 20 um .. 2 mm at E = 1 GPa, 85 deg, N = 2
+        return [DesignPoint("diameter", 2, rad(85), 1e9, d) for d in np.logspace(np.log10(20e-6),
+                                                                               np.log10(2e-3), 11)]
+    raise ValueError(f"unknown variable {variable!r}; choose one of {VARIABLES}")
+
+
+def sample_response(sample: Design, stiffness: Stiffness | None) -> tuple[float, float]:
+    """(bend, |twist|) [rad] of the sample's tip magnet under the bend and twist fields."""
+    from tentacle_sim.analysis import static_equilibrium
+    from tentacle_sim.builder import build_chain
+
+    if stiffness is not None:
+        sample = dataclasses.replace(sample, segments=tuple(
+            dataclasses.replace(s, stiffness=stiffness, reinforcement=None) for s in sample.segments))
+    chain = build_chain(sample, gravity=False)
+    bend = static_equilibrium(chain, BEND_FIELD).magnets[0].bend
+    twist = abs(static_equilibrium(chain, TWIST_FIELD).magnets[0].twist)
+    return bend, twist
+
+
+def evaluate_designs(points: Sequence[DesignPoint], *, mesh: str = "default", processes: int = 2,
+                     progress: bool | None = None, sample: Design | None = None) -> list[SweepPoint]:
+    """Homogenize every design (in parallel, cached) and simulate both tests for each."""
+    from tentacle_sim.homogenization import homogenize_many
+
+    sample = sample or load_design(DESIGNS_DIR / "single_segment_20mm.toml")
+    results = homogenize_many([p.homogenization_kwargs(mesh) for p in points], processes=processes,
+                              progress=progress)
+    bend0, twist0 = sample_response(sample, None)
+    out = []
+    for p, r in zip(points, results):
+        bend, twist = sample_response(sample, Stiffness(r.EI1, r.GJ, r.EI2, "homogenization"))
+        out.append(SweepPoint(p, r.EI, r.GJ, r.EI0, r.GJ0, bend, twist, bend / bend0, twist / twist0))
+    return out
+
+
+def unit_gradient(points: Sequence[SweepPoint], parameter: str) -> float | None:
+    """Parameter value where the curve's gradient d(bend ratio)/d(twist ratio) equals one.
+
+    Along the sweep the twist ratio falls faster than the bend ratio at first (gradient < 1,
+    the reinforcement pays), and the gradient grows as the fibre starts to stiffen bending too.
+    The crossing is interpolated linearly between segment midpoints, in log scale for `parameter`
+    in ``("fiber_modulus", "fiber_diameter", "fiber_EA")``.
+
+    Returns:
+        The parameter at unit gradient, or None if the gradient never crosses one.
+    """
+    rows = [p.as_row() for p in points]
+    x = np.array([r["twist_ratio"] for r in rows])
+    y = np.array([r["bend_ratio"] for r in rows])
+    v = np.array([r[parameter] for r in rows], dtype=float)
+    log = parameter in ("fiber_modulus", "fiber_diameter", "fiber_EA")
+    order = np.argsort(v)
+    x, y, v = x[order], y[order], v[order]
+    dx = np.diff(x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.diff(y) / dx
+    mids = np.sqrt(v[1:] * v[:-1]) if log else 0.5 * (v[1:] + v[:-1])
+    good = np.isfinite(slope)
+    slope, mids = slope[good], mids[good]
+    for i in range(len(slope) - 1):
+        a, b = slope[i] - 1.0, slope[i + 1] - 1.0
+        if a == 0:
+            return float(mids[i])
+        if a * b < 0:
+            f = a / (a - b)
+            if log:
+                return float(np.exp(np.log(mids[i]) + f * (np.log(mids[i + 1]) - np.log(mids[i]))))
+            return float(mids[i] + f * (mids[i + 1] - mids[i]))
+    return None
+
+
+def dominance(points: Sequence[SweepPoint]) -> dict[int, float]:
+    """For each N > 2: mean bend-ratio advantage of N = 2 at equal twist ratio [-].
+
+    Positive means N = 2 keeps more bend for the same twist suppression (N = 2 dominates). The
+    N = 2 curve is interpolated in twist ratio; points outside its range are skipped.
+    """
+    two = sorted((p.twist_ratio, p.bend_ratio) for p in points if p.design.helices == 2)
+    if len(two) < 2:
+        return {}
+    tx, ty = np.array(two).T
+    out = {}
+    for n in sorted({p.design.helices for p in points} - {2}):
+        diffs = [float(np.interp(p.twist_ratio, tx, ty)) - p.bend_ratio for p in points
+                 if p.design.helices == n and tx[0] <= p.twist_ratio <= tx[-1]]
+        if diffs:
+            out[n] = float(np.mean(diffs))
+    return out

@@ -1,0 +1,51 @@
+"""Fig. 4 machinery: the sample's responses, the unit-gradient finder, the N = 2 dominance measure."""
+
+import math
+
+import numpy as np
+import pytest
+
+from helpers import DESIGNS, n52_moment
+from tentacle_sim.design import Stiffness, load_design
+from tentacle_sim.design_space import (BEND_FIELD, TWIST_FIELD, DesignPoint, SweepPoint, dominance,
+                                       sample_response, unit_gradient)
+from test_core_physics import EI0, ELASTIC_LENGTH, GJ0, closed_form_angle
+
+
+def test_sample_tests_are_pure_bend_and_pure_twist_with_closed_forms():
+    sample = load_design(DESIGNS / "single_segment_20mm.toml")
+    for factor in (1.0, 3.0):
+        bend, twist = sample_response(sample, Stiffness(factor * EI0, factor * GJ0))
+        b = float(np.linalg.norm(BEND_FIELD))
+        assert bend == pytest.approx(closed_form_angle(n52_moment(), b, math.pi / 2, ELASTIC_LENGTH,
+                                                       factor * EI0), rel=5e-3)
+        b = float(np.linalg.norm(TWIST_FIELD))
+        assert twist == pytest.approx(closed_form_angle(n52_moment(), b, math.pi / 2, ELASTIC_LENGTH,
+                                                        factor * GJ0), rel=5e-3)
+
+
+def fake_point(value, twist_ratio, bend_ratio, helices=2):
+    design = DesignPoint("modulus", helices, math.radians(85), value, 200e-6)
+    return SweepPoint(design, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, bend_ratio, twist_ratio)
+
+
+def test_unit_gradient_on_a_curve_with_a_known_crossing():
+    # bend = x^2 along twist x: gradient 2x equals 1 at x = 0.5; parameter p = 1/x (log-spaced)
+    x = np.linspace(0.1, 1.0, 400)
+    points = [fake_point(1.0 / xi, xi, xi**2) for xi in x]
+    p = unit_gradient(points, "fiber_modulus")
+    assert p == pytest.approx(2.0, rel=1e-2)
+
+
+def test_unit_gradient_none_without_a_crossing():
+    x = np.linspace(0.1, 1.0, 50)
+    assert unit_gradient([fake_point(1.0 / xi, xi, 0.5 * xi) for xi in x], "fiber_modulus") is None
+
+
+def test_dominance_sign():
+    two = [fake_point(1.0, x, x ** 0.5) for x in np.linspace(0.1, 1, 10)]  # concave: more bend kept
+    four = [fake_point(1.0, x, x, helices=4) for x in (0.3, 0.5, 0.7)]
+    adv = dominance(two + four)
+    expected = np.mean([x ** 0.5 - x for x in (0.3, 0.5, 0.7)])
+    assert adv[4] == pytest.approx(expected, abs=2e-2)
+    assert adv[4] > 0
