@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain
+from tentacle_sim.errors import SimulationDiverged
 from tentacle_sim.fields import FieldSource
 
 __all__ = ["ForceSource", "MagneticWrench", "dipole_torque", "dipole_force"]
@@ -67,6 +68,9 @@ class MagneticWrench:
 
     def apply(self, data: mujoco.MjData, t: float) -> None:
         b = np.asarray(self.field.field(t), dtype=float)
+        if not np.isfinite(b).all():
+            raise SimulationDiverged(f"the field source returned a non-finite field {b.tolist()} T "
+                                     f"at t = {t:.6g} s")
         self.last_field = b
         m = self.moments_world(data)
         torque = dipole_torque(m, b)

@@ -203,6 +203,9 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
             t = round(k * steps_per_frame * settings.timestep, 9)  # no drift from summed steps
             mujoco.mj_kinematics(chain.model, sim.data)
             b = np.asarray(field.field(t), dtype=float)
+            if not np.isfinite(b).all():
+                diverged = f"the field source returned a non-finite field {b.tolist()} T at t = {t:.6g} s"
+                break
             poses, values = metrics.compute(sim.data, t, b)
             times.append(t)
             rows.append(values)

@@ -13,6 +13,8 @@ from tentacle_sim.magnetics import ForceSource
 
 __all__ = ["Simulator"]
 
+_BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+
 
 class Simulator:
     """Steps a chain under a list of force sources.
@@ -30,6 +32,7 @@ class Simulator:
         self.force_sources = list(force_sources)
         self.hooks = list(hooks)
         mujoco.mj_forward(self.model, self.data)
+        self._bad_counts = [self.data.warning[w].number for w in _BAD_STATE]
 
     @property
     def time(self) -> float:
@@ -53,13 +56,24 @@ class Simulator:
                 for src in self.force_sources:
                     src.apply(d, t)
             mujoco.mj_step(m, d)
-            if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-                bad = int(np.flatnonzero(~np.isfinite(d.qpos) | ~np.isfinite(d.qvel[: m.nq]))[0]) \
-                    if m.nq == m.nv else -1
-                joint = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.dof_jntid[bad])) if bad >= 0 else "?"
+            bad = [d.warning[w].number for w in _BAD_STATE]
+            if bad != self._bad_counts or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+                # MuJoCo resets a non-finite state itself and counts a warning: treat both as divergence
+                self._bad_counts = bad
                 raise SimulationDiverged(
-                    f"state became non-finite at t = {t:.6g} s (first bad joint: {joint}); "
-                    f"try a smaller timestep than {m.opt.timestep:g} s")
+                    f"state became non-finite at t = {t:.6g} s ({self._worst_joint()}); "
+                    f"try a smaller timestep than {m.opt.timestep:g} s or check the loads")
+
+    def _worst_joint(self) -> str:
+        """The joint MuJoCo flagged (its warning records the dof), for the message."""
+        d, m = self.data, self.model
+        for w in _BAD_STATE:
+            if d.warning[w].number:
+                dof = int(d.warning[w].lastinfo)
+                if 0 <= dof < m.nv:
+                    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.dof_jntid[dof]))
+                    return f"first bad joint: {name}"
+        return "joint unknown"
 
     def run_until(self, t_end: float) -> None:
         """Step until the simulation time reaches `t_end` [s]."""
