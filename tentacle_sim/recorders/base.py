@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Obstacle", "MagnetInfo", "RecordingInfo", "Frame", "Recorder"]
+__all__ = ["Obstacle", "MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame"]
 
 
 @dataclass(frozen=True)
@@ -131,3 +131,22 @@ class Recorder(abc.ABC):
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def check_frame(info: RecordingInfo, frame: Frame) -> None:
+    """Raise ValueError naming the first field of `frame` whose shape does not fit `info`."""
+    expected = {
+        "body_positions": (len(info.body_names), 3),
+        "body_quaternions": (len(info.body_names), 4),
+        "magnet_positions": (len(info.magnets), 3),
+        "magnet_moments": (len(info.magnets), 3),
+        "field": (3,),
+        "metrics": (len(info.metric_names),),
+    }
+    for key, shape in expected.items():
+        found = np.shape(getattr(frame, key))
+        if found != shape:
+            raise ValueError(f"frame.{key} must have shape {shape}, found {found}")
+    cl = np.shape(frame.centreline)
+    if len(cl) != 2 or cl[1] != 3:
+        raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")

@@ -51,7 +51,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
 from .. import __version__
-from .base import Frame, Recorder, RecordingInfo
+from .base import Frame, Recorder, RecordingInfo, check_frame
 
 __all__ = ["McapRecorder"]
 
@@ -295,7 +295,7 @@ class McapRecorder(Recorder):
         if self._writer is None or self._closed:
             raise RuntimeError(f"McapRecorder({str(self.path)!r}): write() needs an open recorder")
         info = self._info
-        self._check_frame(frame)
+        check_frame(info, frame)
         t_ns = time_to_ns(frame.time)
         if t_ns < 0:
             raise ValueError(f"frame.time must be >= 0 [s], found {frame.time!r}")
@@ -373,24 +373,6 @@ class McapRecorder(Recorder):
         return self._writer.register_channel(
             topic=TOPIC_METRICS, message_encoding=MessageEncoding.JSON, schema_id=schema_id
         )
-
-    def _check_frame(self, frame: Frame) -> None:
-        info = self._info
-        expected = {
-            "body_positions": (len(info.body_names), 3),
-            "body_quaternions": (len(info.body_names), 4),
-            "magnet_positions": (len(info.magnets), 3),
-            "magnet_moments": (len(info.magnets), 3),
-            "field": (3,),
-            "metrics": (len(info.metric_names),),
-        }
-        for key, shape in expected.items():
-            found = np.shape(getattr(frame, key))
-            if found != shape:
-                raise ValueError(f"frame.{key} must have shape {shape}, found {found}")
-        cl = np.shape(frame.centreline)
-        if len(cl) != 2 or cl[1] != 3:
-            raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
 
     def _transforms(self, frame: Frame, t_ns: int) -> FrameTransforms:
         # One message reused frame after frame: setting fields in place is ~4x faster than

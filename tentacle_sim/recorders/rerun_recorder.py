@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import Frame, Recorder, RecordingInfo
+from .base import Frame, Recorder, RecordingInfo, check_frame
 
 __all__ = ["RerunRecorder", "metric_entity_path"]
 
@@ -141,21 +141,7 @@ class RerunRecorder(Recorder):
         if self._rec is None or self._closed:
             raise RuntimeError(f"RerunRecorder({str(self.path)!r}): write() needs an open recorder")
         info = self._info
-        expected = {
-            "body_positions": (len(info.body_names), 3),
-            "body_quaternions": (len(info.body_names), 4),
-            "magnet_positions": (len(info.magnets), 3),
-            "magnet_moments": (len(info.magnets), 3),
-            "field": (3,),
-            "metrics": (len(info.metric_names),),
-        }
-        for key, shape in expected.items():
-            found = np.shape(getattr(frame, key))
-            if found != shape:
-                raise ValueError(f"frame.{key} must have shape {shape}, found {found}")
-        cl = np.shape(frame.centreline)
-        if len(cl) != 2 or cl[1] != 3:
-            raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
+        check_frame(info, frame)
         self._frames.append(
             (
                 float(frame.time),
