@@ -186,11 +186,18 @@ class RerunRecorder(Recorder):
         import rerun.blueprint as rrb
 
         info = self._info
-        if len(self._metric_paths) <= _MAX_METRIC_VIEWS:
-            plots = [
-                rrb.TimeSeriesView(origin="/" + p, name=name)
-                for p, name in zip(self._metric_paths, info.metric_names)
-            ]
+        # one view per kind of quantity, so curves that share a unit share an axis:
+        # every magnet's bend together, every twist together, the tip coordinates together, ...
+        groups: dict[str, list[str]] = {}
+        for path, name in zip(self._metric_paths, info.metric_names):
+            head, _, tail = name.rpartition(".")
+            key = tail if tail.endswith("_deg") else (head or tail)
+            if key in ("abs_twist_deg", "field") or (key == "path" and info.desired_path is None):
+                continue  # |twist| repeats twist; |B| has the field view; no path, no error
+            groups.setdefault(key, []).append("/" + path)
+        if len(groups) <= _MAX_METRIC_VIEWS:
+            plots = [rrb.TimeSeriesView(origin="/metrics", contents=paths, name=key.replace("_deg", " [deg]"))
+                     for key, paths in groups.items()]
         else:
             plots = [rrb.TimeSeriesView(origin="/metrics", name="metrics")]
         plots.append(rrb.TimeSeriesView(origin="/field", name="field [T]"))
