@@ -220,6 +220,7 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
                     magnet_moments=np.array([p.moment for p in poses]).reshape(-1, 3),
                     field=b,
                     metrics=values,
+                    wall_time=time.perf_counter() - t_start,
                 )
                 for rec in opened:
                     rec.write(frame)

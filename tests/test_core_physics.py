@@ -180,3 +180,32 @@ def test_dynamics_settle_to_the_static_equilibrium():
     for d, s in zip(dynamic, static):
         assert d.bend == pytest.approx(s.bend, abs=math.radians(0.2))
         assert d.twist == pytest.approx(s.twist, abs=math.radians(0.2))
+
+
+def test_critical_field_of_the_anti_aligned_tip_magnet_is_the_closed_form():
+    from tentacle_sim.analysis import critical_field
+
+    b_crit = GJ0 / (n52_moment() * ELASTIC_LENGTH)
+    found, table = critical_field(build_chain(tip_magnet_design(), gravity=False), [-1.0, 0.0, 0.0],
+                                  2 * b_crit)
+    assert found == pytest.approx(b_crit, rel=1e-4)
+    assert table[0][1] > 0  # stable at zero field
+
+
+def test_mjcf_written_out_compiles_to_the_same_model(tmp_path):
+    import mujoco
+    import subprocess
+    import sys
+
+    path = tmp_path / "chain.xml"
+    proc = subprocess.run([sys.executable, "-m", "tentacle_sim.cli", "static", "--mjcf", str(path), "--json"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode in (0, 1), proc.stderr
+    model = mujoco.MjModel.from_xml_path(str(path))
+    from tentacle_sim.design import load_design
+    from helpers import DESIGNS
+
+    reference = build_chain(load_design(DESIGNS / "two_segment_unreinforced.toml")).model
+    assert (model.nbody, model.nv) == (reference.nbody, reference.nv)
+    assert np.allclose(model.jnt_stiffness, reference.jnt_stiffness)
+    assert np.allclose(model.body_mass, reference.body_mass)

@@ -49,6 +49,8 @@ def test_shipped_scenario_meets_its_expectations(path, tmp_path):
     twist = f"{scenario.design.magnets[-1].name}.twist_deg"
     assert np.allclose(rr.scalars[f"/metrics/{twist}"], result.metrics[twist])
     assert rr.entity_rows["/world/tentacle/centreline"] == n
+    rtf = np.array(rr.scalars["/perf/real_time_factor"])
+    assert len(rtf) == n and np.all(rtf > 0)
 
 
 def test_replay_is_deterministic(tmp_path):

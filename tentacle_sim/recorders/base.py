@@ -98,6 +98,8 @@ class Frame:
         magnet_moments: Magnet dipole moments, world frame [A m^2], shape (nmagnet, 3).
         field: Applied field (with errors) [T], shape (3,).
         metrics: Values for `RecordingInfo.metric_names`, same order, shape (nmetric,).
+        wall_time: Wall-clock seconds since the run started, or None. Only recorders that are not
+            byte-reproducible anyway (Rerun) use it, for the real-time factor.
     """
 
     time: float
@@ -108,6 +110,7 @@ class Frame:
     magnet_moments: np.ndarray
     field: np.ndarray
     metrics: np.ndarray
+    wall_time: float | None = None
 
 
 class Recorder(abc.ABC):

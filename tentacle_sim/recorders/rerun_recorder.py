@@ -36,6 +36,7 @@ __all__ = ["RerunRecorder", "metric_entity_path"]
 APPLICATION_ID = "tentacle_sim"
 TIMELINE = "sim_time"
 _MAX_METRIC_VIEWS = 8
+_RTF_ENTITY = "perf/real_time_factor"
 
 _TENTACLE_COLOR = (217, 140, 89)
 _MAGNET_COLOR = (153, 153, 166)
@@ -152,6 +153,7 @@ class RerunRecorder(Recorder):
                 np.array(frame.magnet_moments, dtype=float),
                 np.array(frame.field, dtype=float),
                 np.array(frame.metrics, dtype=float),
+                np.nan if frame.wall_time is None else float(frame.wall_time),
             )
         )
         self._frame_count += 1
@@ -201,6 +203,7 @@ class RerunRecorder(Recorder):
         else:
             plots = [rrb.TimeSeriesView(origin="/metrics", name="metrics")]
         plots.append(rrb.TimeSeriesView(origin="/field", name="field [T]"))
+        plots.append(rrb.TimeSeriesView(origin="/" + _RTF_ENTITY, name="real-time factor [-]"))
         return rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Spatial3DView(origin="/world", name=f"{info.name} 3D"),
@@ -313,6 +316,16 @@ class RerunRecorder(Recorder):
         metrics = np.stack([f[7] for f in frames]) if info.metric_names else np.zeros((n, 0))
         for j, entity in enumerate(self._metric_paths):
             rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=metrics[:, j]))
+        wall = np.array([f[8] for f in frames])
+        if n > 1 and np.all(np.isfinite(wall)):
+            # simulated over wall seconds across a window of up to 10 frames
+            times = np.array([f[0] for f in frames])
+            lag = np.maximum(np.arange(n) - 10, 0)
+            lag[0] = 0
+            dt_wall = wall - wall[lag]
+            rtf = np.divide(times - times[lag], dt_wall, out=np.full(n, np.nan), where=dt_wall > 0)
+            rtf[0] = rtf[1]
+            rec.send_columns(_RTF_ENTITY, indexes=index, columns=rr.Scalars.columns(scalars=rtf))
         magnitude = np.linalg.norm(fields, axis=1)
         for name, values in (("magnitude", magnitude), ("x", fields[:, 0]), ("y", fields[:, 1]), ("z", fields[:, 2])):
             rec.send_columns(f"field/{name}", indexes=index, columns=rr.Scalars.columns(scalars=values))
