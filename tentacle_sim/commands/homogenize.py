@@ -1,0 +1,135 @@
+"""`tentacle-sim homogenize`: section stiffness of a helix-reinforced tentacle (offline FE, cached).
+
+Prints EI (both axes), GJ, EA, the unreinforced EI0, GJ0 and the ratios, in SI units; ``--json``
+prints one JSON object instead. A known design is read from ``models/stiffness/`` (milliseconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+__all__ = ["register", "run"]
+
+_KEYS = {
+    "helices": "--helices", "angle": "--angle-deg", "fiber_diameter": "--fiber-diameter",
+    "fiber_modulus": "--fiber-modulus", "fiber": "--fiber", "helix_radius": "--helix-radius",
+    "diameter": "--diameter", "mesh": "--mesh", "elastomer": "--elastomer",
+    "ring_spacing": "--ring-spacing",
+}
+
+
+def register(subparsers) -> None:
+    """Add the ``homogenize`` subcommand."""
+    p = subparsers.add_parser(
+        "homogenize",
+        help="section stiffness EI, GJ, EA of a helix-reinforced section (3D FE, cached)",
+        description="Homogenize a fibre-reinforced elastomer section by a periodic-cell 3D FE "
+                    "model (fibres as bonded trusses). SI units; angles in degrees.")
+    p.add_argument("--helices", type=int, default=0, metavar="N",
+                   help="number of helices N (even: N/2 right-, N/2 left-handed; 0 = none)")
+    p.add_argument("--angle-deg", type=float, default=None, metavar="A",
+                   help="fibre angle theta_H from the long axis [deg], 0 < A <= 90 (90 = rings)")
+    p.add_argument("--fiber-modulus", type=float, default=None, metavar="E",
+                   help="fibre Young's modulus E_f [Pa]")
+    p.add_argument("--fiber-diameter", type=float, default=None, metavar="D",
+                   help="fibre diameter d [m]")
+    p.add_argument("--fiber", default=None, metavar="NAME",
+                   help="named fibre material (sets E_f unless --fiber-modulus is given)")
+    p.add_argument("--helix-radius", type=float, default=None, metavar="R",
+                   help="helix centreline radius [m] (default 2.25e-3 in a 6 mm section)")
+    p.add_argument("--diameter", type=float, default=6e-3, metavar="D0",
+                   help="section diameter [m] (default 6e-3)")
+    p.add_argument("--ring-spacing", type=float, default=1e-3, metavar="S",
+                   help="axial spacing of 90 deg rings [m] (default 1e-3)")
+    p.add_argument("--elastomer", default="ecoflex-00-30", metavar="NAME",
+                   help="elastomer name (default ecoflex-00-30)")
+    p.add_argument("--mesh", default="default", choices=["coarse", "default", "fine", "finer",
+                                                         "finest"],
+                   help="mesh level (default: default)")
+    p.add_argument("--no-cache", action="store_true", help="recompute even if cached")
+    p.add_argument("--cache-dir", default=None, help="cache folder (default models/stiffness)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _progress_bar():
+    """A tqdm bar over the solver stages on stderr, or None when stderr is not a terminal."""
+    if not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=5, desc="homogenize", unit="stage", file=sys.stderr, leave=False)
+
+    def step(stage: str) -> None:
+        bar.set_postfix_str(stage)
+        bar.update(1)
+
+    return bar, step
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from tentacle_sim.errors import InputError
+    from tentacle_sim.homogenization import cached_homogenize
+    from tentacle_sim.materials import ELASTOMERS
+
+    source = "command line"
+    if args.elastomer not in ELASTOMERS:
+        raise InputError(source, "--elastomer", f"one of {sorted(ELASTOMERS)}", args.elastomer)
+    angle = None
+    if args.angle_deg is not None:
+        if not math.isfinite(args.angle_deg) or not 0.0 < args.angle_deg <= 90.0:
+            raise InputError(source, "--angle-deg", "a fibre angle in (0, 90] deg",
+                             args.angle_deg)
+        angle = math.radians(args.angle_deg)
+    bar, step = _progress_bar()
+    try:
+        res = cached_homogenize(
+            ELASTOMERS[args.elastomer], mesh=args.mesh, cache_dir=args.cache_dir,
+            use_cache=not args.no_cache, source=source, keys=_KEYS, progress=step,
+            diameter=args.diameter, helices=args.helices, angle=angle,
+            fiber_diameter=args.fiber_diameter, fiber_modulus=args.fiber_modulus,
+            fiber=args.fiber, helix_radius=args.helix_radius, ring_spacing=args.ring_spacing)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        out = {
+            "EI": res.EI, "EI1": res.EI1, "EI2": res.EI2, "GJ": res.GJ, "EA": res.EA,
+            "EI0": res.EI0, "GJ0": res.GJ0, "EA0": res.EA0,
+            "EI_ratio": res.bending_ratio, "GJ_ratio": res.twist_ratio,
+            "EI1_ratio": res.EI1 / res.EI0, "EI2_ratio": res.EI2 / res.EI0,
+            "inputs": res.inputs, "mesh": res.mesh, "runtime_s": res.runtime_s,
+            "from_cache": res.from_cache, "provenance": res.provenance,
+        }
+        print(json.dumps(out, indent=1, sort_keys=True))
+        return 0
+    inp = res.inputs
+    if inp["helices"]:
+        fibre = inp["fiber"] or "fibre"
+        head = (f"N = {inp['helices']}, theta_H = {math.degrees(inp['angle']):.4g} deg, "
+                f"{fibre} E_f = {inp['fiber_modulus']:.4g} Pa, d = {inp['fiber_diameter']:.4g} m,"
+                f" helix radius = {inp['helix_radius']:.4g} m, section diameter = "
+                f"{inp['diameter']:.4g} m")
+    else:
+        head = f"unreinforced, section diameter = {inp['diameter']:.4g} m"
+    print(head)
+    rows = [
+        ("EI1 (about x)", res.EI1, "N m^2", res.EI1 / res.EI0),
+        ("EI2 (about y)", res.EI2, "N m^2", res.EI2 / res.EI0),
+        ("EI (mean)", res.EI, "N m^2", res.bending_ratio),
+        ("GJ", res.GJ, "N m^2", res.twist_ratio),
+        ("EA", res.EA, "N", res.EA / res.EA0),
+        ("EI0 (closed form)", res.EI0, "N m^2", 1.0),
+        ("GJ0 (closed form)", res.GJ0, "N m^2", 1.0),
+    ]
+    print(f"{'quantity':<18} {'value':>12}  {'unit':<6} {'/unreinforced':>13}")
+    for name, v, unit, ratio in rows:
+        print(f"{name:<18} {v:>12.5g}  {unit:<6} {ratio:>13.4f}")
+    how = "cache" if res.from_cache else f"FE solve {res.runtime_s:.1f} s"
+    print(f"({how}; mesh {res.mesh['level']}: {res.mesh['n_elements']} elements, "
+          f"{res.mesh['n_dofs']} unknowns)")
+    return 0

@@ -1,0 +1,172 @@
+"""JSON cache of homogenization results under ``models/stiffness/``.
+
+A result is stored in ``<cache_dir>/<key>.json`` where the key is a SHA-256 of every input (the
+validated ``HelixDesign``, the mesh level) and ``METHOD_VERSION``; the file holds the inputs and
+the result, so a known design is never recomputed and a file says what it is.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Mapping
+
+from tentacle_sim.homogenization.section import (
+    METHOD_VERSION,
+    HelixDesign,
+    HomogenizationResult,
+    homogenize_design,
+    make_design,
+)
+from tentacle_sim.materials import Elastomer
+
+__all__ = ["DEFAULT_CACHE_DIR", "cache_key", "cache_path", "cached_homogenize",
+           "section_stiffness_for", "load_cached"]
+
+DEFAULT_CACHE_DIR = Path(__file__).resolve().parents[2] / "models" / "stiffness"
+"""Repository's ``models/stiffness``; override with ``TENTACLE_SIM_STIFFNESS_CACHE``."""
+
+
+def _cache_dir(cache_dir) -> Path:
+    if cache_dir is not None:
+        return Path(cache_dir)
+    env = os.environ.get("TENTACLE_SIM_STIFFNESS_CACHE")
+    return Path(env) if env else DEFAULT_CACHE_DIR
+
+
+def _key_payload(design: HelixDesign, mesh) -> dict:
+    inputs = design.to_dict()
+    return {"inputs": {k: (float(v).hex() if isinstance(v, float) else v)
+                       for k, v in sorted(inputs.items())},
+            "mesh": mesh, "method_version": METHOD_VERSION}
+
+
+def cache_key(design: HelixDesign, mesh="default") -> str:
+    """Hex SHA-256 (first 20 digits) of every input, the mesh level and the method version."""
+    blob = json.dumps(_key_payload(design, mesh), sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:20]
+
+
+def cache_path(design: HelixDesign, mesh="default", cache_dir=None) -> Path:
+    """File a result for ``design`` is (or would be) stored in."""
+    d = design
+    name = "unreinforced" if d.helices == 0 else f"N{d.helices}"
+    return _cache_dir(cache_dir) / f"{name}-{cache_key(design, mesh)}.json"
+
+
+def load_cached(design: HelixDesign, mesh="default", cache_dir=None):
+    """The cached result or None."""
+    tic = time.perf_counter()
+    path = cache_path(design, mesh, cache_dir)
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+    if data.get("key") != cache_key(design, mesh) or data.get("method_version") != METHOD_VERSION:
+        return None
+    res = HomogenizationResult.from_dict({**data["result"], "from_cache": True,
+                                          "lookup_s": time.perf_counter() - tic})
+    return res
+
+
+def _store(design: HelixDesign, mesh, result: HomogenizationResult, cache_dir) -> Path:
+    path = cache_path(design, mesh, cache_dir)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"key": cache_key(design, mesh), "method_version": METHOD_VERSION,
+            "inputs": design.to_dict(), "mesh_level": mesh,
+            "result": {k: v for k, v in result.to_dict().items()
+                       if k not in ("from_cache", "lookup_s")}}
+    # atomic: write a temp file in the same folder, then rename (parallel workers are safe)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        json.dump(data, fh, indent=1, sort_keys=True)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+    return path
+
+
+def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
+                      use_cache: bool = True, source: str = "homogenize",
+                      keys: Mapping[str, str] | None = None,
+                      progress: Callable[[str], None] | None = None,
+                      **design_kwargs) -> HomogenizationResult:
+    """``homogenize`` with a JSON cache: a known design is read back, not recomputed.
+
+    Args:
+        elastomer: Matrix material.
+        mesh: Mesh level (part of the key).
+        cache_dir: Folder; default ``models/stiffness`` (or ``$TENTACLE_SIM_STIFFNESS_CACHE``).
+        use_cache: False computes and does not read the cache (the result is still stored).
+        source, keys: For error messages (see ``make_design``).
+        progress: Solver stage callback.
+        **design_kwargs: ``diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
+            helix_radius, ring_spacing`` as for ``homogenize``.
+    """
+    from tentacle_sim.homogenization.section import _check_mesh
+
+    design = make_design(elastomer, source=source, keys=keys, **design_kwargs)
+    _check_mesh(mesh, source, keys)
+    if use_cache:
+        hit = load_cached(design, mesh, cache_dir)
+        if hit is not None:
+            return hit
+    result = homogenize_design(design, mesh=mesh, progress=progress)
+    try:
+        _store(design, mesh, result, cache_dir)
+    except OSError:
+        pass  # a read-only cache is not an error; the result is still returned
+    return result
+
+
+def section_stiffness_for(elastomer: Elastomer, reinforcement: Mapping | None = None, *,
+                          diameter: float | None = None, mesh="default", cache_dir=None,
+                          source: str = "design", prefix: str = "reinforcement"
+                          ) -> HomogenizationResult:
+    """Section stiffness for a design-file reinforcement table (what the simulator calls).
+
+    Args:
+        elastomer: Matrix material.
+        reinforcement: Mapping with ``helices`` and, when N > 0, ``angle`` [rad] or
+            ``angle_deg`` [deg], ``fiber_diameter`` [m], ``fiber_modulus`` [Pa] and/or
+            ``fiber`` (name), optional ``helix_radius`` [m], ``ring_spacing`` [m]. None or
+            ``helices = 0``: unreinforced.
+        diameter: Section diameter [m] (default 6 mm).
+        mesh: Mesh level.
+        cache_dir: Cache folder.
+        source: Design file name (named in error messages).
+        prefix: Table name in the design file, prefixed to keys in error messages.
+    """
+    import math
+
+    from tentacle_sim.errors import InputError
+    from tentacle_sim.homogenization.section import DEFAULT_DIAMETER
+
+    r = dict(reinforcement or {})
+    allowed = {"helices", "angle", "angle_deg", "fiber_diameter", "fiber_modulus", "fiber",
+               "helix_radius", "ring_spacing"}
+    for k in r:
+        if k not in allowed:
+            raise InputError(source, f"{prefix}.{k}", f"one of {sorted(allowed)}", k)
+    if "angle_deg" in r:
+        if "angle" in r:
+            raise InputError(source, f"{prefix}.angle_deg", "angle or angle_deg, not both",
+                             r["angle_deg"])
+        try:
+            r["angle"] = math.radians(float(r.pop("angle_deg")))
+        except (TypeError, ValueError):
+            raise InputError(source, f"{prefix}.angle_deg", "a number of degrees",
+                             reinforcement["angle_deg"]) from None
+        angle_key = f"{prefix}.angle_deg"
+    else:
+        angle_key = f"{prefix}.angle"
+    keys = {k: f"{prefix}.{k}" for k in allowed}
+    keys["angle"] = angle_key
+    return cached_homogenize(elastomer, mesh=mesh, cache_dir=cache_dir, source=source, keys=keys,
+                             diameter=DEFAULT_DIAMETER if diameter is None else diameter,
+                             helices=r.get("helices", 0), **{k: v for k, v in r.items()
+                                                             if k != "helices"})

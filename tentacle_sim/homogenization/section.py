@@ -1,0 +1,469 @@
+"""Helix-reinforced section: inputs, validation, geometry and the public ``homogenize``."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, asdict
+from typing import Callable, Mapping
+
+import numpy as np
+
+from tentacle_sim.errors import InputError
+from tentacle_sim.materials import (
+    FIBERS,
+    Elastomer,
+    section_bending_stiffness,
+    section_torsional_stiffness,
+)
+
+__all__ = [
+    "METHOD",
+    "METHOD_VERSION",
+    "DEFAULT_DIAMETER",
+    "DEFAULT_HELIX_RADIUS",
+    "DEFAULT_RING_SPACING",
+    "HelixDesign",
+    "HomogenizationResult",
+    "make_design",
+    "helix_fibers",
+    "homogenize",
+    "homogenize_design",
+]
+
+METHOD = ("periodic-cell FE: triquadratic hex elastomer (skfem), truss fibres bonded over their "
+          "circumference (ring average), analytic shear-lag near field below mesh resolution, "
+          "kinematic loading (axial, 2 curvatures, twist)")
+METHOD_VERSION = 1
+"""Bump when the numbers a given input produces change (invalidates the cache)."""
+
+DEFAULT_DIAMETER = 6e-3
+"""Finished section diameter of the paper's tentacle [m]."""
+
+DEFAULT_HELIX_RADIUS = 2.25e-3
+"""Helix centreline radius [m]: the paper's inner helix is cast inside a 4.5 mm mould and the outer
+helix is wound on that 4.5 mm core before the 6 mm overmould, so both fibres lie against the
+r = 2.25 mm interface (at 2.25 mm -/+ d/2). We put both at 2.25 mm."""
+
+DEFAULT_RING_SPACING = 1e-3
+"""Axial spacing of the theta_H = 90 deg rings [m] (paper, Fig. 4A: rings at 1 mm centres), for
+N = 2; N helices at 90 deg give N/2 rings per spacing."""
+
+ALPHA = 0.25
+"""Bond-ring radius floor as a fraction of the local element size (see ``fe``)."""
+
+RING_POINTS = 8
+"""Points on each bond ring."""
+
+_DEFAULT_KEYS = {
+    "helices": "helices", "angle": "angle", "fiber_diameter": "fiber_diameter",
+    "fiber_modulus": "fiber_modulus", "fiber": "fiber", "helix_radius": "helix_radius",
+    "diameter": "diameter", "mesh": "mesh", "elastomer": "elastomer",
+    "ring_spacing": "ring_spacing",
+}
+
+
+@dataclass(frozen=True)
+class HelixDesign:
+    """Validated homogenization inputs (SI units).
+
+    Attributes:
+        shear_modulus: Elastomer mu = 2*C1 [Pa].
+        bulk_modulus: Elastomer kappa [Pa].
+        diameter: Section diameter [m].
+        helices: Number of helices N (even; N/2 right-, N/2 left-handed; 0 = unreinforced).
+        angle: Fibre angle theta_H from the long axis [rad], in (0, pi/2].
+        fiber_diameter: d [m].
+        fiber_modulus: E_f [Pa].
+        helix_radius: Helix centreline radius [m].
+        ring_spacing: Axial spacing of 90 deg rings [m].
+        elastomer: Elastomer name (provenance).
+        fiber: Fibre name or "" (provenance).
+    """
+
+    shear_modulus: float
+    bulk_modulus: float
+    diameter: float
+    helices: int
+    angle: float
+    fiber_diameter: float
+    fiber_modulus: float
+    helix_radius: float
+    ring_spacing: float = DEFAULT_RING_SPACING
+    elastomer: str = ""
+    fiber: str = ""
+
+    @property
+    def youngs_modulus(self) -> float:
+        """Elastomer E [Pa]."""
+        mu, k = self.shear_modulus, self.bulk_modulus
+        return 9.0 * k * mu / (3.0 * k + mu)
+
+    @property
+    def poisson_ratio(self) -> float:
+        mu, k = self.shear_modulus, self.bulk_modulus
+        return (3.0 * k - 2.0 * mu) / (2.0 * (3.0 * k + mu))
+
+    @property
+    def fiber_axial_stiffness(self) -> float:
+        """E_f * A_f [N]."""
+        return self.fiber_modulus * math.pi * self.fiber_diameter**2 / 4.0
+
+    @property
+    def is_rings(self) -> bool:
+        return abs(self.angle - math.pi / 2) < 1e-12
+
+    @property
+    def pitch(self) -> float:
+        """Axial advance of one helix per turn [m] (inf for rings)."""
+        if self.is_rings:
+            return math.inf
+        return 2.0 * math.pi * self.helix_radius / math.tan(self.angle)
+
+    @property
+    def cell_length(self) -> float:
+        """Length of the periodic cell [m]: pitch / (N/2) (N/2 evenly phased helices per hand)."""
+        if self.helices == 0:
+            return self.diameter / 4.0
+        if self.is_rings:
+            return self.ring_spacing
+        return self.pitch / (self.helices // 2)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _bad(source, keys, name, expected, found):
+    return InputError(source, keys.get(name, name), expected, found)
+
+
+def _finite_positive(value, name, source, keys, what="a finite number > 0"):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise _bad(source, keys, name, what, value) from None
+    if isinstance(value, bool) or not math.isfinite(v) or v <= 0.0:
+        raise _bad(source, keys, name, what, value)
+    return v
+
+
+def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, helices: int = 0,
+                angle: float | None = None, fiber_diameter: float | None = None,
+                fiber_modulus: float | None = None, fiber: str | None = None,
+                helix_radius: float | None = None, ring_spacing: float = DEFAULT_RING_SPACING,
+                source: str = "homogenize", keys: Mapping[str, str] | None = None) -> HelixDesign:
+    """Validate inputs into a ``HelixDesign``.
+
+    Args:
+        elastomer: The matrix (linearized: mu = 2*C1, bulk modulus kappa).
+        diameter: Section diameter [m].
+        helices: N, even, >= 0.
+        angle: theta_H from the long axis [rad], in (0, pi/2]; pi/2 = rings.
+        fiber_diameter: d [m] > 0.
+        fiber_modulus: E_f [Pa] > 0; or give ``fiber``.
+        fiber: Name in ``materials.FIBERS`` (sets E_f unless ``fiber_modulus`` is given).
+        helix_radius: Helix centreline radius [m]; default ``DEFAULT_HELIX_RADIUS`` scaled with
+            the section (2.25 mm in a 6 mm section).
+        ring_spacing: Axial spacing of rings at 90 deg [m].
+        source: Origin of the values, named in error messages (a file name, "command line").
+        keys: Display name of each argument in error messages (e.g. ``{"helices":
+            "reinforcement.helices"}``).
+
+    Raises:
+        InputError: naming the key, what was expected and what was found.
+    """
+    keys = {**_DEFAULT_KEYS, **(keys or {})}
+    if not isinstance(elastomer, Elastomer):
+        raise _bad(source, keys, "elastomer", "a materials.Elastomer", elastomer)
+    mu = _finite_positive(elastomer.shear_modulus, "elastomer", source, keys)
+    kappa = _finite_positive(elastomer.bulk_modulus, "elastomer", source, keys)
+    diameter = _finite_positive(diameter, "diameter", source, keys)
+    if isinstance(helices, bool) or not isinstance(helices, (int, np.integer)):
+        if isinstance(helices, float) and math.isfinite(helices) and helices == int(helices):
+            helices = int(helices)
+        else:
+            raise _bad(source, keys, "helices", "an even integer >= 0", helices)
+    helices = int(helices)
+    if helices < 0 or helices % 2:
+        raise _bad(source, keys, "helices",
+                   "an even integer >= 0 (N/2 right- and N/2 left-handed helices)", helices)
+    r_section = diameter / 2.0
+    if helices == 0:
+        return HelixDesign(mu, kappa, diameter, 0, 0.0, 0.0, 0.0, 0.0, ring_spacing,
+                           elastomer.name, "")
+    if angle is None:
+        raise _bad(source, keys, "angle", "a fibre angle in (0, 90] deg", None)
+    try:
+        angle_v = float(angle)
+    except (TypeError, ValueError):
+        raise _bad(source, keys, "angle", "a fibre angle in (0, 90] deg", angle) from None
+    if not math.isfinite(angle_v) or angle_v <= 0.0 or angle_v > math.pi / 2 + 1e-12:
+        raise _bad(source, keys, "angle",
+                   f"a fibre angle in (0, 90] deg, i.e. (0, {math.pi / 2:.6g}] rad",
+                   f"{angle!r} rad ({math.degrees(angle_v) if math.isfinite(angle_v) else angle_v} deg)")
+    angle_v = min(angle_v, math.pi / 2)
+    fiber_name = ""
+    if fiber is not None:
+        if fiber not in FIBERS:
+            raise _bad(source, keys, "fiber", f"one of {sorted(FIBERS)}", fiber)
+        fiber_name = fiber
+        if fiber_modulus is None:
+            fiber_modulus = FIBERS[fiber].youngs_modulus
+    if fiber_modulus is None:
+        raise _bad(source, keys, "fiber_modulus", "a fibre modulus E_f > 0 [Pa] (or a fibre name)",
+                   None)
+    e_f = _finite_positive(fiber_modulus, "fiber_modulus", source, keys,
+                           "a finite fibre modulus E_f > 0 [Pa]")
+    if fiber_diameter is None:
+        raise _bad(source, keys, "fiber_diameter", "a fibre diameter d > 0 [m]", None)
+    d = _finite_positive(fiber_diameter, "fiber_diameter", source, keys,
+                         "a finite fibre diameter d > 0 [m]")
+    if helix_radius is None:
+        helix_radius = DEFAULT_HELIX_RADIUS * diameter / DEFAULT_DIAMETER
+    rh = _finite_positive(helix_radius, "helix_radius", source, keys,
+                          "a finite helix radius > 0 [m]")
+    if rh + d / 2.0 > r_section * (1.0 + 1e-12):
+        raise _bad(source, keys, "helix_radius",
+                   f"helix_radius + fiber_diameter/2 <= section radius {r_section:.6g} m "
+                   f"(the fibre inside the section)",
+                   f"{rh:.6g} m + {d / 2:.6g} m = {rh + d / 2:.6g} m")
+    if d / 2.0 >= rh:
+        raise _bad(source, keys, "fiber_diameter",
+                   f"fiber_diameter/2 < helix_radius {rh:.6g} m", d)
+    ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
+    design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
+                         elastomer.name, fiber_name)
+    # two helices of one hand must not overlap: their axial gap along the fibre normal
+    if not design.is_rings:
+        gap = design.cell_length * math.sin(angle_v)
+    else:
+        gap = ring_spacing / (helices // 2)
+    if gap <= d:
+        raise _bad(source, keys, "helices",
+                   f"helices of one hand that do not overlap (gap {gap:.3g} m > d = {d:.3g} m)",
+                   helices)
+    return design
+
+
+@dataclass(frozen=True)
+class HomogenizationResult:
+    """Homogenized section stiffness of a helix-reinforced elastomer rod.
+
+    Attributes:
+        EI1: Bending stiffness about the section's x axis (d1) [N m^2].
+        EI2: Bending stiffness about the section's y axis (d2) [N m^2].
+        GJ: Torsional stiffness [N m^2].
+        EA: Axial stiffness [N].
+        EI0: Unreinforced E*pi*r^4/4 (closed form) [N m^2].
+        GJ0: Unreinforced mu*pi*r^4/2 (closed form) [N m^2].
+        EA0: Unreinforced E*pi*r^2 (closed form) [N].
+        stiffness_matrix: 4x4 K [N, N m, N m^2] for (axial strain, curvature x, curvature y,
+            twist rate); the values above are its diagonal (kinematic loading, other strains 0).
+        compliant: EA, EI1, EI2, GJ from 1/diag(K^-1) (the other generalized forces zero).
+        mesh: Mesh description (level, divisions, cell length, element/dof counts).
+        convergence: Discretization notes (e.g. closed-form check of the solid on this mesh).
+        runtime_s: Wall time of the solve [s] (0 for a cache hit's lookup itself, see
+            ``lookup_s``).
+        inputs: The validated inputs (``HelixDesign.to_dict()``).
+        provenance: Method, method version, package and scikit-fem versions.
+        from_cache: True when read from the cache.
+        lookup_s: Cache lookup time [s].
+    """
+
+    EI1: float
+    EI2: float
+    GJ: float
+    EA: float
+    EI0: float
+    GJ0: float
+    EA0: float
+    stiffness_matrix: tuple
+    compliant: dict
+    mesh: dict
+    convergence: dict
+    runtime_s: float
+    inputs: dict
+    provenance: dict
+    from_cache: bool = False
+    lookup_s: float = 0.0
+
+    @property
+    def EI(self) -> float:
+        """Mean bending stiffness (EI1 + EI2)/2 [N m^2]."""
+        return 0.5 * (self.EI1 + self.EI2)
+
+    @property
+    def bending_ratio(self) -> float:
+        """EI / EI0 [-]."""
+        return self.EI / self.EI0
+
+    @property
+    def twist_ratio(self) -> float:
+        """GJ / GJ0 [-]."""
+        return self.GJ / self.GJ0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["EI"] = self.EI
+        d["EI_ratio"] = self.bending_ratio
+        d["GJ_ratio"] = self.twist_ratio
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping) -> "HomogenizationResult":
+        names = cls.__dataclass_fields__.keys()
+        kw = {k: d[k] for k in names if k in d}
+        kw["stiffness_matrix"] = tuple(tuple(float(v) for v in row) for row in kw["stiffness_matrix"])
+        return cls(**kw)
+
+
+def helix_fibers(design: HelixDesign, segment_length: float):
+    """Fibre polylines of one periodic cell.
+
+    Each hand's N/2 evenly phased helices, cut into one cell of length pitch/(N/2) and joined
+    across the periodic faces, form a single curve of one full turn; it is returned unwrapped.
+
+    Args:
+        design: Validated design (N > 0).
+        segment_length: Target truss member length [m].
+
+    Returns:
+        ``(cell_length, [FiberPath, ...])``.
+    """
+    from tentacle_sim.homogenization.fe import FiberPath
+
+    R, a, ea = design.helix_radius, design.fiber_diameter / 2.0, design.fiber_axial_stiffness
+    L = design.cell_length
+    nf = design.helices // 2
+    fibers = []
+    if design.is_rings:
+        n = max(24, int(math.ceil(2 * math.pi * R / segment_length)))
+        phi = np.linspace(0.0, 2 * math.pi, n + 1)
+        for j in range(nf):
+            z0 = (j + 0.5) * L / nf
+            pts = np.stack([R * np.cos(phi), R * np.sin(phi), np.full_like(phi, z0)], axis=1)
+            pts[-1] = pts[0]
+            fibers.append(FiberPath(pts, ea, a))
+        return L, fibers
+    length = 2 * math.pi * R / math.sin(design.angle)
+    n = max(24, int(math.ceil(length / segment_length)))
+    phi = np.linspace(0.0, 2 * math.pi, n + 1)
+    p = design.pitch
+    for hand in (+1.0, -1.0):
+        z = hand * p * phi / (2 * math.pi) + (0.0 if hand > 0 else nf * L)
+        pts = np.stack([R * np.cos(phi), R * np.sin(phi), z], axis=1)
+        pts[-1, :2] = pts[0, :2]
+        fibers.append(FiberPath(pts, ea, a))
+    return L, fibers
+
+
+def _mesh_for(design: HelixDesign, level):
+    from tentacle_sim.homogenization.mesh import build_cell_mesh, mesh_divisions
+
+    n_c = mesh_divisions(level)
+    r = design.diameter / 2.0
+    h_c = 2 * math.pi * r / (4 * n_c)
+    L = design.cell_length
+    if design.helices == 0:
+        n_z = 1
+    else:
+        s = 1.0 if design.is_rings else math.sin(design.angle)
+        n_z = max(2, int(math.ceil(L * s / (0.5 * h_c))))
+    cell = build_cell_mesh(r, L, n_c, n_z)
+    seg = min(h_c * design.helix_radius / r, L / n_z / max(math.sin(design.angle), 1e-3)
+              if design.helices else h_c) / 3.0
+    return cell, seg
+
+
+def homogenize_design(design: HelixDesign, *, mesh="default",
+                      progress: Callable[[str], None] | None = None) -> HomogenizationResult:
+    """Homogenize a validated design (see ``homogenize``)."""
+    import skfem
+
+    from tentacle_sim import __version__
+    from tentacle_sim.homogenization.fe import solve_cell
+
+    tic = time.perf_counter()
+    cell, seg = _mesh_for(design, mesh)
+    fibers = helix_fibers(design, seg)[1] if design.helices else []
+    sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus, fibers,
+                     ring_points=RING_POINTS, alpha=ALPHA, progress=progress)
+    K = sol.stiffness
+    E, mu, d = design.youngs_modulus, design.shear_modulus, design.diameter
+    ei0 = section_bending_stiffness(E, d)
+    gj0 = section_torsional_stiffness(mu, d)
+    ea0 = E * math.pi * d**2 / 4.0
+    C = np.linalg.inv(K)
+    compliant = {"EA": 1 / C[0, 0], "EI1": 1 / C[1, 1], "EI2": 1 / C[2, 2], "GJ": 1 / C[3, 3]}
+    dk = np.sqrt(np.abs(np.diag(K)))
+    coupling = np.abs(K / np.outer(dk, dk) - np.eye(4)).max()
+    runtime = time.perf_counter() - tic
+    mesh_info = {
+        "level": mesh, "n_c": cell.n_c, "n_r": cell.n_r, "n_z": cell.n_z,
+        "cell_length": cell.length, "h_circumferential": cell.h_circumferential,
+        "h_z": cell.h_z, "n_elements": sol.n_elements, "n_dofs": sol.n_dofs,
+        "n_truss": sol.n_truss, "n_slip_nodes": sol.n_slip, "ring_points": RING_POINTS,
+        "alpha": ALPHA, "timings_s": sol.timings,
+    }
+    convergence = {
+        "max_normalized_coupling": float(coupling),
+        "note": "mesh study: scripts/homogenization_convergence.py; default level is within 2% "
+                "of the finest level for the studied designs (tests/test_homogenization.py)",
+    }
+    provenance = {
+        "method": METHOD, "method_version": METHOD_VERSION,
+        "package_version": __version__, "scikit_fem_version": skfem.__version__,
+    }
+    return HomogenizationResult(
+        EI1=float(K[1, 1]), EI2=float(K[2, 2]), GJ=float(K[3, 3]), EA=float(K[0, 0]),
+        EI0=ei0, GJ0=gj0, EA0=ea0,
+        stiffness_matrix=tuple(tuple(float(v) for v in row) for row in K),
+        compliant={k: float(v) for k, v in compliant.items()}, mesh=mesh_info,
+        convergence=convergence, runtime_s=runtime, inputs=design.to_dict(),
+        provenance=provenance)
+
+
+def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, helices: int = 0,
+               angle: float | None = None, fiber_diameter: float | None = None,
+               fiber_modulus: float | None = None, fiber: str | None = None,
+               helix_radius: float | None = None, ring_spacing: float = DEFAULT_RING_SPACING,
+               mesh: str | int = "default", source: str = "homogenize",
+               keys: Mapping[str, str] | None = None,
+               progress: Callable[[str], None] | None = None) -> HomogenizationResult:
+    """Section stiffness (EI1, EI2, GJ, EA) of a helix-reinforced elastomer rod by 3D FE.
+
+    Args:
+        elastomer: Matrix material (linearized Yeoh: mu = 2*C1, bulk modulus kappa).
+        diameter: Section diameter [m].
+        helices: N (even; N/2 right-, N/2 left-handed, evenly phased; 0 = unreinforced).
+        angle: Fibre angle theta_H from the long axis [rad] in (0, pi/2] (pi/2: rings).
+        fiber_diameter: d [m].
+        fiber_modulus: E_f [Pa] (or ``fiber``, a name in ``materials.FIBERS``).
+        fiber: Named fibre.
+        helix_radius: Helix centreline radius [m] (default 2.25 mm for a 6 mm section).
+        ring_spacing: Ring spacing at 90 deg [m].
+        mesh: "coarse", "default", "fine", "finer", "finest" or an int (elements per quarter
+            circumference).
+        source: Origin named in error messages.
+        keys: Display names of arguments in error messages.
+        progress: Called with a stage name after each solver stage.
+
+    Raises:
+        InputError: for any invalid input.
+    """
+    design = make_design(elastomer, diameter=diameter, helices=helices, angle=angle,
+                         fiber_diameter=fiber_diameter, fiber_modulus=fiber_modulus, fiber=fiber,
+                         helix_radius=helix_radius, ring_spacing=ring_spacing, source=source,
+                         keys=keys)
+    _check_mesh(mesh, source, keys)
+    return homogenize_design(design, mesh=mesh, progress=progress)
+
+
+def _check_mesh(mesh, source, keys):
+    from tentacle_sim.homogenization.mesh import MESH_LEVELS
+
+    ok = (isinstance(mesh, str) and mesh in MESH_LEVELS) or (
+        isinstance(mesh, (int, np.integer)) and not isinstance(mesh, bool) and mesh >= 2)
+    if not ok:
+        raise InputError(source, {**_DEFAULT_KEYS, **(keys or {})}["mesh"],
+                         f"one of {list(MESH_LEVELS)} or an int >= 2", mesh)

@@ -1,0 +1,188 @@
+"""Tests of the helix homogenization (FE) module. Every checked number is a closed form, a bound
+or a self-consistency property, never a number copied from the code's own output."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from tentacle_sim.errors import InputError
+from tentacle_sim.homogenization import (
+    cached_homogenize,
+    homogenize,
+    make_design,
+    section_stiffness_for,
+    voigt_estimate,
+)
+from tentacle_sim.homogenization.fe import FiberPath, solve_cell
+from tentacle_sim.homogenization.mesh import build_cell_mesh
+from tentacle_sim.materials import ELASTOMERS
+
+ECO = ELASTOMERS["ecoflex-00-30"]
+MU, KAPPA = 2 * 17e3, 300e3
+E_SIL = 9 * KAPPA * MU / (3 * KAPPA + MU)
+R_SEC = 3e-3
+
+
+def test_unreinforced_matches_closed_form():
+    res = homogenize(ECO, helices=0, mesh="coarse")
+    assert res.EI1 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=1e-2)
+    assert res.EI2 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=1e-2)
+    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-2)
+    assert res.EA == pytest.approx(E_SIL * math.pi * R_SEC**2, rel=1e-2)
+    assert res.EI0 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=1e-12)
+    assert res.GJ0 == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-12)
+
+
+def test_straight_axial_fibres_closed_form():
+    """Two fibres along z at (+-R, 0): EA += 2 E_f A_f, EI_y += 2 E_f A_f R^2, EI_x, GJ unchanged."""
+    L, R, a, ea = 1.0e-3, 2.25e-3, 1e-4, 250.0
+    cell = build_cell_mesh(R_SEC, L, 4, 2)
+    base = solve_cell(cell, MU, KAPPA, []).stiffness
+    z = np.linspace(0.0, L, 7)
+    fibres = [FiberPath(np.stack([np.full_like(z, x), np.zeros_like(z), z], 1), ea, a)
+              for x in (R, -R)]
+    dk = solve_cell(cell, MU, KAPPA, fibres).stiffness - base
+    assert dk[0, 0] == pytest.approx(2 * ea, rel=1e-6)
+    assert dk[2, 2] == pytest.approx(2 * ea * R**2, rel=1e-6)
+    assert abs(dk[1, 1]) < 1e-6 * ea * R**2
+    assert abs(dk[3, 3]) < 1e-6 * ea * R**2
+
+
+def test_rings_leave_torsion_unchanged():
+    """Pure twist of a circular rod is a rigid rotation of every plane ring: GJ = GJ0 exactly,
+    while bending stiffens (the rings resist the Poisson contraction)."""
+    res = homogenize(ECO, helices=2, angle=math.pi / 2, fiber_diameter=4e-4, fiber="PLA",
+                     mesh="coarse")
+    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=2e-3)
+    assert res.EI1 > 1.01 * res.EI0
+
+
+def test_fe_below_voigt_bound_and_above_unreinforced():
+    """Minimum potential energy: the FE stiffness lies between the matrix alone and the
+    iso-strain (Voigt) field, which is one kinematically admissible field."""
+    kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA")
+    res = homogenize(ECO, mesh="coarse", **kw)
+    v = voigt_estimate(make_design(ECO, **kw))
+    for fe_val, v_val, base in ((res.EI1, v.EI, res.EI0), (res.EI2, v.EI, res.EI0),
+                                (res.GJ, v.GJ, res.GJ0), (res.EA, v.EA, res.EA0)):
+        assert base < fe_val < v_val
+
+
+def test_balanced_helices_have_no_extension_twist_coupling():
+    res = homogenize(ECO, helices=2, angle=math.radians(60), fiber_diameter=3e-4, fiber="PLA",
+                     mesh="coarse")
+    K = np.array(res.stiffness_matrix)
+    assert abs(K[0, 3]) < 1e-6 * math.sqrt(K[0, 0] * K[3, 3])
+
+
+def test_cache_round_trip(tmp_path):
+    kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA",
+              mesh="coarse", cache_dir=tmp_path)
+    first = cached_homogenize(ECO, **kw)
+    assert not first.from_cache
+    files = list(tmp_path.glob("*.json"))
+    assert len(files) == 1
+    data = json.loads(files[0].read_text())
+    assert data["inputs"]["helices"] == 2
+    assert data["inputs"]["angle"] == pytest.approx(math.radians(85))
+    assert data["inputs"]["fiber_modulus"] == 2.4e9
+    t0 = time.perf_counter()
+    second = cached_homogenize(ECO, **kw)
+    lookup = time.perf_counter() - t0
+    assert second.from_cache
+    assert lookup < 0.05
+    for name in ("EI1", "EI2", "GJ", "EA", "EI0", "GJ0"):
+        assert getattr(second, name) == getattr(first, name)
+    assert second.stiffness_matrix == first.stiffness_matrix
+    # a different input is a different file
+    cached_homogenize(ECO, **{**kw, "fiber_diameter": 3e-4})
+    assert len(list(tmp_path.glob("*.json"))) == 2
+
+
+def test_section_stiffness_for_design_table(tmp_path):
+    res = section_stiffness_for(ECO, {"helices": 0}, cache_dir=tmp_path, mesh="coarse")
+    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-2)
+    with pytest.raises(InputError) as err:
+        section_stiffness_for(ECO, {"helices": 3, "angle_deg": 85, "fiber": "PLA",
+                                    "fiber_diameter": 4e-4}, source="tentacle.toml",
+                              cache_dir=tmp_path)
+    assert "tentacle.toml" in str(err.value) and "reinforcement.helices" in str(err.value)
+
+
+GOOD = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber_modulus=2.4e9)
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"helices": 3}, "helices"),
+    ({"helices": -2}, "helices"),
+    ({"angle": 0.0}, "angle"),
+    ({"angle": math.radians(91)}, "angle"),
+    ({"angle": float("nan")}, "angle"),
+    ({"fiber_diameter": 0.0}, "fiber_diameter"),
+    ({"fiber_diameter": -1e-4}, "fiber_diameter"),
+    ({"fiber_diameter": float("nan")}, "fiber_diameter"),
+    ({"fiber_modulus": -1.0}, "fiber_modulus"),
+    ({"fiber_modulus": float("inf")}, "fiber_modulus"),
+    ({"helix_radius": 2.9e-3}, "helix_radius"),
+    ({"fiber_modulus": None, "fiber": "unobtainium"}, "fiber"),
+])
+def test_bad_input_names_key(change, key):
+    with pytest.raises(InputError) as err:
+        homogenize(ECO, **{**GOOD, **change}, source="design.toml",
+                   keys={k: f"reinforcement.{k}" for k in ("helices", "angle", "fiber_diameter",
+                                                           "fiber_modulus", "helix_radius",
+                                                           "fiber")})
+    msg = str(err.value)
+    assert msg.startswith("design.toml: ")
+    assert f"reinforcement.{key}" in msg
+    assert "expected" in msg and "found" in msg
+
+
+def test_bad_mesh_level():
+    with pytest.raises(InputError):
+        homogenize(ECO, **GOOD, mesh="huge")
+
+
+def test_cli_table_json_and_errors(tmp_path, capsys):
+    from tentacle_sim.cli import main
+
+    args = ["homogenize", "--helices", "0", "--mesh", "coarse", "--cache-dir", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "GJ0" in out and "EI0" in out
+    assert main(args + ["--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for k in ("EI", "GJ", "EA", "EI0", "GJ0"):
+        assert k in data
+    assert data["GJ"] == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-2)
+    assert main(["homogenize", "--helices", "3", "--angle-deg", "85", "--fiber", "PLA",
+                 "--fiber-diameter", "4e-4"]) == 2
+    err = capsys.readouterr().err
+    assert "--helices" in err and "found 3" in err
+    assert main(["homogenize", "--helices", "2", "--angle-deg", "95", "--fiber", "PLA",
+                 "--fiber-diameter", "4e-4"]) == 2
+    assert "--angle-deg" in capsys.readouterr().err
+
+
+def test_mesh_convergence_of_reinforced_section():
+    """Prototype (PLA 400 um, 85 deg, N = 2) at three mesh levels (n_c = 4, 6, 8): observed order
+    from np.polyfit(log h, log |Q_h - Q_finest|) and the default level within 2 % of the finest
+    for EI and EA. GJ converges slowly (documented in README): only monotone refinement is
+    asserted for it."""
+    kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA")
+    levels = [4, 6, 8]  # coarse, default, fine
+    res = [homogenize(ECO, mesh=n, **kw) for n in levels]
+    h = 2 * math.pi * R_SEC / (4 * np.array(levels))
+    for q in ("EI1", "EI2", "EA"):
+        vals = np.array([getattr(r, q) for r in res])
+        err = np.abs(vals[:-1] - vals[-1])
+        rate = np.polyfit(np.log(h[:-1]), np.log(err), 1)[0]
+        assert rate > 1.0, (q, rate)
+        assert abs(vals[1] / vals[-1] - 1) < 0.02, q
+    gj = [r.GJ for r in res]
+    assert gj[0] > gj[1] > gj[2] > res[0].GJ0
