@@ -20,7 +20,7 @@ from tentacle_sim.design import Design, Stiffness, load_design
 from tentacle_sim.paths import DESIGNS_DIR
 
 __all__ = ["DesignPoint", "SweepPoint", "default_grid", "sample_response", "evaluate_designs",
-           "unit_gradient", "dominance"]
+           "unit_gradient", "pareto_front", "dominance"]
 
 BEND_FIELD = np.array([0.0, 0.0, -0.010])  # [T] paper: B along -z bends the sample
 TWIST_FIELD = np.array([0.0, 0.010, 0.0])  # [T] paper: B along +y twists it
@@ -139,31 +139,30 @@ def evaluate_designs(points: Sequence[DesignPoint], *, mesh: str = "default", pr
 
 
 def unit_gradient(points: Sequence[SweepPoint], parameter: str) -> float | None:
-    """Parameter value where the curve's gradient d(bend ratio)/d(twist ratio) equals one.
+    """Parameter value where the trade-off curve's gradient d(bend ratio)/d(twist ratio) is one.
 
-    Along the sweep the twist ratio falls faster than the bend ratio at first (gradient < 1,
-    the reinforcement pays), and the gradient grows as the fibre starts to stiffen bending too.
-    The crossing is interpolated linearly between segment midpoints, in log scale for `parameter`
-    in ``("fiber_modulus", "fiber_diameter", "fiber_EA")``.
+    The curve is taken in order of `parameter`; only segments along which the twist ratio falls
+    count (more twist suppression bought with some bend: the paper's trade-off). A gradient below
+    one means the design loses less bend than it suppresses twist. The crossing is interpolated
+    between segment midpoints (in log scale for ``fiber_modulus``, ``fiber_diameter``,
+    ``fiber_EA``).
 
     Returns:
-        The parameter at unit gradient, or None if the gradient never crosses one.
+        The parameter at unit gradient, or None where no such segment crosses one.
     """
-    rows = [p.as_row() for p in points]
+    rows = sorted((p.as_row() for p in points), key=lambda r: r[parameter])
     x = np.array([r["twist_ratio"] for r in rows])
     y = np.array([r["bend_ratio"] for r in rows])
     v = np.array([r[parameter] for r in rows], dtype=float)
     log = parameter in ("fiber_modulus", "fiber_diameter", "fiber_EA")
-    order = np.argsort(v)
-    x, y, v = x[order], y[order], v[order]
-    dx = np.diff(x)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.diff(y) / dx
+    dx, dy = np.diff(x), np.diff(y)
     mids = np.sqrt(v[1:] * v[:-1]) if log else 0.5 * (v[1:] + v[:-1])
-    good = np.isfinite(slope)
-    slope, mids = slope[good], mids[good]
+    trade = dx < 0
+    slope = np.where(trade, dy / np.where(trade, dx, 1.0), np.nan)
     for i in range(len(slope) - 1):
         a, b = slope[i] - 1.0, slope[i + 1] - 1.0
+        if not (np.isfinite(a) and np.isfinite(b)):
+            continue
         if a == 0:
             return float(mids[i])
         if a * b < 0:
@@ -172,6 +171,13 @@ def unit_gradient(points: Sequence[SweepPoint], parameter: str) -> float | None:
                 return float(np.exp(np.log(mids[i]) + f * (np.log(mids[i + 1]) - np.log(mids[i]))))
             return float(mids[i] + f * (mids[i + 1] - mids[i]))
     return None
+
+
+def pareto_front(points: Sequence[SweepPoint]) -> list[SweepPoint]:
+    """Designs no other design beats on both axes (lower twist ratio and higher bend ratio)."""
+    return [p for p in points if not any(
+        q.twist_ratio <= p.twist_ratio and q.bend_ratio >= p.bend_ratio
+        and (q.twist_ratio < p.twist_ratio or q.bend_ratio > p.bend_ratio) for q in points)]
 
 
 def dominance(points: Sequence[SweepPoint]) -> dict[int, float]:

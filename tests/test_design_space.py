@@ -8,7 +8,7 @@ import pytest
 from helpers import DESIGNS, n52_moment
 from tentacle_sim.design import Stiffness, load_design
 from tentacle_sim.design_space import (BEND_FIELD, TWIST_FIELD, DesignPoint, SweepPoint, dominance,
-                                       sample_response, unit_gradient)
+                                       pareto_front, sample_response, unit_gradient)
 from test_core_physics import EI0, ELASTIC_LENGTH, GJ0, closed_form_angle
 
 
@@ -49,3 +49,14 @@ def test_dominance_sign():
     expected = np.mean([x ** 0.5 - x for x in (0.3, 0.5, 0.7)])
     assert adv[4] == pytest.approx(expected, abs=2e-2)
     assert adv[4] > 0
+
+
+def test_unit_gradient_ignores_segments_where_twist_grows():
+    # twist ratio rises with the parameter (no trade-off): no unit-gradient point
+    x = np.linspace(0.5, 1.0, 50)
+    assert unit_gradient([fake_point(xi, xi, xi**2) for xi in x], "fiber_modulus") is None
+
+
+def test_pareto_front():
+    a, b, c = fake_point(1, 0.5, 0.9), fake_point(1, 0.6, 0.8), fake_point(1, 0.4, 0.7)
+    assert pareto_front([a, b, c]) == [a, c]

@@ -186,3 +186,24 @@ def test_mesh_convergence_of_reinforced_section():
         assert abs(vals[1] / vals[-1] - 1) < 0.02, q
     gj = [r.GJ for r in res]
     assert gj[0] > gj[1] > gj[2] > res[0].GJ0
+
+
+def test_fibres_at_the_neutral_angle_add_no_axial_or_bending_stiffness(tmp_path):
+    # A fibre at angle theta to the axis of a rod stretched by eps (lateral strain -nu eps) is
+    # stretched by eps (cos^2 theta - nu sin^2 theta): zero at tan^2 theta = 1/nu (56.2 deg for
+    # nu = 0.445), so there neither EA nor EI can gain from it, while other angles do.
+    import math
+
+    from tentacle_sim.homogenization import cached_homogenize
+    from tentacle_sim.materials import ELASTOMERS
+
+    eco = ELASTOMERS["ecoflex-00-30"]
+    neutral = math.atan(1.0 / math.sqrt(eco.poisson_ratio))
+    kw = dict(helices=2, fiber_modulus=1e9, fiber_diameter=200e-6, mesh="coarse", cache_dir=tmp_path)
+    at = cached_homogenize(eco, angle=neutral, **kw)
+    assert at.EA / at.EA0 == pytest.approx(1.0, abs=0.01)
+    assert at.EI / at.EI0 == pytest.approx(1.0, abs=0.01)
+    assert at.GJ / at.GJ0 > 1.3  # twist still stretches the fibres (strain ~ sin 2 theta)
+    for other in (math.radians(75), math.radians(85)):
+        off = cached_homogenize(eco, angle=other, **kw)
+        assert off.EI / off.EI0 > 1.05

@@ -33,7 +33,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from tentacle_sim.commands.sweep import write_csv
-    from tentacle_sim.design_space import default_grid, dominance, evaluate_designs, unit_gradient
+    from tentacle_sim.design_space import default_grid, dominance, evaluate_designs, pareto_front, unit_gradient
     from tentacle_sim.errors import InputError
 
     if args.processes < 1:
@@ -49,11 +49,20 @@ def run(args) -> int:
     write_csv(csv_path, rows)
     plot(png_path, points, args.vary)
     findings: dict = {}
+    helix = [p for p in points if p.design.angle < math.pi / 2 - 1e-9]
+    best = min(helix, key=lambda p: p.twist_ratio)
+    findings["most_twist_suppression"] = {"angle_deg": math.degrees(best.design.angle),
+                                          "helices": best.design.helices, "fiber_EA": best.design.fiber_axial_stiffness,
+                                          "twist_ratio": best.twist_ratio, "bend_ratio": best.bend_ratio}
     if args.vary == "angle":
-        helix = [p for p in points if p.design.angle < math.pi / 2 - 1e-9]
         findings["unit_gradient_angle_deg"] = unit_gradient(helix, "angle_deg")
+        cheapest = max(helix, key=lambda p: p.bend_ratio)
+        findings["least_bend_cost_angle_deg"] = math.degrees(cheapest.design.angle)
     elif args.vary == "helices":
-        findings["bend_advantage_of_N2"] = {str(k): v for k, v in dominance(points).items()}
+        front = pareto_front(points)
+        findings["pareto_front_designs_per_N"] = {str(n): sum(p.design.helices == n for p in front)
+                                                  for n in sorted({p.design.helices for p in points})}
+        findings["bend_advantage_of_N2_at_equal_twist"] = {str(k): v for k, v in dominance(points).items()}
     else:
         findings["unit_gradient_fiber_EA"] = unit_gradient(points, "fiber_EA")
         findings[f"unit_gradient_{PARAMETER[args.vary]}"] = unit_gradient(points, PARAMETER[args.vary])

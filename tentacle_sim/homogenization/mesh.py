@@ -213,8 +213,8 @@ def build_cell_mesh(radius: float, length: float, n_c: int, n_z: int,
                     logical.append((b, i, j, k, na, nb))
                     elem_index[b, i, j, k] = e
                     e += 1
-    t = np.array(cols, dtype=np.int64).T
-    m1 = MeshHex1(p, t)
+    t = np.ascontiguousarray(np.array(cols, dtype=np.int64).T)  # skfem warns about the copy otherwise
+    m1 = MeshHex1(np.ascontiguousarray(p), t)
     if not np.array_equal(m1.t, t):
         raise RuntimeError("skfem reordered hexahedron vertices; mesh builder needs updating")
     # triquadratic nodes on the exact block map
@@ -235,6 +235,6 @@ def build_cell_mesh(radius: float, length: float, n_c: int, n_z: int,
         doflocs[0, ed] = bx
         doflocs[1, ed] = by
         doflocs[2, ed] = zz
-    m2 = MeshHex2(doflocs=doflocs, t=t)
+    m2 = MeshHex2(doflocs=np.ascontiguousarray(doflocs), t=t)
     return CellMesh(m2, float(radius), float(length), int(n_c), int(n_r), int(n_z), half,
                     elem_index)
