@@ -32,7 +32,6 @@ class Simulator:
         self.force_sources = list(force_sources)
         self.hooks = list(hooks)
         mujoco.mj_forward(self.model, self.data)
-        self._bad_counts = [self.data.warning[w].number for w in _BAD_STATE]
 
     @property
     def time(self) -> float:
@@ -56,13 +55,17 @@ class Simulator:
                 for src in self.force_sources:
                     src.apply(d, t)
             mujoco.mj_step(m, d)
-            bad = [d.warning[w].number for w in _BAD_STATE]
-            if bad != self._bad_counts or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-                # MuJoCo resets a non-finite state itself and counts a warning: treat both as divergence
-                self._bad_counts = bad
-                raise SimulationDiverged(
-                    f"state became non-finite at t = {t:.6g} s ({self._worst_joint()}); "
-                    f"try a smaller timestep than {m.opt.timestep:g} s or check the loads")
+            if d.time <= t:
+                # MuJoCo resets a non-finite state itself (time back to 0) and counts a warning
+                self._diverged(t)
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            self._diverged(d.time)
+
+    def _diverged(self, t: float) -> None:
+        m = self.model
+        raise SimulationDiverged(
+            f"state became non-finite at t = {t:.6g} s ({self._worst_joint()}); "
+            f"try a smaller timestep than {m.opt.timestep:g} s or check the loads")
 
     def _worst_joint(self) -> str:
         """The joint MuJoCo flagged (its warning records the dof), for the message."""
