@@ -127,6 +127,15 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
     prev = None
     for b in np.linspace(0.0, b_max, samples):
         eq = solve_equilibrium(state, b * direction, q, free=mask)
+        from tentacle_sim.energy import gradient
+
+        off_plane = float(np.abs(gradient(state, eq.q, b * direction)).max())
+        if off_plane > 1e-6 * float(chain.stiffness.max()):
+            # the loads push out of the rest plane: there is no untwisted in-plane branch to follow
+            raise InputError("--field", "direction",
+                             "a field whose untwisted equilibrium stays in the rest bending plane "
+                             f"(bending about local axis {'xyz'[normal_local]}) for the critical-field search",
+                             direction.tolist())
         value = lam(eq.q, b * direction)
         table.append((float(b), value))
         if value <= 0 and prev is not None:

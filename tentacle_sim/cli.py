@@ -64,6 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     except TentacleSimError as exc:
         print(f"tentacle-sim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as exc:  # a file we were told to write could not be (checked up front where we can)
+        print(f"tentacle-sim: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except BrokenPipeError:  # output piped into `head` and friends
         sys.stderr.close()
         return EXIT_OK

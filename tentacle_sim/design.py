@@ -27,6 +27,7 @@ __all__ = [
     "load_design",
     "parse_design",
     "euler_xyz_to_quat",
+    "MAX_LINKS",
 ]
 
 
@@ -213,6 +214,9 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ])
 
 
+MAX_LINKS = 2000
+"""Most links a design may be cut into (a chain's step cost grows roughly as links^3)."""
+
 _TOP_KEYS = ("tentacle", "elastomer", "segment", "magnet")
 _TENTACLE_KEYS = ("name", "link_length", "base_position", "base_euler_deg", "damping_time")
 _ELASTOMER_KEYS = ("name", "yeoh", "bulk_modulus", "density")
@@ -281,8 +285,13 @@ def _parse_stiffness(t: TableReader) -> Stiffness:
                      ei2, "override")
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
+def _unit(v: np.ndarray, t: TableReader, key: str) -> np.ndarray:
+    """`v` scaled to unit length (scaled by its largest entry first, so 1e200 or 1e-200 work)."""
+    w = v / np.abs(v).max()
+    out = w / np.linalg.norm(w)
+    if not np.all(np.isfinite(out)):
+        raise t.error(key, "a direction vector with a finite, non-zero length", list(v))
+    return out
 
 
 def parse_design(table: dict, source: str) -> Design:
@@ -321,11 +330,14 @@ def parse_design(table: dict, source: str) -> Design:
             mt = st.sub("magnetization")
             mt.check_keys(("remanence", "direction"))
             magnetization = Magnetization(mt.number("remanence", positive=True, unit="T"),
-                                          _unit(mt.vector("direction", 3, nonzero=True)))
+                                          _unit(mt.vector("direction", 3, nonzero=True), mt, "direction"))
         segments.append(SegmentSpec(i, start, length, diameter, elastomer, stiffness, reinforcement,
                                     magnetization))
         start += length
     total = start
+    if total / link_length > MAX_LINKS:
+        raise tent.error("link_length", f"a link length >= {total / MAX_LINKS:g} m (at most {MAX_LINKS} "
+                         "links: the chain's cost grows as the cube of its length in links)", link_length)
 
     magnets = []
     for i, mt in enumerate(root.tables("magnet")):
@@ -345,10 +357,12 @@ def parse_design(table: dict, source: str) -> Design:
         if position - length / 2 < 0 or position + length / 2 > total + 1e-12:
             raise mt.error("position", f"a magnet centre in [{length / 2:g}, {total - length / 2:g}] m "
                            f"so the {length:g} m magnet lies inside the {total:g} m tentacle", position)
-        seg = next(s for s in segments if position < s.end or s is segments[-1])
-        if diameter >= seg.diameter:
-            raise mt.error("diameter", f"a magnet thinner than its segment ({seg.diameter:g} m)", diameter)
-        magnets.append(MagnetSpec(mt.string("name", ""), position, _unit(mt.vector("direction", 3, nonzero=True)),
+        around = [s for s in segments if s.start < position + length / 2 and s.end > position - length / 2]
+        thinnest = min(s.diameter for s in around)
+        if diameter >= thinnest:
+            raise mt.error("diameter", f"a magnet thinner than every segment it lies in ({thinnest:g} m)",
+                           diameter)
+        magnets.append(MagnetSpec(mt.string("name", ""), position, _unit(mt.vector("direction", 3, nonzero=True), mt, "direction"),
                                   diameter, length, remanence,
                                   mt.number("density", NDFEB_DENSITY, positive=True, unit="kg/m^3")))
     order = sorted(range(len(magnets)), key=lambda k: magnets[k].position)

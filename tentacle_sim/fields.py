@@ -14,7 +14,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField"]
+__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField", "MAX_FIELD"]
+
+MAX_FIELD = 10.0
+"""Largest field magnitude accepted as input [T]: catheter actuation uses tens of mT, MRI
+scanners a few T; anything above this is a unit mistake (mT typed as T, say)."""
 
 
 @runtime_checkable

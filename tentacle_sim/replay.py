@@ -182,8 +182,11 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
         mujoco.mj_forward(chain.model, sim.data)
     metrics = _Metrics(scenario, chain, introducer, stability_interval)
     settings = scenario.simulation
-    n_frames = int(np.floor(settings.duration / settings.record_interval + 1e-9)) + 1
     steps_per_frame = max(1, int(round(settings.record_interval / settings.timestep)))
+    total_steps = int(round(settings.duration / settings.timestep))
+    frame_steps = list(range(0, total_steps + 1, steps_per_frame))
+    if frame_steps[-1] != total_steps:
+        frame_steps.append(total_steps)  # always record the end of the run
     times, rows = [], []
     diverged, interrupted = None, False
     info = recording_info(scenario, chain)
@@ -193,14 +196,14 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
             rec.open(info)
             opened.append(rec)
         t_start = time.perf_counter()  # the loop's cost; opening (imports) is not per-step work
-        for k in range(n_frames):
+        for k, step in enumerate(frame_steps):
             if k > 0:
                 try:
-                    sim.step(steps_per_frame)
+                    sim.step(step - frame_steps[k - 1])
                 except SimulationDiverged as exc:
                     diverged = str(exc)
                     break
-            t = round(k * steps_per_frame * settings.timestep, 9)  # no drift from summed steps
+            t = round(step * settings.timestep, 9)  # no drift from summed steps
             mujoco.mj_kinematics(chain.model, sim.data)
             b = np.asarray(field.field(t), dtype=float)
             if not np.isfinite(b).all():

@@ -66,7 +66,7 @@ import numpy as np
 from tentacle_sim.errors import InputError
 from tentacle_sim.expectations import Expectation, metric_names
 from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
-from tentacle_sim.fields import ConstantField, FieldError, FieldSource, PerturbedField
+from tentacle_sim.fields import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
 from tentacle_sim.recorders.base import Obstacle
 from tentacle_sim.tomlio import TableReader, check_number
 
@@ -346,13 +346,22 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
     record_interval = t.number("record_interval", max(0.01, timestep), positive=True, unit="s")
     if record_interval < timestep:
         raise t.error("record_interval", f"a record interval >= timestep ({timestep:g} s)", record_interval)
+    for key, value in (("record_interval", record_interval), ("duration", duration)):
+        steps = value / timestep
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise t.error(key, f"a whole number of timesteps ({timestep:g} s each)", value)
     gravity = t.boolean("gravity", True)
     base_position = t.vector("base_position", 3, unit="m") if t.has("base_position") else design.base_position
     if t.has("base_euler_deg"):
         base_quaternion = euler_xyz_to_quat(np.radians(t.vector("base_euler_deg", 3, unit="deg")))
     else:
         base_quaternion = design.base_quaternion
+    from tentacle_sim.design import MAX_LINKS
+
     link_length = t.number("link_length", positive=True, unit="m") if t.has("link_length") else None
+    if link_length is not None and design.total_length / link_length > MAX_LINKS:
+        raise t.error("link_length", f"a link length >= {design.total_length / MAX_LINKS:g} m "
+                      f"(at most {MAX_LINKS} links)", link_length)
     if link_length is not None and link_length > design.total_length:
         raise t.error("link_length", f"a link length <= the tentacle's length ({design.total_length:g} m)",
                       link_length)
@@ -401,6 +410,10 @@ def _read_field(t: TableReader):
     if t.has("keyframes"):
         rows = _rows(t, "keyframes", 4, ("t s", "Bx T", "By T", "Bz T"))
         _check_times(t, "keyframes", rows[:, 0])
+        for i, b in enumerate(np.linalg.norm(rows[:, 1:], axis=1)):
+            if b > MAX_FIELD:
+                raise InputError(t.source, f"{t.key('keyframes')}[{i}]",
+                                 f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)", rows[i].tolist())
         keyframes = KeyframeField(rows[:, 0], rows[:, 1:], interpolation)
     rotating = _read_rotating(t.sub("rotating")) if t.has("rotating") else None
     error = FieldError()
@@ -424,6 +437,8 @@ def _read_rotating(t: TableReader) -> RotatingField:
         raise t.error("initial", "an initial field direction not parallel to axis", t.raw("initial"))
     rate_deg = t.number("rate_deg", unit="deg/s")
     magnitude = t.number("magnitude", nonnegative=True, unit="T")
+    if magnitude > MAX_FIELD:
+        raise t.error("magnitude", f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)", magnitude)
     start = t.number("start", 0.0, nonnegative=True, unit="s")
     stop = math.inf
     if t.has("stop"):

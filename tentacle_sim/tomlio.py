@@ -21,6 +21,8 @@ def read_toml(path: str | Path) -> dict:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(path, "<file>", "an existing TOML file", "<no such file>") from None
+    except UnicodeDecodeError:
+        raise InputError(path, "<file>", "a UTF-8 text file", "<undecodable bytes>") from None
     except OSError as exc:
         raise InputError(path, "<file>", "a readable TOML file", f"<{exc.strerror}>") from None
     try:

@@ -92,3 +92,46 @@ def test_cli_negative_numbers_parse_as_values():
 def test_cli_nan_field_is_bad_input():
     proc = run_cli("static", "--field", "nan", "0", "0")
     assert proc.returncode == 2 and "--field" in proc.stderr and "Traceback" not in proc.stderr
+
+
+MORE_CASES = [
+    ("huge direction", lambda t: t["magnet"][0].update(direction=[1e200, 1e200, 0.0]), None),
+    ("tiny direction", lambda t: t["magnet"][0].update(direction=[1e-200, 1e-200, 0.0]), None),
+    ("too many links", lambda t: t["tentacle"].update(link_length=1e-6), "tentacle.link_length"),
+    ("magnet reaching into a thinner segment", lambda t: t.update(
+        segment=[{"length": 0.02, "diameter": 0.006}, {"length": 0.02, "diameter": 0.002}],
+        magnet=[{"position": 0.0195, "direction": [1, 0, 0]}]), "magnet[0].diameter"),
+]
+
+
+@pytest.mark.parametrize("name,edit,key", MORE_CASES, ids=[c[0] for c in MORE_CASES])
+def test_more_design_edge_cases(name, edit, key):
+    import numpy as np
+
+    if key is None:  # extreme but valid: the direction is normalized without overflow
+        design = parse_design(broken(edit), "edge.toml")
+        assert np.allclose(design.magnets[0].direction, [2 ** -0.5, 2 ** -0.5, 0.0])
+        return
+    with pytest.raises(InputError) as info:
+        parse_design(broken(edit), "edge.toml")
+    assert key in str(info.value)
+
+
+def test_cli_rejects_negative_seed_undecodable_file_and_absurd_field(tmp_path):
+    latin = tmp_path / "latin.toml"
+    latin.write_bytes(b"\xff\xfe[tentacle]\n")
+    for args, word in ((["static", "--seed", "-1", "--field-error", "0.02"], "--seed"),
+                       (["static", str(latin)], "UTF-8"),
+                       (["static", "--field", "20", "0", "0"], "--field"),
+                       (["sweep", "--step", "1e-320"], "--step"),
+                       (["static", "--field", "0", "0.02", "0", "--critical"], "direction")):
+        proc = run_cli(*args)
+        assert proc.returncode == 2 and word in proc.stderr and "Traceback" not in proc.stderr, args
+
+
+def test_sweep_always_includes_the_endpoint():
+    import json
+
+    proc = run_cli("sweep", "--from", "0", "--to", "0.02", "--step", "0.03", "--json")
+    assert proc.returncode == 0
+    assert [p["B"] for p in json.loads(proc.stdout)["points"]] == [0.0, 0.02]

@@ -136,3 +136,65 @@ def test_sigint_mid_replay_leaves_a_readable_mcap(tmp_path):
     assert len(content.topics["/scene"]) == n and len(content.topics["/tf"]) == n
     times = [t for t, _ in content.topics["/metrics"]]
     assert times == sorted(times) and times[-1] == round((n - 1) * 0.1 * 1e9)
+
+
+def test_last_frame_is_the_end_of_the_run_even_off_the_record_grid(tmp_path):
+    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
+    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+    text = text.replace("record_interval = 0.04", "record_interval = 0.07")
+    path = tmp_path / "grid.toml"
+    path.write_text(text)
+    result = run_replay(load_scenario(path))
+    assert result.times[-1] == pytest.approx(3.0) and result.times[-2] == pytest.approx(2.94)
+    assert all(e.passed for e in result.expectations)
+
+
+@pytest.mark.parametrize("args,option", [
+    (["--mcap", "/nonexistent/dir/x.mcap", "--no-rrd"], "--mcap"),
+    (["--mcap", "{tmp}", "--no-rrd"], "--mcap"),
+    (["--mcap", "{tmp}/same", "--rrd", "{tmp}/same"], "--rrd"),
+    (["--mcap", "{scenario}", "--no-rrd"], "--mcap"),
+])
+def test_cli_replay_refuses_bad_output_paths_before_running(tmp_path, args, option):
+    scenario = tmp_path / "s.toml"
+    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
+    scenario.write_text(text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/'))
+    before = scenario.read_bytes()
+    args = [a.format(tmp=tmp_path, scenario=scenario) for a in args]
+    proc = run_cli("replay", str(scenario), "--quiet", *args)
+    assert proc.returncode == 2 and option in proc.stderr and "Traceback" not in proc.stderr
+    assert scenario.read_bytes() == before  # the input is untouched
+
+
+def test_scenario_name_cannot_steer_the_default_output_out_of_logs(tmp_path, monkeypatch):
+    import re
+
+    from tentacle_sim.commands import replay as replay_command
+
+    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
+    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+    text = text.replace('name = "fig7_unreinforced"', 'name = "../../escaped"')
+    path = tmp_path / "named.toml"
+    path.write_text(text)
+    monkeypatch.setattr(replay_command, "LOGS_DIR", tmp_path / "logs")
+    from tentacle_sim.cli import main
+
+    assert main(["replay", str(path), "--quiet", "--no-rrd"]) == 0
+    written = list((tmp_path / "logs").iterdir())
+    assert len(written) == 1 and re.fullmatch(r"[A-Za-z0-9_.-]+\.mcap", written[0].name)
+    assert not (tmp_path.parent / "escaped.mcap").exists()
+
+
+@pytest.mark.parametrize("old,new,key", [
+    ("record_interval = 0.04", "record_interval = 0.0074", "simulation.record_interval"),
+    ("duration = 3.0", "duration = 3.0021", "simulation.duration"),
+    ("[1.0, 0.02, 0.0, 0.0]", "[1.0, 20.0, 0.0, 0.0]", "field.keyframes[1]"),
+])
+def test_check_rejects_off_grid_times_and_absurd_fields(tmp_path, old, new, key):
+    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
+    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new))
+    proc = run_cli("check", str(path))
+    assert proc.returncode == 2 and key in proc.stderr, proc.stderr

@@ -7,7 +7,8 @@ import sys
 
 from tentacle_sim.errors import InputError
 
-__all__ = ["finite_vector", "add_field_error_args", "field_error_from_args", "progress_bar", "print_table"]
+__all__ = ["finite_vector", "add_field_error_args", "field_error_from_args", "progress_bar", "print_table",
+           "check_output_path", "json_safe"]
 
 
 def finite_vector(values, option: str, *, nonzero: bool = False):
@@ -19,6 +20,17 @@ def finite_vector(values, option: str, *, nonzero: bool = False):
         raise InputError("command line", option, "finite numbers" + (", not all zero" if nonzero else ""),
                          list(values))
     return out
+
+
+def check_field_magnitude(values, option: str) -> None:
+    """Reject a field [T] beyond `fields.MAX_FIELD` (a unit mistake, not a field)."""
+    import numpy as np
+
+    from tentacle_sim.fields import MAX_FIELD
+
+    if float(np.max(np.abs(values))) > MAX_FIELD:
+        raise InputError("command line", option, f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)",
+                         list(np.atleast_1d(values).tolist()))
 
 
 def add_field_error_args(parser) -> None:
@@ -33,6 +45,8 @@ def field_error_from_args(args):
     rel = args.field_error
     if not math.isfinite(rel) or rel < 0 or rel > 1:
         raise InputError("command line", "--field-error", "a relative error in [0, 1]", rel)
+    if args.seed < 0:
+        raise InputError("command line", "--seed", "a seed >= 0", args.seed)
     return FieldError(relative=rel, seed=args.seed)
 
 
@@ -53,3 +67,29 @@ def print_table(headers: list[str], rows: list[list], file=None) -> None:
         print("  ".join(c.rjust(w) for c, w in zip(r, widths)), file=out)
         if n == 0:
             print("  ".join("-" * w for w in widths), file=out)
+
+
+def check_output_path(path: str, option: str) -> None:
+    """Fail before any work when `path` cannot be written (parent missing, a folder, read-only)."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise InputError("command line", option, "a file path, not a folder", str(path))
+    if not parent.is_dir():
+        raise InputError("command line", option, "a path in an existing folder", str(path))
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise InputError("command line", option, "a writable path", str(path))
+
+
+def json_safe(value):
+    """`value` with every non-finite float replaced by None (strict JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value

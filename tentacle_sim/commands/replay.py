@@ -6,7 +6,9 @@ import json
 import sys
 from pathlib import Path
 
-from tentacle_sim.commands.common import print_table
+import re
+
+from tentacle_sim.commands.common import check_output_path, json_safe, print_table
 from tentacle_sim.paths import LOGS_DIR, SCENARIOS_DIR
 
 DEFAULT_SCENARIO = SCENARIOS_DIR / "fig7_unreinforced.toml"
@@ -63,14 +65,30 @@ def run(args) -> int:
     from tentacle_sim.replay import run_replay
     from tentacle_sim.scenario import load_scenario
 
+    from tentacle_sim.errors import InputError
+
     scenario = load_scenario(args.scenario)
-    recorders, outputs = [], {}
+    # default file names from the scenario name, kept inside logs/
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario.name).strip(".") or Path(args.scenario).stem
+    inputs = {Path(args.scenario).resolve()}
+    if scenario.design_path is not None:
+        inputs.add(Path(scenario.design_path).resolve())
+    recorders, outputs, taken = [], {}, {}
     for enabled, given, ext, cls in ((not args.no_mcap, args.mcap, "mcap", McapRecorder),
                                      (not args.no_rrd, args.rrd, "rrd", RerunRecorder)):
         if not enabled:
             continue
-        path = Path(given) if given else LOGS_DIR / f"{scenario.name}.{ext}"
-        path.parent.mkdir(parents=True, exist_ok=True)
+        option = f"--{ext}"
+        path = Path(given) if given else LOGS_DIR / f"{stem}.{ext}"
+        if not given:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        check_output_path(str(path), option)
+        resolved = path.resolve()
+        if resolved in inputs:
+            raise InputError("command line", option, "an output path that is not an input file", str(path))
+        if resolved in taken:
+            raise InputError("command line", option, f"a path other than {taken[resolved]}'s", str(path))
+        taken[resolved] = option
         recorders.append(cls(str(path)))
         outputs[ext] = str(path)
     duration = scenario.simulation.duration
@@ -90,7 +108,7 @@ def run(args) -> int:
             bar.close()
     out = summary(result, scenario, outputs)
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(json.dumps(json_safe(out), indent=2))
     elif not args.quiet:
         print_summary(out)
     if result.interrupted:

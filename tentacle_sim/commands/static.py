@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 
-from tentacle_sim.commands.common import add_field_error_args, field_error_from_args, finite_vector, print_table
+from tentacle_sim.commands.common import (add_field_error_args, check_field_magnitude, check_output_path,
+                                          field_error_from_args,
+                                          finite_vector, json_safe, print_table)
 from tentacle_sim.paths import DEFAULT_DESIGN
 
 
@@ -33,7 +35,10 @@ def run(args) -> int:
     from tentacle_sim.design import load_design
 
     field = finite_vector(args.field, "--field")
+    check_field_magnitude([float(np.linalg.norm(field))], "--field")
     error = field_error_from_args(args)
+    if args.mjcf:
+        check_output_path(args.mjcf, "--mjcf")
     design = load_design(args.design)
     chain = build_chain(design, gravity=not args.no_gravity)
     if args.mjcf:
@@ -46,8 +51,8 @@ def run(args) -> int:
         bc, _ = critical_field(chain, field, 2.0 * float(np.linalg.norm(field)))
         out["critical_field"] = bc
     if args.json:
-        print(json.dumps(out, indent=2))
-        return 0
+        print(json.dumps(json_safe(out), indent=2))
+        return 0 if result.equilibrium.stable else 1
     b = result.field
     print(f"{design.name}: B = [{b[0] * 1e3:.3f}, {b[1] * 1e3:.3f}, {b[2] * 1e3:.3f}] mT"
           f"{' (with field error)' if error.relative else ''}, gravity {'off' if args.no_gravity else 'on'}")
@@ -55,7 +60,12 @@ def run(args) -> int:
              *[float(x * 1e3) for x in m.position]] for m in result.magnets]
     print_table(["magnet", "bend [deg]", "twist [deg]", "x [mm]", "y [mm]", "z [mm]"], rows)
     e = result.equilibrium
-    verdict = "STABLE" if e.stable else "UNSTABLE (a saddle: the tentacle would not stay here)"
+    from tentacle_sim.equilibrium import Status
+
+    if e.status is Status.MAX_ITERATIONS:
+        verdict = "DID NOT CONVERGE (the residual below is not small: no equilibrium was found)"
+    else:
+        verdict = "STABLE" if e.stable else "UNSTABLE (a saddle: the tentacle would not stay here)"
     print(f"equilibrium: {verdict}; residual {e.residual:.2e} N m; smallest stiffness eigenvalue "
           f"{e.min_eigenvalue:.3e} N m/rad; {e.iterations} Newton iterations")
     if "critical_field" in out:

@@ -6,8 +6,8 @@ import json
 import math
 import time
 
-from tentacle_sim.commands.common import (add_field_error_args, field_error_from_args, finite_vector,
-                                          print_table, progress_bar)
+from tentacle_sim.commands.common import (add_field_error_args, check_output_path, field_error_from_args,
+                                          finite_vector, json_safe, print_table, progress_bar)
 from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN
 
@@ -37,10 +37,19 @@ def magnitudes(start: float, stop: float, step: float):
             raise InputError("command line", name, "a finite number [T]", v)
     if step <= 0:
         raise InputError("command line", "--step", "a positive step [T]", step)
-    n = int(math.floor(abs(stop - start) / step + 1e-9)) + 1
-    if n > 100000:
-        raise InputError("command line", "--step", "at most 100000 points", n)
-    return start + math.copysign(step, stop - start) * np.arange(n)
+    span = abs(stop - start)
+    if not math.isfinite(span) or span / step > 100000:
+        raise InputError("command line", "--step", "at most 100000 points between --from and --to",
+                         f"<{span:g} T / {step:g} T>")
+    from tentacle_sim.commands.common import check_field_magnitude
+
+    check_field_magnitude([start], "--from")
+    check_field_magnitude([stop], "--to")
+    n = int(math.floor(span / step + 1e-9)) + 1
+    values = start + math.copysign(step, stop - start) * np.arange(n)
+    if abs(values[-1] - stop) > 1e-9 * max(span, step):
+        values = np.append(values, stop)  # the last step is shorter: --to is always included
+    return values
 
 
 def run(args) -> int:
@@ -51,6 +60,9 @@ def run(args) -> int:
     from tentacle_sim.design import load_design
 
     direction = finite_vector(args.direction, "--direction", nonzero=True)
+    for option, path in (("--csv", args.csv), ("--plot", args.plot)):
+        if path:
+            check_output_path(path, option)
     mags = magnitudes(args.start, args.stop, args.step)
     error = field_error_from_args(args)
     design = load_design(args.design)
@@ -62,23 +74,25 @@ def run(args) -> int:
     names = [m.name for m in design.magnets]
     rows = []
     for b, r in zip(mags, results):
-        row = {"B": float(b), "stable": bool(r.equilibrium.stable), "residual": r.equilibrium.residual}
+        row = {"B": float(b), "stable": bool(r.equilibrium.stable), "residual": r.equilibrium.residual,
+               "converged": r.equilibrium.status.name != "MAX_ITERATIONS"}
         for m in r.magnets:
             row[f"{m.name}.bend_deg"] = float(np.degrees(m.bend))
             row[f"{m.name}.twist_deg"] = float(np.degrees(m.twist))
         rows.append(row)
+    if args.json:
+        print(json.dumps(json_safe({"design": design.name, "seconds": elapsed, "points": rows}), indent=2))
+    else:
+        print(f"{design.name}: {len(mags)} equilibria in {elapsed:.3f} s")
+        headers = ["B [mT]", "stable"] + [f"{n} {q} [deg]" for n in names for q in ("bend", "twist")]
+        table = [[r["B"] * 1e3, "yes" if r["stable"] else ("NO" if r["converged"] else "NOT CONVERGED")]
+                 + [r[f"{n}.{q}_deg"] for n in names for q in ("bend", "twist")] for r in rows]
+        print_table(headers, table)
+    # files after the results are on screen: a failing write loses nothing computed
     if args.csv:
         write_csv(args.csv, rows)
     if args.plot:
         plot_sweep(args.plot, rows, names, design.name)
-    if args.json:
-        print(json.dumps({"design": design.name, "seconds": elapsed, "points": rows}, indent=2))
-    else:
-        print(f"{design.name}: {len(mags)} equilibria in {elapsed:.3f} s")
-        headers = ["B [mT]", "stable"] + [f"{n} {q} [deg]" for n in names for q in ("bend", "twist")]
-        table = [[r["B"] * 1e3, "yes" if r["stable"] else "NO"]
-                 + [r[f"{n}.{q}_deg"] for n in names for q in ("bend", "twist")] for r in rows]
-        print_table(headers, table)
     return 0
 
 
