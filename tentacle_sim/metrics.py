@@ -80,10 +80,14 @@ def magnet_poses(chain: Chain, data: mujoco.MjData) -> list[MagnetPose]:
 
 
 def centreline(chain: Chain, data: mujoco.MjData) -> np.ndarray:
-    """Polyline clamp -> joints -> tip, world frame [m], shape (nbody + 2, 3)."""
-    clamp = chain.model.body("clamp").id
+    """Polyline proximal end -> joints -> tip, world frame [m], shape (nbody + 2, 3).
+
+    The proximal end is the clamp, or the insertion carriage when the tentacle is deployed
+    through an introducer (then part of the polyline lies inside the introducer).
+    """
+    root = chain.model.body("carriage" if chain.slide_qpos >= 0 else "clamp").id
     tip = data.site("tip").xpos
-    return np.vstack([data.xpos[clamp], data.xpos[chain.body_ids], tip])
+    return np.vstack([data.xpos[root], data.xpos[chain.body_ids], tip])
 
 
 def tip_position(chain: Chain, data: mujoco.MjData) -> np.ndarray:

@@ -17,7 +17,7 @@ from tentacle_sim.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
 from tentacle_sim.metrics import centreline, magnet_poses
-from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
+from tentacle_sim.recorders.base import Frame, MagnetInfo, Obstacle, Recorder, RecordingInfo
 from tentacle_sim.simulator import Simulator
 from tentacle_sim.threads import single_threaded_blas
 
@@ -92,13 +92,21 @@ def recording_info(scenario, chain: Chain) -> RecordingInfo:
     offsets = chain.magnet_offsets()
     magnets = tuple(MagnetInfo(m.name, layout.magnet_bodies[i], m.diameter, m.length, offsets[i])
                     for i, m in enumerate(chain.design.magnets))
+    obstacles = tuple(scenario.obstacles)
+    if chain.slide_qpos >= 0:  # draw the introducer the tentacle is deployed from
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
+        length = chain.design.total_length
+        centre = np.asarray(chain.design.base_position, float) - 0.5 * length * rot.reshape(3, 3)[:, 2]
+        obstacles += (Obstacle("capsule", centre, np.asarray(chain.design.base_quaternion, float),
+                               np.array([1.25 * layout.bodies[0].radius, 0.5 * length]), "introducer"),)
     return RecordingInfo(
         name=scenario.name,
         body_names=tuple(b.name for b in layout.bodies),
         body_radii=np.array([b.radius for b in layout.bodies]),
         body_lengths=np.array([b.length for b in layout.bodies]),
         magnets=magnets,
-        obstacles=tuple(scenario.obstacles),
+        obstacles=obstacles,
         desired_path=scenario.desired_path,
         metric_names=tuple(scenario.metric_names),
         attachments=dict(scenario.attachments),

@@ -198,3 +198,23 @@ def test_check_rejects_off_grid_times_and_absurd_fields(tmp_path, old, new, key)
     path.write_text(text.replace(old, new))
     proc = run_cli("check", str(path))
     assert proc.returncode == 2 and key in proc.stderr, proc.stderr
+
+
+def test_centreline_runs_from_the_proximal_end_through_the_introducer():
+    from tentacle_sim.metrics import centreline
+    from tentacle_sim.replay import build_scenario_chain
+    from tentacle_sim.insertion import Introducer
+    from tentacle_sim.simulator import Simulator
+
+    scenario = load_scenario(ROOT / "models" / "scenarios" / "insertion.toml")
+    chain = build_scenario_chain(scenario)
+    sim = Simulator(chain, hooks=[Introducer(chain, scenario.insertion)])
+    sim.step(1)
+    import mujoco
+
+    mujoco.mj_kinematics(chain.model, sim.data)
+    line = centreline(chain, sim.data)
+    # straight down the axis: z strictly decreasing from the proximal end (36 mm up inside) to the tip
+    assert np.all(np.diff(line[:, 2]) < 0)
+    assert line[0, 2] == pytest.approx(0.040 - 0.004, abs=1e-4)
+    assert line[-1, 2] == pytest.approx(-0.004, abs=1e-4)
