@@ -73,6 +73,16 @@ def test_magnet_inside_introducer_feels_no_bending():
     assert np.abs(result.metrics["magnet_2.bend_deg"][inside]).max() > 5.0  # magnet_2 is out and bends
 
 
+def shipped_text(name: str = "fig7_unreinforced", *edits: tuple[str, str]) -> str:
+    """A shipped scenario's text with its design path made absolute (for copies in tmp_path)."""
+    text = (ROOT / "models" / "scenarios" / f"{name}.toml").read_text()
+    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
+    for old, new in edits:
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
+
+
 def run_cli(*args, **kw):
     return subprocess.run([sys.executable, "-m", "tentacle_sim.cli", *args], capture_output=True, text=True,
                           timeout=300, **kw)
@@ -86,10 +96,8 @@ def test_cli_replay_json_and_exit_codes(tmp_path):
     assert out["passed"] and out["real_time_factor"] > 0
     assert set(out["magnets"]) == {"magnet_1", "magnet_2"}
     # the same scenario with an expectation it cannot meet exits 1
-    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
     failing = tmp_path / "failing.toml"
-    failing.write_text(text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
-                       .replace("min = 90.0", "min = 179.0"))
+    failing.write_text(shipped_text("fig7_unreinforced", ("min = 90.0", "min = 179.0")))
     proc = run_cli("replay", str(failing), "--no-mcap", "--no-rrd", "--quiet")
     assert proc.returncode == 1, proc.stderr
 
@@ -102,10 +110,8 @@ def test_cli_replay_json_and_exit_codes(tmp_path):
     (lambda s: s + "\n[insertion]\nkeyframes = [[0.0, 0.01], [1.0, 0.05]]\n", "insertion.keyframes"),
 ])
 def test_cli_bad_scenario_exits_2(tmp_path, edit, key):
-    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
-    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
     bad = tmp_path / "bad.toml"
-    bad.write_text(edit(text))
+    bad.write_text(edit(shipped_text()))
     for command in ("check", "replay"):
         proc = run_cli(command, str(bad), "--quiet") if command == "replay" else run_cli(command, str(bad))
         assert proc.returncode == 2, (command, proc.stdout, proc.stderr)
@@ -114,11 +120,8 @@ def test_cli_bad_scenario_exits_2(tmp_path, edit, key):
 
 def test_sigint_mid_replay_leaves_a_readable_mcap(tmp_path):
     # a long run (400 s simulated, several wall seconds) interrupted about a second in
-    text = (ROOT / "models" / "scenarios" / "fig9_twist_vs_field.toml").read_text()
-    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
-    text = text.replace("duration = 20.0", "duration = 400.0")
     long_run = tmp_path / "long.toml"
-    long_run.write_text(text)
+    long_run.write_text(shipped_text("fig9_twist_vs_field", ("duration = 20.0", "duration = 400.0")))
     mcap = tmp_path / "interrupted.mcap"
     proc = subprocess.Popen([sys.executable, "-m", "tentacle_sim.cli", "replay", str(long_run), "--quiet",
                              "--mcap", str(mcap), "--no-rrd"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -139,11 +142,8 @@ def test_sigint_mid_replay_leaves_a_readable_mcap(tmp_path):
 
 
 def test_last_frame_is_the_end_of_the_run_even_off_the_record_grid(tmp_path):
-    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
-    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
-    text = text.replace("record_interval = 0.04", "record_interval = 0.07")
     path = tmp_path / "grid.toml"
-    path.write_text(text)
+    path.write_text(shipped_text("fig7_unreinforced", ("record_interval = 0.04", "record_interval = 0.07")))
     result = run_replay(load_scenario(path))
     assert result.times[-1] == pytest.approx(3.0) and result.times[-2] == pytest.approx(2.94)
     assert all(e.passed for e in result.expectations)
@@ -157,8 +157,7 @@ def test_last_frame_is_the_end_of_the_run_even_off_the_record_grid(tmp_path):
 ])
 def test_cli_replay_refuses_bad_output_paths_before_running(tmp_path, args, option):
     scenario = tmp_path / "s.toml"
-    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
-    scenario.write_text(text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/'))
+    scenario.write_text(shipped_text())
     before = scenario.read_bytes()
     args = [a.format(tmp=tmp_path, scenario=scenario) for a in args]
     proc = run_cli("replay", str(scenario), "--quiet", *args)
@@ -171,11 +170,8 @@ def test_scenario_name_cannot_steer_the_default_output_out_of_logs(tmp_path, mon
 
     from tentacle_sim.commands import replay as replay_command
 
-    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
-    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
-    text = text.replace('name = "fig7_unreinforced"', 'name = "../../escaped"')
     path = tmp_path / "named.toml"
-    path.write_text(text)
+    path.write_text(shipped_text("fig7_unreinforced", ('name = "fig7_unreinforced"', 'name = "../../escaped"')))
     monkeypatch.setattr(replay_command, "LOGS_DIR", tmp_path / "logs")
     from tentacle_sim.cli import main
 
@@ -191,11 +187,8 @@ def test_scenario_name_cannot_steer_the_default_output_out_of_logs(tmp_path, mon
     ("[1.0, 0.02, 0.0, 0.0]", "[1.0, 20.0, 0.0, 0.0]", "field.keyframes[1]"),
 ])
 def test_check_rejects_off_grid_times_and_absurd_fields(tmp_path, old, new, key):
-    text = (ROOT / "models" / "scenarios" / "fig7_unreinforced.toml").read_text()
-    text = text.replace('design = "../designs/', f'design = "{ROOT}/models/designs/')
-    assert old in text
     path = tmp_path / "bad.toml"
-    path.write_text(text.replace(old, new))
+    path.write_text(shipped_text("fig7_unreinforced", (old, new)))
     proc = run_cli("check", str(path))
     assert proc.returncode == 2 and key in proc.stderr, proc.stderr
 
