@@ -9,7 +9,7 @@ import numpy as np
 
 from tentacle_sim.builder import Chain, build_chain
 from tentacle_sim.design import Design
-from tentacle_sim.energy import ChainState, set_hinges
+from tentacle_sim.energy import ChainState, gradient, hessian, set_hinges
 from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium, sweep
 from tentacle_sim.errors import InputError
 from tentacle_sim.fields import FieldError
@@ -118,8 +118,6 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
     mask = planar_mask(chain, normal_local)
 
     def lam(q, b):
-        from tentacle_sim.energy import hessian
-
         return float(np.linalg.eigvalsh(hessian(state, q, b))[0])
 
     q = np.zeros(chain.stiffness.size)
@@ -127,8 +125,6 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
     prev = None
     for b in np.linspace(0.0, b_max, samples):
         eq = solve_equilibrium(state, b * direction, q, free=mask)
-        from tentacle_sim.energy import gradient
-
         off_plane = float(np.abs(gradient(state, eq.q, b * direction)).max())
         if off_plane > 1e-6 * float(chain.stiffness.max()):
             # the loads push out of the rest plane: there is no untwisted in-plane branch to follow

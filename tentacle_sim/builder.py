@@ -178,7 +178,7 @@ class Chain:
         hinge_qpos: qpos addresses of the hinges, shape (nv_hinge,).
         stiffness: Hinge stiffness [N m/rad], shape (nv_hinge,).
         moments_local: Dipole moment of each body in its local frame [A m^2], shape (nbody, 3).
-        slide_qpos: mocap index of the insertion carriage, or -1 without an introducer.
+        carriage_mocap: mocap index of the insertion carriage, or -1 without an introducer.
     """
 
     design: Design
@@ -190,7 +190,7 @@ class Chain:
     hinge_qpos: np.ndarray
     stiffness: np.ndarray
     moments_local: np.ndarray
-    slide_qpos: int = -1
+    carriage_mocap: int = -1
 
     @property
     def magnet_body_ids(self) -> np.ndarray:
@@ -206,7 +206,7 @@ class Chain:
 
     def to_xml(self) -> str:
         """The MJCF of this chain, for inspection."""
-        return build_spec(self.design, self.layout, insertion=self.slide_qpos >= 0).to_xml()
+        return build_spec(self.design, self.layout, insertion=self.carriage_mocap >= 0).to_xml()
 
 
 def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: float = 1e-3,
@@ -293,7 +293,7 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
             qpos.append(model.jnt_qposadr[jid])
             dof_body.append(i)
             stiffness.append(model.jnt_stiffness[jid])
-    slide = model.body("carriage").mocapid[0] if insertion else -1
+    carriage = model.body("carriage").mocapid[0] if insertion else -1
     moments = np.array([b.moment for b in layout.bodies])
     return Chain(design, layout, model, body_ids, np.array(dof_body), np.array(dofs), np.array(qpos),
-                 np.array(stiffness), moments, int(slide))
+                 np.array(stiffness), moments, int(carriage))

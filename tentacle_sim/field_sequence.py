@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tentacle_sim.fields import NO_GRADIENT
+
 __all__ = [
     "INTERPOLATIONS",
     "KeyframeField",
@@ -170,7 +172,7 @@ class KeyframeField:
 
     def gradient(self, t: float) -> np.ndarray:
         """Zero [T/m], shape (3, 3): the field is homogeneous."""
-        return np.zeros((3, 3))
+        return NO_GRADIENT
 
 
 def rotate_about_axis(v: np.ndarray, axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -245,7 +247,7 @@ class RotatingField:
 
     def gradient(self, t: float) -> np.ndarray:
         """Zero [T/m], shape (3, 3): the field is homogeneous."""
-        return np.zeros((3, 3))
+        return NO_GRADIENT
 
 
 @dataclass(frozen=True, eq=False)

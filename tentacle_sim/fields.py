@@ -14,7 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField", "MAX_FIELD"]
+__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField", "MAX_FIELD", "NO_GRADIENT"]
 
 MAX_FIELD = 10.0
 """Largest field magnitude accepted as input [T]: catheter actuation uses tens of mT, MRI
@@ -51,11 +51,12 @@ class ConstantField:
         return self.value
 
     def gradient(self, t: float) -> np.ndarray:
-        return _NO_GRADIENT
+        return NO_GRADIENT
 
 
-_NO_GRADIENT = np.zeros((3, 3))
-_NO_GRADIENT.flags.writeable = False
+NO_GRADIENT = np.zeros((3, 3))
+NO_GRADIENT.flags.writeable = False
+"""The gradient of a homogeneous field [T/m]: one shared, read-only array (asked for every step)."""
 
 
 def _unit_orthogonal(direction: np.ndarray, seed_vector: np.ndarray) -> np.ndarray:

@@ -26,13 +26,13 @@ class Introducer:
     """
 
     def __init__(self, chain: Chain, schedule, wall_stiffening: float = 1e4):
-        if chain.slide_qpos < 0:
+        if chain.carriage_mocap < 0:
             raise ValueError("the chain was built without an introducer (insertion=False)")
         self.chain = chain
         self.schedule = schedule
         self.stiffening = wall_stiffening
         model = chain.model
-        self.mocap = chain.slide_qpos
+        self.mocap = chain.carriage_mocap
         self.jids = model.dof_jntid[chain.hinge_dofs]
         self.arc = np.array([chain.layout.bodies[b].start for b in chain.dof_body])
         self.k = model.jnt_stiffness[self.jids].copy()

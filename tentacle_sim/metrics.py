@@ -85,7 +85,7 @@ def centreline(chain: Chain, data: mujoco.MjData) -> np.ndarray:
     The proximal end is the clamp, or the insertion carriage when the tentacle is deployed
     through an introducer (then part of the polyline lies inside the introducer).
     """
-    root = chain.model.body("carriage" if chain.slide_qpos >= 0 else "clamp").id
+    root = chain.model.body("carriage" if chain.carriage_mocap >= 0 else "clamp").id
     tip = data.site("tip").xpos
     return np.vstack([data.xpos[root], data.xpos[chain.body_ids], tip])
 

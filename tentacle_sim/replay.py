@@ -93,7 +93,7 @@ def recording_info(scenario, chain: Chain) -> RecordingInfo:
     magnets = tuple(MagnetInfo(m.name, layout.magnet_bodies[i], m.diameter, m.length, offsets[i])
                     for i, m in enumerate(chain.design.magnets))
     obstacles = tuple(scenario.obstacles)
-    if chain.slide_qpos >= 0:  # draw the introducer the tentacle is deployed from
+    if chain.carriage_mocap >= 0:  # draw the introducer the tentacle is deployed from
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
         length = chain.design.total_length

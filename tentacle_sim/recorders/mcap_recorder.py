@@ -177,6 +177,12 @@ def _sigint_deferred():
         raise KeyboardInterrupt
 
 
+def _line_strip(points: list, thickness: float, color) -> LinePrimitive:
+    """A world-frame line strip through `points` (Point3) of `thickness` [m]."""
+    return LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_pose((0, 0, 0)), thickness=thickness,
+                         points=points, color=color)
+
+
 class McapRecorder(Recorder):
     """Writes a run to an MCAP file for Foxglove (see the module docstring for the layout).
 
@@ -450,15 +456,8 @@ class McapRecorder(Recorder):
                 SceneEntity(
                     frame_id=WORLD_FRAME,
                     id="desired_path",
-                    lines=[
-                        LinePrimitive(
-                            type=LinePrimitive.LINE_STRIP,
-                            pose=_pose((0, 0, 0)),
-                            thickness=0.25 * self._thickness,
-                            points=[Point3(x=p[0], y=p[1], z=p[2]) for p in path.tolist()],
-                            color=_PATH_COLOR,
-                        )
-                    ],
+                    lines=[_line_strip([Point3(x=p[0], y=p[1], z=p[2]) for p in path.tolist()],
+                                       0.25 * self._thickness, _PATH_COLOR)],
                 )
             )
         return SceneUpdate(entities=entities)
@@ -517,15 +516,7 @@ class McapRecorder(Recorder):
             entity = self._line_template = SceneEntity(
                 frame_id=WORLD_FRAME,
                 id="tentacle",
-                lines=[
-                    LinePrimitive(
-                        type=LinePrimitive.LINE_STRIP,
-                        pose=_pose((0, 0, 0)),
-                        thickness=self._thickness,
-                        points=[Point3() for _ in points],
-                        color=_TENTACLE_COLOR,
-                    )
-                ],
+                lines=[_line_strip([Point3() for _ in points], self._thickness, _TENTACLE_COLOR)],
             )
         entity.timestamp.seconds, entity.timestamp.nanos = divmod(t_ns, 1_000_000_000)
         for point, p in zip(entity.lines[0].points, points):
