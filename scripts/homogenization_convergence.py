@@ -6,7 +6,11 @@ Prints, for the paper's prototype (PLA, d = 400 um, theta_H = 85 deg, N = 2) and
 time, the Voigt (iso-strain) estimate vs FE, and an estimate of the fibre's own bending stiffness
 left out of a truss model.
 
-Run: OMP_NUM_THREADS=1 python scripts/homogenization_convergence.py [--levels coarse default fine]
+Levels are the named ones (``coarse`` 4, ``default`` 10, ``fine`` 13, ``finer`` 16, ``finest`` 20
+radial elements across the fibre ring) or plain integers; h is the radial element size.
+
+Run: OMP_NUM_THREADS=1 python scripts/homogenization_convergence.py
+         [--levels coarse 7 default fine finer] [--layout nested|coincident] [--design prototype]
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from tentacle_sim.homogenization import (  # noqa: E402
     make_design,
     voigt_estimate,
 )
-from tentacle_sim.homogenization.mesh import MESH_LEVELS  # noqa: E402
+from tentacle_sim.homogenization.mesh import INNER_FRACTION, MESH_LEVELS  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 
 ECO = ELASTOMERS["ecoflex-00-30"]
@@ -83,22 +87,35 @@ def fibre_bending_estimate(design):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--levels", nargs="+", default=["coarse", "default", "fine"],
-                    choices=list(MESH_LEVELS))
+    ap.add_argument("--levels", nargs="+", default=["coarse", "7", "default"],
+                    help=f"named levels {list(MESH_LEVELS)} or integers (radial elements)")
+    ap.add_argument("--layout", default="nested", choices=["nested", "coincident"])
+    ap.add_argument("--design", nargs="+", default=["prototype", "optimum"],
+                    choices=["prototype", "optimum"])
     args = ap.parse_args()
+    levels = [int(x) if x.isdigit() else x for x in args.levels]
+    for lvl in levels:
+        if not (lvl in MESH_LEVELS or (isinstance(lvl, int) and lvl >= 2)):
+            ap.error(f"--levels: {lvl!r} is neither a level name nor an integer >= 2")
     r = 3e-3
     for name, kw in DESIGNS.items():
-        print(f"\n== {name}")
-        print(f"{'level':<8} {'n_c':>4} {'h [mm]':>7} {'elements':>8} {'unknowns':>8} "
-              f"{'EI1/EI0':>8} {'EI2/EI0':>8} {'GJ/GJ0':>8} {'EA/EA0':>8} {'time [s]':>8}")
+        if name.split()[0] not in args.design:
+            continue
+        kw = {**kw, "layout": args.layout}
+        print(f"\n== {name}, {args.layout} hands")
+        print(f"{'level':<8} {'n_r':>4} {'n_c':>4} {'n_z':>4} {'h [mm]':>7} {'elements':>8} "
+              f"{'unknowns':>8} {'EI1/EI0':>8} {'EI2/EI0':>8} {'GJ/GJ0':>8} {'EA/EA0':>8} "
+              f"{'time [s]':>8}")
         rows = []
-        for lvl in args.levels:
+        for lvl in levels:
             t0 = time.perf_counter()
             res = homogenize(ECO, mesh=lvl, **kw)
             dt = time.perf_counter() - t0
-            h = 2 * math.pi * r / (4 * MESH_LEVELS[lvl])
+            m = res.mesh
+            h = r * (1 - INNER_FRACTION) / m["n_r"]
             rows.append((h, res))
-            print(f"{lvl:<8} {MESH_LEVELS[lvl]:>4} {h * 1e3:>7.3f} {res.mesh['n_elements']:>8} "
+            print(f"{str(lvl):<8} {m['n_r']:>4} {m['n_c']:>4} {m['n_z']:>4} {h * 1e3:>7.3f} "
+                  f"{res.mesh['n_elements']:>8} "
                   f"{res.mesh['n_dofs']:>8} {res.EI1 / res.EI0:>8.4f} {res.EI2 / res.EI0:>8.4f} "
                   f"{res.GJ / res.GJ0:>8.4f} {res.EA / res.EA0:>8.4f} {dt:>8.2f}", flush=True)
         if len(rows) >= 3:

@@ -63,7 +63,10 @@ class Reinforcement:
         fiber: Fibre material name (see `materials.FIBERS`), or None when `fiber_modulus` is given.
         fiber_diameter: Fibre diameter d [m].
         fiber_modulus: Fibre Young's modulus E_f [Pa] (from `fiber` when not given).
-        helix_radius: Radius of the helix centreline [m], or None for the default.
+        helix_radius: Helix radius [m], or None for the default (see
+            `tentacle_sim.homogenization.section.DEFAULT_HELIX_RADIUS`).
+        layout: Radial arrangement of the two hands ("nested" or "coincident"), or None for
+            the default ("nested": the prototype's build).
     """
 
     helices: int
@@ -72,6 +75,7 @@ class Reinforcement:
     fiber_diameter: float
     fiber_modulus: float
     helix_radius: float | None = None
+    layout: str | None = None
 
 
 @dataclass(frozen=True)
@@ -222,7 +226,9 @@ _TENTACLE_KEYS = ("name", "link_length", "base_position", "base_euler_deg", "dam
 _ELASTOMER_KEYS = ("name", "yeoh", "bulk_modulus", "density")
 _SEGMENT_KEYS = ("length", "diameter", "elastomer", "stiffness", "reinforcement", "magnetization")
 _MAGNET_KEYS = ("name", "position", "direction", "diameter", "length", "grade", "remanence", "density")
-_REINFORCEMENT_KEYS = ("helices", "angle_deg", "fiber", "fiber_diameter", "fiber_modulus", "helix_radius")
+_REINFORCEMENT_KEYS = ("helices", "angle_deg", "fiber", "fiber_diameter", "fiber_modulus", "helix_radius",
+                       "layout")
+_LAYOUTS = ("nested", "coincident")
 
 
 def load_design(path: str | Path) -> Design:
@@ -274,8 +280,12 @@ def _parse_reinforcement(t: TableReader) -> Reinforcement:
     else:
         raise t.error("fiber", "a fibre name or a fiber_modulus [Pa]", "<missing key>")
     helix_radius = t.number("helix_radius", positive=True, unit="m") if t.has("helix_radius") else None
+    layout = t.string("layout", None) if t.has("layout") else None
+    if layout is not None and layout not in _LAYOUTS:
+        raise t.error("layout", "one of " + ", ".join(_LAYOUTS), layout)
     return Reinforcement(helices, math.radians(angle_deg), fiber,
-                         t.number("fiber_diameter", positive=True, unit="m"), modulus, helix_radius)
+                         t.number("fiber_diameter", positive=True, unit="m"), modulus, helix_radius,
+                         layout)
 
 
 def _parse_stiffness(t: TableReader) -> Stiffness:

@@ -100,11 +100,11 @@ def default_grid(variable: str) -> list[DesignPoint]:
                 for a in (50, 60, 70, 80, 85)]
     if variable == "modulus":  # 10 MPa .. 100 GPa at d = 200 um, 85 deg, N = 2
         return [DesignPoint("modulus", 2, rad(85), e, 200e-6) for e in np.logspace(7, 11, 13)]
-    if variable == "diameter":  # 20 um .. 1.2 mm at E = 1 GPa, 85 deg, N = 2
-        # the paper's axis runs to 2 mm, but at 85 deg the prototype's helix (radius 2.25 mm, pitch
-        # 1.24 mm) leaves 1.23 mm between neighbouring turns: thicker fibres overlap themselves
+    if variable == "diameter":  # 20 um .. 0.75 mm at E = 1 GPa, 85 deg, N = 2
+        # the paper's axis runs to 2 mm, but the prototype's build (hands nested on the 4.5 mm
+        # core, the outer one inside the 6 mm section) fits fibres up to 0.75 mm
         return [DesignPoint("diameter", 2, rad(85), 1e9, d) for d in np.logspace(np.log10(20e-6),
-                                                                               np.log10(1.2e-3), 11)]
+                                                                               np.log10(0.75e-3), 11)]
     raise ValueError(f"unknown variable {variable!r}; choose one of {VARIABLES}")
 
 

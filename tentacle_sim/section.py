@@ -40,6 +40,8 @@ def segment_stiffness(segment: SegmentSpec, source: str = "") -> Stiffness:
         table["fiber"] = r.fiber
     if r.helix_radius is not None:
         table["helix_radius"] = r.helix_radius
+    if r.layout is not None:
+        table["layout"] = r.layout
     result = section_stiffness_for(segment.elastomer, table, diameter=segment.diameter, source=source,
                                    prefix=f"segment[{segment.index}].reinforcement")
     return Stiffness(result.EI1, result.GJ, result.EI2, "homogenization")

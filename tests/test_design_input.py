@@ -37,6 +37,10 @@ CASES = [
     ("odd helices", lambda t: t["segment"][0].update(
         reinforcement={"helices": 3, "angle_deg": 85, "fiber": "PLA", "fiber_diameter": 4e-4}),
      "segment[0].reinforcement.helices"),
+    ("unknown helix layout", lambda t: t["segment"][0].update(
+        reinforcement={"helices": 2, "angle_deg": 85, "fiber": "PLA", "fiber_diameter": 4e-4,
+                       "layout": "braided"}),
+     "segment[0].reinforcement.layout"),
     ("unknown grade", lambda t: t["magnet"][0].update(grade="N99"), "magnet[0].grade"),
     ("top-level typo", lambda t: t.update(magnets=[]), "magnets"),
 ]

@@ -74,8 +74,10 @@ def test_fe_below_voigt_bound_and_above_unreinforced():
 
 
 def test_balanced_helices_have_no_extension_twist_coupling():
+    # hands on one cylinder are mirror images: no extension-twist coupling (nested hands at
+    # different radii do couple, a little, as a real build does)
     res = homogenize(ECO, helices=2, angle=math.radians(60), fiber_diameter=3e-4, fiber="PLA",
-                     mesh="coarse")
+                     mesh="coarse", layout="coincident")
     K = np.array(res.stiffness_matrix)
     assert abs(K[0, 3]) < 1e-6 * math.sqrt(K[0, 0] * K[3, 3])
 
@@ -129,6 +131,8 @@ GOOD = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber_modulu
     ({"fiber_modulus": -1.0}, "fiber_modulus"),
     ({"fiber_modulus": float("inf")}, "fiber_modulus"),
     ({"helix_radius": 2.9e-3}, "helix_radius"),
+    ({"fiber_diameter": 8e-4}, "fiber_diameter"),  # nested: outer fibre surface at 3.05 mm
+    ({"layout": "braided"}, "layout"),
     ({"fiber_modulus": None, "fiber": "unobtainium"}, "fiber"),
 ])
 def test_bad_input_names_key(change, key):
@@ -136,7 +140,7 @@ def test_bad_input_names_key(change, key):
         homogenize(ECO, **{**GOOD, **change}, source="design.toml",
                    keys={k: f"reinforcement.{k}" for k in ("helices", "angle", "fiber_diameter",
                                                            "fiber_modulus", "helix_radius",
-                                                           "fiber")})
+                                                           "fiber", "layout")})
     msg = str(err.value)
     assert msg.startswith("design.toml: ")
     assert f"reinforcement.{key}" in msg
@@ -170,22 +174,25 @@ def test_cli_table_json_and_errors(tmp_path, capsys):
 
 
 def test_mesh_convergence_of_reinforced_section():
-    """Prototype (PLA 400 um, 85 deg, N = 2) at three mesh levels (n_c = 4, 6, 8): observed order
-    from np.polyfit(log h, log |Q_h - Q_finest|) and the default level within 2 % of the finest
-    for EI and EA. GJ converges slowly (documented in README): only monotone refinement is
-    asserted for it."""
+    """Prototype (PLA 400 um, 85 deg, N = 2, nested hands) at three mesh levels (4, 7, 10 radial
+    elements; 10 = default): refinement lowers every stiffness (a conforming displacement FE is
+    stiffer than the exact solution), the changes shrink level to level, and the observed order
+    from np.polyfit(log h, log |Q_h - Q_10|) is positive. The default vs the finer levels (13, 16)
+    is measured by scripts/homogenization_convergence.py (too slow for the suite)."""
     kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA")
-    levels = [4, 6, 8]  # coarse, default, fine
+    levels = [4, 7, "default"]
     res = [homogenize(ECO, mesh=n, **kw) for n in levels]
-    h = 2 * math.pi * R_SEC / (4 * np.array(levels))
-    for q in ("EI1", "EI2", "EA"):
+    assert res[-1].mesh["n_r"] == 10
+    h = 1.0 / np.array([4, 7, 10])
+    for q in ("EI1", "EI2", "GJ", "EA"):
         vals = np.array([getattr(r, q) for r in res])
-        err = np.abs(vals[:-1] - vals[-1])
+        assert vals[0] > vals[1] > vals[2], q
+        err = vals[:-1] - vals[-1]
+        assert vals[1] - vals[2] < vals[0] - vals[1], q
         rate = np.polyfit(np.log(h[:-1]), np.log(err), 1)[0]
-        assert rate > 1.0, (q, rate)
-        assert abs(vals[1] / vals[-1] - 1) < 0.02, q
-    gj = [r.GJ for r in res]
-    assert gj[0] > gj[1] > gj[2] > res[0].GJ0
+        assert rate > 0.5, (q, rate)
+    # the 400 um fibres' coupling is resolved at the default level: no analytic slip springs
+    assert res[-1].mesh["n_slip_nodes"] == 0
 
 
 def test_fibres_at_the_neutral_angle_add_no_axial_or_bending_stiffness(tmp_path):

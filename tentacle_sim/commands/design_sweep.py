@@ -21,9 +21,9 @@ def register(subparsers) -> None:
         "20 mm single-segment sample's pure-bend and pure-twist responses under 10 mT, normalized by "
         "the unreinforced sample. Writes a CSV and a PNG.")
     p.add_argument("--vary", choices=("angle", "helices", "modulus", "diameter"), default="angle")
-    p.add_argument("--mesh", default="coarse",
-                   help="homogenization mesh level (coarse, default, fine; default: coarse, because "
-                   "low fibre angles have long cells: 60 deg costs ~16 s coarse, ~200 s default)")
+    p.add_argument("--mesh", default="default",
+                   help="homogenization mesh level (coarse, default, fine, finer, finest; default: "
+                   "default, 10-30 s per design on one core)")
     p.add_argument("--processes", type=int, default=os.cpu_count() or 1, help="worker processes")
     p.add_argument("--csv", metavar="PATH", help="CSV output (default logs/design_sweep_<vary>.csv)")
     p.add_argument("--plot", metavar="PATH", help="PNG output (default logs/design_sweep_<vary>.png)")

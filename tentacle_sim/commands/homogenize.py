@@ -16,7 +16,7 @@ _KEYS = {
     "helices": "--helices", "angle": "--angle-deg", "fiber_diameter": "--fiber-diameter",
     "fiber_modulus": "--fiber-modulus", "fiber": "--fiber", "helix_radius": "--helix-radius",
     "diameter": "--diameter", "mesh": "--mesh", "elastomer": "--elastomer",
-    "ring_spacing": "--ring-spacing",
+    "ring_spacing": "--ring-spacing", "layout": "--layout",
 }
 
 
@@ -43,6 +43,10 @@ def register(subparsers) -> None:
                    help="section diameter [m] (default 6e-3)")
     p.add_argument("--ring-spacing", type=float, default=1e-3, metavar="S",
                    help="axial spacing of 90 deg rings [m] (default 1e-3)")
+    p.add_argument("--layout", default="nested", choices=["nested", "coincident"],
+                   help="radial arrangement of the two hands: nested (default; right-handed "
+                        "inside the helix radius at R - d/2, left-handed outside at R + d/2, as "
+                        "the prototype is built) or coincident (both centrelines on R)")
     p.add_argument("--elastomer", default="ecoflex-00-30", metavar="NAME",
                    help="elastomer name (default ecoflex-00-30)")
     p.add_argument("--mesh", default="default", choices=["coarse", "default", "fine", "finer",
@@ -92,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
             use_cache=not args.no_cache, source=source, keys=_KEYS, progress=step,
             diameter=args.diameter, helices=args.helices, angle=angle,
             fiber_diameter=args.fiber_diameter, fiber_modulus=args.fiber_modulus,
-            fiber=args.fiber, helix_radius=args.helix_radius, ring_spacing=args.ring_spacing)
+            fiber=args.fiber, helix_radius=args.helix_radius, ring_spacing=args.ring_spacing,
+            layout=args.layout)
     finally:
         if bar is not None:
             bar.close()
@@ -112,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
         fibre = inp["fiber"] or "fibre"
         head = (f"N = {inp['helices']}, theta_H = {math.degrees(inp['angle']):.4g} deg, "
                 f"{fibre} E_f = {inp['fiber_modulus']:.4g} Pa, d = {inp['fiber_diameter']:.4g} m,"
-                f" helix radius = {inp['helix_radius']:.4g} m, section diameter = "
+                f" helix radius = {inp['helix_radius']:.4g} m ({inp.get('layout', 'nested')} "
+                f"hands), section diameter = "
                 f"{inp['diameter']:.4g} m")
     else:
         head = f"unreinforced, section diameter = {inp['diameter']:.4g} m"

@@ -105,7 +105,7 @@ def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
         source, keys: For error messages (see ``make_design``).
         progress: Solver stage callback.
         **design_kwargs: ``diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
-            helix_radius, ring_spacing`` as for ``homogenize``.
+            helix_radius, ring_spacing, layout`` as for ``homogenize``.
     """
     from tentacle_sim.homogenization.section import _check_mesh
 
@@ -133,7 +133,8 @@ def section_stiffness_for(elastomer: Elastomer, reinforcement: Mapping | None = 
         elastomer: Matrix material.
         reinforcement: Mapping with ``helices`` and, when N > 0, ``angle`` [rad] or
             ``angle_deg`` [deg], ``fiber_diameter`` [m], ``fiber_modulus`` [Pa] and/or
-            ``fiber`` (name), optional ``helix_radius`` [m], ``ring_spacing`` [m]. None or
+            ``fiber`` (name), optional ``helix_radius`` [m], ``ring_spacing`` [m], ``layout``
+            ("nested" or "coincident"). None or
             ``helices = 0``: unreinforced.
         diameter: Section diameter [m] (default 6 mm).
         mesh: Mesh level.
@@ -148,7 +149,7 @@ def section_stiffness_for(elastomer: Elastomer, reinforcement: Mapping | None = 
 
     r = dict(reinforcement or {})
     allowed = {"helices", "angle", "angle_deg", "fiber_diameter", "fiber_modulus", "fiber",
-               "helix_radius", "ring_spacing"}
+               "helix_radius", "ring_spacing", "layout"}
     for k in r:
         if k not in allowed:
             raise InputError(source, f"{prefix}.{k}", f"one of {sorted(allowed)}", k)

@@ -7,8 +7,11 @@ Model (small strain, linear elastic):
   nu = 0.445.
 * Fibres: chains of two-node truss members (axial stiffness ``E_f*A_f`` only). Each truss node is
   bonded to the solid over the fibre's circumference: its displacement is the average of the solid
-  displacement over a ring of ``ring_points`` points at radius ``rho`` around the fibre axis, in
-  the fibre's normal plane.
+  displacement over a ring of points at the fibre radius around its axis, in the fibre's normal
+  plane. The ring's points are no farther apart than a third of the local element (and at least
+  ``ring_points``), so the tie acts as a uniform traction over the fibre surface; with a fixed
+  count, refining below the point spacing resolves each point's line load and its log-singular
+  compliance, and the coupling softens without limit (the slow GJ drift of METHOD_VERSION 1).
 * Unresolved near field: when the local element size exceeds the fibre radius ``a = d/2``, the
   ring radius is ``rho = max(a, alpha*h)`` (``h`` = element size in the fibre's normal plane) and
   the elastomer annulus ``a < r < rho`` is put back analytically as an axial shear-lag slip spring
@@ -86,6 +89,7 @@ class CellSolution:
         n_truss: Truss members.
         n_slip: Truss nodes with an analytic near-field slip spring.
         timings: Seconds spent per stage.
+        solver: Sparse direct solver used.
     """
 
     stiffness: np.ndarray
@@ -94,6 +98,7 @@ class CellSolution:
     n_truss: int
     n_slip: int
     timings: dict = field(default_factory=dict)
+    solver: str = ""
 
 
 def _tangents(points: np.ndarray) -> np.ndarray:
@@ -130,7 +135,8 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
         mu: Elastomer shear modulus [Pa].
         kappa: Elastomer bulk modulus [Pa].
         fibers: Fibres in the cell (may be empty).
-        ring_points: Points on each bond ring.
+        ring_points: Fewest points on each bond ring (more where the mesh is finer than a third
+            of the ring's circumference / ring_points).
         alpha: Ring radius floor as a fraction of the local element size (see module doc).
         progress: Called with a stage name after each stage (for a progress bar).
 
@@ -140,7 +146,6 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     import time
 
     import scipy.sparse as sp
-    from scipy.sparse.linalg import splu
     from skfem import Basis, ElementHex2, ElementVector
 
     timings = {}
@@ -214,7 +219,10 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
         rho_eff = np.maximum(fib.radius, alpha * h_loc)
         rho = np.full(n, fib.radius)
         # ring points around every node (n nodes + the unwrapped end node for the macro part)
-        psi = 2.0 * math.pi * np.arange(ring_points) / ring_points
+        # ring points no farther apart than a third of the local element: sparser points act as
+        # separate line loads, whose log-singular compliance grows without bound under refinement
+        n_ring = max(ring_points, int(math.ceil(2.0 * math.pi * fib.radius / (h_loc.min() / 3.0))))
+        psi = 2.0 * math.pi * np.arange(n_ring) / n_ring
         ring = (nodes[:, None, :] + rho[:, None, None] * (
             np.cos(psi)[None, :, None] * n1[:, None, :] + np.sin(psi)[None, :, None] * n2[:, None, :]))
         ring_w = ring.reshape(-1, 3).T.copy()
@@ -222,17 +230,17 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
         rc, rX = cell.locate(ring_w)
         phi = np.array([elem.lbasis(rX, k)[0] for k in range(27)])  # (27, npts)
         scalar_dofs = _scalar_element_dofs(basis, rc)  # (27, npts)
-        node_of_pt = np.repeat(np.arange(n), ring_points)
+        node_of_pt = np.repeat(np.arange(n), n_ring)
         # Rw: (3n x ndof) ring-average of the solid fluctuation
         r_rows = (3 * node_of_pt[None, :, None] + np.arange(3)[None, None, :])
         r_rows = np.broadcast_to(r_rows, (27, node_of_pt.size, 3))
         r_cols = 3 * scalar_dofs[:, :, None] + np.arange(3)[None, None, :]
-        r_vals = np.broadcast_to(phi[:, :, None] / ring_points, r_cols.shape)
+        r_vals = np.broadcast_to(phi[:, :, None] / n_ring, r_cols.shape)
         Rw = sp.csr_matrix((r_vals.ravel(), (r_rows.ravel(), r_cols.ravel())), shape=(3 * n, ndof))
         # macro part at unwrapped ring points, end node = image of node 0
         ring_end = ring[0] + (pts[n] - pts[0])[None, :]
         ring_all = np.concatenate([ring, ring_end[None]], axis=0)  # (n+1, rp, 3)
-        Gm = macro_field(ring_all.reshape(-1, 3).T).reshape(3, 4, n + 1, ring_points).mean(axis=3)
+        Gm = macro_field(ring_all.reshape(-1, 3).T).reshape(3, 4, n + 1, n_ring).mean(axis=3)
         # truss members k -> k+1
         chord = pts[1:] - pts[:-1]
         length = np.linalg.norm(chord, axis=1)
@@ -293,17 +301,41 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     else:
         A, C = Kw, Cw
     t1 = time.perf_counter()
-    lu = splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    timings["factorize"] = time.perf_counter() - t1
-    note("factorized")
-    Y = lu.solve(-np.asarray(C))
+    Y, solver = solve_spd(A, -np.asarray(C))
+    timings["factorize_and_solve"] = time.perf_counter() - t1
+    note("solved")
     Kbeam = (KEE + C.T @ Y) / L
     Kbeam = 0.5 * (Kbeam + Kbeam.T)
-    timings["solve"] = time.perf_counter() - t1 - timings["factorize"]
     timings["total"] = time.perf_counter() - tic
-    note("solved")
     return CellSolution(Kbeam, int(A.shape[0]), cell.n_elements, int(seg_offset), int(ns),
-                        timings)
+                        timings, solver)
+
+
+def solve_spd(A, B: np.ndarray) -> tuple[np.ndarray, str]:
+    """Solve A X = B for a sparse symmetric positive definite A; returns (X, solver name).
+
+    MKL PARDISO (nested-dissection ordering, supernodal Cholesky) where ``pypardiso`` is
+    installed: 15x faster than SuperLU on a 43k-unknown cell (6.8 s vs 105 s, one core).
+    Otherwise SuperLU with a minimum-degree ordering of A + A^T in symmetric mode.
+    """
+    import scipy.sparse as sp
+
+    try:
+        import pypardiso
+    except ImportError:  # no MKL wheel for this platform
+        pypardiso = None
+    if pypardiso is not None:
+        solver = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
+        try:
+            X = solver.solve(sp.triu(A, format="csr"), np.ascontiguousarray(B))
+        finally:
+            solver.free_memory(everything=True)
+        return np.asarray(X).reshape(B.shape), "MKL PARDISO (pypardiso)"
+    from scipy.sparse.linalg import splu
+
+    lu = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+              options={"SymmetricMode": True})
+    return lu.solve(B), "SuperLU (MMD on A+A^T)"
 
 
 def _scalar_element_dofs(basis, cells: np.ndarray) -> np.ndarray:

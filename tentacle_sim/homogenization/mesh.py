@@ -18,18 +18,28 @@ import numpy as np
 
 __all__ = ["CellMesh", "build_cell_mesh", "MESH_LEVELS", "mesh_divisions"]
 
-MESH_LEVELS: dict[str, int] = {"coarse": 4, "default": 6, "fine": 8, "finer": 10, "finest": 12}
-"""Circumferential elements per quarter of the section (``n_c``) for each named level."""
+MESH_LEVELS: dict[str, int] = {"coarse": 4, "default": 10, "fine": 13, "finer": 16, "finest": 20}
+"""Radial elements across the outer ring of the section (``n_r``) for each named level.
+
+The fibres' near field lives in their normal plane, which at the paper's 85 deg is the (r, z)
+plane: the radial count and the z layers (sized to match, see ``section``) are what converge GJ,
+while the circumferential count barely matters there (``circumferential_divisions``).
+"""
 
 INNER_FRACTION = 0.5
 """Half-width of the inner square block as a fraction of the section radius."""
 
 
 def mesh_divisions(level: str | int) -> int:
-    """``n_c`` for a named mesh level or an explicit positive int."""
+    """``n_r`` for a named mesh level or an explicit positive int."""
     if isinstance(level, (int, np.integer)) and not isinstance(level, bool):
         return int(level)
     return MESH_LEVELS[level]
+
+
+def circumferential_divisions(n_r: int) -> int:
+    """Elements per quarter circumference (``n_c``) that go with ``n_r`` radial ones."""
+    return max(4, n_r // 2)
 
 
 def _outer_map(t, eta, radius, half):

@@ -23,6 +23,8 @@ __all__ = [
     "DEFAULT_DIAMETER",
     "DEFAULT_HELIX_RADIUS",
     "DEFAULT_RING_SPACING",
+    "DEFAULT_LAYOUT",
+    "LAYOUTS",
     "HelixDesign",
     "HomogenizationResult",
     "make_design",
@@ -34,16 +36,27 @@ __all__ = [
 METHOD = ("periodic-cell FE: triquadratic hex elastomer (skfem), truss fibres bonded over their "
           "circumference (ring average), analytic shear-lag near field below mesh resolution, "
           "kinematic loading (axial, 2 curvatures, twist)")
-METHOD_VERSION = 1
+METHOD_VERSION = 2
 """Bump when the numbers a given input produces change (invalidates the cache)."""
 
 DEFAULT_DIAMETER = 6e-3
 """Finished section diameter of the paper's tentacle [m]."""
 
 DEFAULT_HELIX_RADIUS = 2.25e-3
-"""Helix centreline radius [m]: the paper's inner helix is cast inside a 4.5 mm mould and the outer
-helix is wound on that 4.5 mm core before the 6 mm overmould, so both fibres lie against the
-r = 2.25 mm interface (at 2.25 mm -/+ d/2). We put both at 2.25 mm."""
+"""Helix radius [m] of a 6 mm section: the paper's inner helix is cast inside a 4.5 mm mould and
+the outer helix is wound on that 4.5 mm core before the 6 mm overmould, so both fibres lie against
+the r = 2.25 mm interface. With the default ``"nested"`` layout this is the interface radius (the
+fibre centrelines are at 2.25 mm -/+ d/2); with ``"coincident"`` both centrelines are on it."""
+
+LAYOUTS = {
+    "nested": "right-handed helices inside the helix radius (centreline R - d/2), left-handed "
+              "outside (R + d/2): the prototype's build, fibres touching where they cross",
+    "coincident": "both hands' centrelines on the helix radius R (as line trusses on one "
+                  "cylinder); fibres thicker than nothing interpenetrate where they cross",
+}
+"""Radial arrangement of the two helix hands (rings, at 90 deg, always sit on R)."""
+
+DEFAULT_LAYOUT = "nested"
 
 DEFAULT_RING_SPACING = 1e-3
 """Axial spacing of the theta_H = 90 deg rings [m] (paper, Fig. 4A: rings at 1 mm centres), for
@@ -59,7 +72,7 @@ _DEFAULT_KEYS = {
     "helices": "helices", "angle": "angle", "fiber_diameter": "fiber_diameter",
     "fiber_modulus": "fiber_modulus", "fiber": "fiber", "helix_radius": "helix_radius",
     "diameter": "diameter", "mesh": "mesh", "elastomer": "elastomer",
-    "ring_spacing": "ring_spacing",
+    "ring_spacing": "ring_spacing", "layout": "layout",
 }
 
 
@@ -72,13 +85,16 @@ class HelixDesign:
         bulk_modulus: Elastomer kappa [Pa].
         diameter: Section diameter [m].
         helices: Number of helices N (even; N/2 right-, N/2 left-handed; 0 = unreinforced).
-        angle: Fibre angle theta_H from the long axis [rad], in (0, pi/2].
+        angle: Fibre angle theta_H from the long axis [rad], in (0, pi/2], at ``helix_radius``;
+            both hands share the pitch 2 pi R / tan(theta_H) (nested hands at R -/+ d/2 are a
+            fraction of a degree off it).
         fiber_diameter: d [m].
         fiber_modulus: E_f [Pa].
         helix_radius: Helix centreline radius [m].
         ring_spacing: Axial spacing of 90 deg rings [m].
         elastomer: Elastomer name (provenance).
         fiber: Fibre name or "" (provenance).
+        layout: Radial arrangement of the hands, a key of ``LAYOUTS``.
     """
 
     shear_modulus: float
@@ -92,6 +108,7 @@ class HelixDesign:
     ring_spacing: float = DEFAULT_RING_SPACING
     elastomer: str = ""
     fiber: str = ""
+    layout: str = DEFAULT_LAYOUT
 
     @property
     def youngs_modulus(self) -> float:
@@ -129,6 +146,13 @@ class HelixDesign:
             return self.ring_spacing
         return self.pitch / (self.helices // 2)
 
+    def hand_radii(self) -> tuple[float, float]:
+        """Centreline radii [m] of the right- and left-handed helices."""
+        if self.layout == "nested" and not self.is_rings:
+            half = self.fiber_diameter / 2.0
+            return self.helix_radius - half, self.helix_radius + half
+        return self.helix_radius, self.helix_radius
+
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -151,7 +175,8 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
                 angle: float | None = None, fiber_diameter: float | None = None,
                 fiber_modulus: float | None = None, fiber: str | None = None,
                 helix_radius: float | None = None, ring_spacing: float = DEFAULT_RING_SPACING,
-                source: str = "homogenize", keys: Mapping[str, str] | None = None) -> HelixDesign:
+                layout: str = DEFAULT_LAYOUT, source: str = "homogenize",
+                keys: Mapping[str, str] | None = None) -> HelixDesign:
     """Validate inputs into a ``HelixDesign``.
 
     Args:
@@ -165,6 +190,7 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         helix_radius: Helix centreline radius [m]; default ``DEFAULT_HELIX_RADIUS`` scaled with
             the section (2.25 mm in a 6 mm section).
         ring_spacing: Axial spacing of rings at 90 deg [m].
+        layout: Radial arrangement of the two hands, a key of ``LAYOUTS`` (default "nested").
         source: Origin of the values, named in error messages (a file name, "command line").
         keys: Display name of each argument in error messages (e.g. ``{"helices":
             "reinforcement.helices"}``).
@@ -231,8 +257,16 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         raise _bad(source, keys, "fiber_diameter",
                    f"fiber_diameter/2 < helix_radius {rh:.6g} m", d)
     ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
+    if not isinstance(layout, str) or layout not in LAYOUTS:
+        raise _bad(source, keys, "layout", f"one of {sorted(LAYOUTS)}", layout)
     design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
-                         elastomer.name, fiber_name)
+                         elastomer.name, fiber_name, layout)
+    r_inner, r_outer = design.hand_radii()
+    if r_outer + d / 2.0 > r_section * (1.0 + 1e-12) or r_inner <= d / 2.0:
+        raise _bad(source, keys, "fiber_diameter",
+                   f"both hands inside the section with the {layout!r} layout (fibre centrelines "
+                   f"at helix_radius -/+ d/2; outer fibre surface <= {r_section:.6g} m)",
+                   f"d = {d:.6g} m puts the outer fibre surface at {r_outer + d / 2:.6g} m")
     # two helices of one hand must not overlap: their axial gap along the fibre normal
     if not design.is_rings:
         gap = design.cell_length * math.sin(angle_v)
@@ -332,11 +366,12 @@ def helix_fibers(design: HelixDesign, segment_length: float):
     """
     from tentacle_sim.homogenization.fe import FiberPath
 
-    R, a, ea = design.helix_radius, design.fiber_diameter / 2.0, design.fiber_axial_stiffness
+    a, ea = design.fiber_diameter / 2.0, design.fiber_axial_stiffness
     L = design.cell_length
     nf = design.helices // 2
     fibers = []
     if design.is_rings:
+        R = design.helix_radius
         n = max(24, int(math.ceil(2 * math.pi * R / segment_length)))
         phi = np.linspace(0.0, 2 * math.pi, n + 1)
         for j in range(nf):
@@ -345,11 +380,11 @@ def helix_fibers(design: HelixDesign, segment_length: float):
             pts[-1] = pts[0]
             fibers.append(FiberPath(pts, ea, a))
         return L, fibers
-    length = 2 * math.pi * R / math.sin(design.angle)
-    n = max(24, int(math.ceil(length / segment_length)))
-    phi = np.linspace(0.0, 2 * math.pi, n + 1)
-    p = design.pitch
-    for hand in (+1.0, -1.0):
+    p = design.pitch  # both hands advance one pitch per turn, whatever their radius
+    for hand, R in zip((+1.0, -1.0), design.hand_radii()):
+        length = math.hypot(2 * math.pi * R, p)
+        n = max(24, int(math.ceil(length / segment_length)))
+        phi = np.linspace(0.0, 2 * math.pi, n + 1)
         z = hand * p * phi / (2 * math.pi) + (0.0 if hand > 0 else nf * L)
         pts = np.stack([R * np.cos(phi), R * np.sin(phi), z], axis=1)
         pts[-1, :2] = pts[0, :2]
@@ -358,18 +393,35 @@ def helix_fibers(design: HelixDesign, segment_length: float):
 
 
 def _mesh_for(design: HelixDesign, level):
-    from tentacle_sim.homogenization.mesh import build_cell_mesh, mesh_divisions
+    """Cell mesh and truss member length for ``level``.
 
-    n_c = mesh_divisions(level)
+    The radial element size ``h_r`` across the outer ring sets the resolution of the fibres'
+    normal plane. A fibre at theta_H meets a z layer over ``h_z / sin theta_H`` along its
+    in-surface normal and a circumferential element over ``h_phi / cos theta_H``; z layers are
+    sized to the coarser of ``h_r`` and what the circumferential elements resolve, so low angles
+    (long cells) are not refined in z beyond what the circumference can use.
+    """
+    from tentacle_sim.homogenization.mesh import (
+        INNER_FRACTION,
+        build_cell_mesh,
+        circumferential_divisions,
+        mesh_divisions,
+    )
+
+    n_r = mesh_divisions(level)
+    n_c = circumferential_divisions(n_r)
     r = design.diameter / 2.0
     h_c = 2 * math.pi * r / (4 * n_c)
+    h_r = r * (1.0 - INNER_FRACTION) / n_r
     L = design.cell_length
     if design.helices == 0:
         n_z = 1
     else:
         s = 1.0 if design.is_rings else math.sin(design.angle)
-        n_z = max(2, int(math.ceil(L * s / (0.5 * h_c))))
-    cell = build_cell_mesh(r, L, n_c, n_z)
+        h_phi = h_c * design.helix_radius / r  # circumferential element size at the helices
+        h_normal = max(h_r, h_phi * math.sqrt(max(0.0, 1.0 - s * s)))
+        n_z = max(2, int(math.ceil(L * s / h_normal)))
+    cell = build_cell_mesh(r, L, n_c, n_z, n_r)
     seg = min(h_c * design.helix_radius / r, L / n_z / max(math.sin(design.angle), 1e-3)
               if design.helices else h_c) / 3.0
     return cell, seg
@@ -403,7 +455,7 @@ def homogenize_design(design: HelixDesign, *, mesh="default",
         "cell_length": cell.length, "h_circumferential": cell.h_circumferential,
         "h_z": cell.h_z, "n_elements": sol.n_elements, "n_dofs": sol.n_dofs,
         "n_truss": sol.n_truss, "n_slip_nodes": sol.n_slip, "ring_points": RING_POINTS,
-        "alpha": ALPHA, "timings_s": sol.timings,
+        "alpha": ALPHA, "timings_s": sol.timings, "solver": sol.solver,
     }
     convergence = {
         "max_normalized_coupling": float(coupling),
@@ -427,7 +479,8 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
                angle: float | None = None, fiber_diameter: float | None = None,
                fiber_modulus: float | None = None, fiber: str | None = None,
                helix_radius: float | None = None, ring_spacing: float = DEFAULT_RING_SPACING,
-               mesh: str | int = "default", source: str = "homogenize",
+               layout: str = DEFAULT_LAYOUT, mesh: str | int = "default",
+               source: str = "homogenize",
                keys: Mapping[str, str] | None = None,
                progress: Callable[[str], None] | None = None) -> HomogenizationResult:
     """Section stiffness (EI1, EI2, GJ, EA) of a helix-reinforced elastomer rod by 3D FE.
@@ -442,6 +495,7 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
         fiber: Named fibre.
         helix_radius: Helix centreline radius [m] (default 2.25 mm for a 6 mm section).
         ring_spacing: Ring spacing at 90 deg [m].
+        layout: Radial arrangement of the two hands (``LAYOUTS``; default "nested").
         mesh: "coarse", "default", "fine", "finer", "finest" or an int (elements per quarter
             circumference).
         source: Origin named in error messages.
@@ -453,8 +507,8 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
     """
     design = make_design(elastomer, diameter=diameter, helices=helices, angle=angle,
                          fiber_diameter=fiber_diameter, fiber_modulus=fiber_modulus, fiber=fiber,
-                         helix_radius=helix_radius, ring_spacing=ring_spacing, source=source,
-                         keys=keys)
+                         helix_radius=helix_radius, ring_spacing=ring_spacing, layout=layout,
+                         source=source, keys=keys)
     _check_mesh(mesh, source, keys)
     return homogenize_design(design, mesh=mesh, progress=progress)
 
