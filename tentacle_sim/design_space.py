@@ -138,6 +138,26 @@ def evaluate_designs(points: Sequence[DesignPoint], *, mesh: str = "default", pr
     return out
 
 
+_LOG_PARAMETERS = ("fiber_modulus", "fiber_diameter", "fiber_EA")
+
+
+def trade_gradients(points: Sequence[SweepPoint], parameter: str) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient d(bend ratio)/d(twist ratio) of each segment of the curve in order of `parameter`.
+
+    Returns:
+        ``(mids, slope)``: segment midpoints of the parameter (geometric for ``fiber_modulus``,
+        ``fiber_diameter``, ``fiber_EA``) and the gradient, NaN where the twist ratio does not fall.
+    """
+    rows = sorted((p.as_row() for p in points), key=lambda r: r[parameter])
+    x = np.array([r["twist_ratio"] for r in rows])
+    y = np.array([r["bend_ratio"] for r in rows])
+    v = np.array([r[parameter] for r in rows], dtype=float)
+    dx, dy = np.diff(x), np.diff(y)
+    mids = np.sqrt(v[1:] * v[:-1]) if parameter in _LOG_PARAMETERS else 0.5 * (v[1:] + v[:-1])
+    trade = dx < 0
+    return mids, np.where(trade, dy / np.where(trade, dx, 1.0), np.nan)
+
+
 def unit_gradient(points: Sequence[SweepPoint], parameter: str) -> float | None:
     """Parameter value where the trade-off curve's gradient d(bend ratio)/d(twist ratio) is one.
 
@@ -150,15 +170,8 @@ def unit_gradient(points: Sequence[SweepPoint], parameter: str) -> float | None:
     Returns:
         The parameter at unit gradient, or None where no such segment crosses one.
     """
-    rows = sorted((p.as_row() for p in points), key=lambda r: r[parameter])
-    x = np.array([r["twist_ratio"] for r in rows])
-    y = np.array([r["bend_ratio"] for r in rows])
-    v = np.array([r[parameter] for r in rows], dtype=float)
-    log = parameter in ("fiber_modulus", "fiber_diameter", "fiber_EA")
-    dx, dy = np.diff(x), np.diff(y)
-    mids = np.sqrt(v[1:] * v[:-1]) if log else 0.5 * (v[1:] + v[:-1])
-    trade = dx < 0
-    slope = np.where(trade, dy / np.where(trade, dx, 1.0), np.nan)
+    mids, slope = trade_gradients(points, parameter)
+    log = parameter in _LOG_PARAMETERS
     for i in range(len(slope) - 1):
         a, b = slope[i] - 1.0, slope[i + 1] - 1.0
         if not (np.isfinite(a) and np.isfinite(b)):

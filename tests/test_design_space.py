@@ -8,7 +8,8 @@ import pytest
 from helpers import DESIGNS, n52_moment
 from tentacle_sim.design import Stiffness, load_design
 from tentacle_sim.design_space import (BEND_FIELD, TWIST_FIELD, DesignPoint, SweepPoint, dominance,
-                                       pareto_front, sample_response, unit_gradient)
+                                       pareto_front, sample_response, trade_gradients,
+                                       unit_gradient)
 from test_core_physics import EI0, ELASTIC_LENGTH, GJ0, closed_form_angle
 
 
@@ -35,6 +36,17 @@ def test_unit_gradient_on_a_curve_with_a_known_crossing():
     points = [fake_point(1.0 / xi, xi, xi**2) for xi in x]
     p = unit_gradient(points, "fiber_modulus")
     assert p == pytest.approx(2.0, rel=1e-2)
+
+
+def test_trade_gradients_are_the_segment_slopes():
+    # bend = x^2 along twist x with p = 1/x: segment slope (x1^2 - x0^2)/(x1 - x0) = x0 + x1;
+    # geometric midpoints of p; a segment where twist grows is NaN
+    x = np.array([0.8, 0.6, 0.4, 0.5])
+    points = [fake_point(p, xi, xi**2) for p, xi in zip((1.0, 2.0, 4.0, 8.0), x)]
+    mids, slope = trade_gradients(points, "fiber_modulus")
+    np.testing.assert_allclose(mids, [math.sqrt(2), math.sqrt(8), math.sqrt(32)])
+    np.testing.assert_allclose(slope[:2], [1.4, 1.0])
+    assert np.isnan(slope[2])
 
 
 def test_unit_gradient_none_without_a_crossing():

@@ -33,7 +33,10 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from tentacle_sim.commands.sweep import write_csv
-    from tentacle_sim.design_space import default_grid, dominance, evaluate_designs, pareto_front, unit_gradient
+    import numpy as np
+
+    from tentacle_sim.design_space import (default_grid, dominance, evaluate_designs, pareto_front,
+                                           trade_gradients, unit_gradient)
     from tentacle_sim.errors import InputError
 
     if args.processes < 1:
@@ -66,6 +69,11 @@ def run(args) -> int:
     else:
         findings["unit_gradient_fiber_EA"] = unit_gradient(points, "fiber_EA")
         findings[f"unit_gradient_{PARAMETER[args.vary]}"] = unit_gradient(points, PARAMETER[args.vary])
+    curve = helix if args.vary == "angle" else points
+    if args.vary != "helices":
+        mids, slope = trade_gradients(curve, PARAMETER[args.vary])
+        findings["gradient_by_segment"] = [[float(f"{m:.4g}"), None if not np.isfinite(g) else round(float(g), 3)]
+                                           for m, g in zip(mids, slope)]
     out = {"vary": args.vary, "seconds": elapsed, "designs": len(points), "findings": findings,
            "csv": csv_path, "plot": png_path, "points": rows}
     if args.json:
