@@ -214,3 +214,52 @@ def test_fibres_at_the_neutral_angle_add_no_axial_or_bending_stiffness(tmp_path)
     for other in (math.radians(75), math.radians(85)):
         off = cached_homogenize(eco, angle=other, **kw)
         assert off.EI / off.EI0 > 1.05
+
+
+def test_nested_hands_lie_at_r_minus_and_plus_half_d_and_touch_where_they_cross():
+    from tentacle_sim.homogenization.section import helix_fibers
+
+    d = 4e-4
+    design = make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=d, fiber="PLA")
+    _, (right, left) = helix_fibers(design, 2e-5)
+    for fib, radius, hand in ((right, 2.25e-3 - d / 2, +1), (left, 2.25e-3 + d / 2, -1)):
+        r = np.hypot(fib.points[:, 0], fib.points[:, 1])
+        np.testing.assert_allclose(r, radius, rtol=1e-12)
+        assert np.sign(fib.points[-1, 2] - fib.points[0, 2]) == hand  # right-handed climbs
+        assert abs(fib.points[-1, 2] - fib.points[0, 2]) == pytest.approx(design.pitch, rel=1e-12)
+    # closest approach of the two centrelines (over periodic images) is d: touching, no overlap
+    a = right.points[:, None, :]
+    closest = np.inf
+    for shift in (-design.cell_length, 0.0, design.cell_length):
+        b = left.points[None, :, :] + np.array([0.0, 0.0, shift])
+        closest = min(closest, np.linalg.norm(a - b, axis=2).min())
+    assert closest == pytest.approx(d, rel=2e-3)
+
+
+def test_layout_from_a_design_table_reaches_the_solver_and_the_cache_key(tmp_path):
+    from tentacle_sim.homogenization import cache_path
+
+    table = {"helices": 2, "angle_deg": 85, "fiber": "PLA", "fiber_diameter": 4e-4}
+    nested = section_stiffness_for(ECO, table, cache_dir=tmp_path, mesh="coarse")
+    flat = section_stiffness_for(ECO, {**table, "layout": "coincident"}, cache_dir=tmp_path,
+                                 mesh="coarse")
+    assert nested.inputs["layout"] == "nested" and flat.inputs["layout"] == "coincident"
+    assert nested.GJ != flat.GJ
+    designs = [make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=4e-4,
+                           fiber="PLA", layout=lay) for lay in ("nested", "coincident")]
+    assert cache_path(designs[0], "coarse", tmp_path) != cache_path(designs[1], "coarse", tmp_path)
+
+
+def test_inner_hand_overlap_and_axis_are_refused():
+    # nested inner hand is flatter than theta_H: its helices of one hand would overlap
+    with pytest.raises(InputError) as err:
+        make_design(ECO, helices=12, angle=math.radians(71.5), fiber_diameter=7.45e-4,
+                    fiber="PLA")
+    assert "helices" in str(err.value)
+    with pytest.raises(InputError) as err:
+        make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA",
+                    helix_radius=3.5e-4)
+    assert "helix_radius" in str(err.value) and "inner hand" in str(err.value)
+    # no hands: the layout is still validated
+    with pytest.raises(InputError):
+        make_design(ECO, helices=0, layout="braided")

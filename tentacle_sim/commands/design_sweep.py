@@ -23,7 +23,7 @@ def register(subparsers) -> None:
     p.add_argument("--vary", choices=("angle", "helices", "modulus", "diameter"), default="angle")
     p.add_argument("--mesh", default="default",
                    help="homogenization mesh level (coarse, default, fine, finer, finest; default: "
-                   "default, 10-30 s per design on one core)")
+                   "default, 10-50 s per design on one core)")
     p.add_argument("--processes", type=int, default=os.cpu_count() or 1, help="worker processes")
     p.add_argument("--csv", metavar="PATH", help="CSV output (default logs/design_sweep_<vary>.csv)")
     p.add_argument("--plot", metavar="PATH", help="PNG output (default logs/design_sweep_<vary>.png)")

@@ -38,7 +38,8 @@ def register(subparsers) -> None:
     p.add_argument("--fiber", default=None, metavar="NAME",
                    help="named fibre material (sets E_f unless --fiber-modulus is given)")
     p.add_argument("--helix-radius", type=float, default=None, metavar="R",
-                   help="helix centreline radius [m] (default 2.25e-3 in a 6 mm section)")
+                   help="helix radius [m]: the nested hands' interface, or both centrelines "
+                        "with --layout coincident (default 2.25e-3 in a 6 mm section)")
     p.add_argument("--diameter", type=float, default=6e-3, metavar="D0",
                    help="section diameter [m] (default 6e-3)")
     p.add_argument("--ring-spacing", type=float, default=1e-3, metavar="S",
@@ -117,8 +118,9 @@ def run(args: argparse.Namespace) -> int:
         fibre = inp["fiber"] or "fibre"
         head = (f"N = {inp['helices']}, theta_H = {math.degrees(inp['angle']):.4g} deg, "
                 f"{fibre} E_f = {inp['fiber_modulus']:.4g} Pa, d = {inp['fiber_diameter']:.4g} m,"
-                f" helix radius = {inp['helix_radius']:.4g} m ({inp.get('layout', 'nested')} "
-                f"hands), section diameter = "
+                f" helix radius = {inp['helix_radius']:.4g} m"
+                f"{'' if inp['angle'] >= math.pi / 2 - 1e-12 else ' (' + inp['layout'] + ' hands)'}"
+                f", section diameter = "
                 f"{inp['diameter']:.4g} m")
     else:
         head = f"unreinforced, section diameter = {inp['diameter']:.4g} m"

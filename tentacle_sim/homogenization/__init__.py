@@ -7,7 +7,8 @@ under ``models/stiffness/``. See README.md in this folder for the model, its che
 
 Public API:
     homogenize(elastomer, *, diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
-               helix_radius, ring_spacing, mesh, source, keys, progress) -> HomogenizationResult
+               helix_radius, ring_spacing, layout, mesh, source, keys, progress)
+        -> HomogenizationResult
     cached_homogenize(elastomer, *, mesh, cache_dir, use_cache, source, keys, **design)
     section_stiffness_for(elastomer, reinforcement, *, diameter, mesh, cache_dir, source)
     homogenize_many(list_of_kwargs, *, processes, progress, elastomer, cache_dir, use_cache)

@@ -12,12 +12,12 @@ Model (small strain, linear elastic):
   ``ring_points``), so the tie acts as a uniform traction over the fibre surface; with a fixed
   count, refining below the point spacing resolves each point's line load and its log-singular
   compliance, and the coupling softens without limit (the slow GJ drift of METHOD_VERSION 1).
-* Unresolved near field: when the local element size exceeds the fibre radius ``a = d/2``, the
-  ring radius is ``rho = max(a, alpha*h)`` (``h`` = element size in the fibre's normal plane) and
-  the elastomer annulus ``a < r < rho`` is put back analytically as an axial shear-lag slip spring
-  of stiffness ``2*pi*mu / ln(rho/a)`` per unit fibre length (Cox 1952; the same device as
-  Peaceman's well radius). Once ``alpha*h <= a`` the spring disappears and the fibre is tied over
-  its true circumference.
+* Unresolved near field: where ``alpha*h`` exceeds the fibre radius ``a = d/2`` (``h`` = element
+  size in the fibre's normal plane), the mesh cannot represent the elastomer annulus
+  ``a < r < rho = alpha*h``; it is put back analytically as slip springs in series with the ring
+  tie (axial shear lag ``2*pi*mu / ln(rho/a)`` per unit fibre length, Cox 1952, and the 2D Kelvin
+  lateral analogue; the same device as Peaceman's well radius). Once ``alpha*h <= a`` the springs
+  disappear. The ring itself is always at the true radius ``a``.
 * Kinematic loading of a periodic cell (length = whole helix periods): u = G(x) E + w(x) with the
   macro field G E for generalized strains E = (axial strain, curvature about x, curvature about
   y, twist rate) and a fluctuation w periodic in z. Minimizing the energy over w (and the slips)
@@ -90,6 +90,7 @@ class CellSolution:
         n_slip: Truss nodes with an analytic near-field slip spring.
         timings: Seconds spent per stage.
         solver: Sparse direct solver used.
+        ring_points: Most points on any fibre's bond rings.
     """
 
     stiffness: np.ndarray
@@ -99,6 +100,7 @@ class CellSolution:
     n_slip: int
     timings: dict = field(default_factory=dict)
     solver: str = ""
+    ring_points: int = 0
 
 
 def _tangents(points: np.ndarray) -> np.ndarray:
@@ -126,7 +128,7 @@ def _normal_frame(points: np.ndarray, tangents: np.ndarray) -> tuple[np.ndarray,
 
 
 def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath], *,
-               ring_points: int = 8, alpha: float = 0.25,
+               ring_points: int = 8, alpha: float = 0.25, solver: str = "auto",
                progress: Callable[[str], None] | None = None) -> CellSolution:
     """Section stiffness of one periodic cell by kinematic loading.
 
@@ -135,9 +137,11 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
         mu: Elastomer shear modulus [Pa].
         kappa: Elastomer bulk modulus [Pa].
         fibers: Fibres in the cell (may be empty).
-        ring_points: Fewest points on each bond ring (more where the mesh is finer than a third
-            of the ring's circumference / ring_points).
+        ring_points: Fewest points on each bond ring; more where the local element is smaller
+            than three times the spacing of ``ring_points`` points (``CellSolution.ring_points``
+            reports the most used).
         alpha: Ring radius floor as a fraction of the local element size (see module doc).
+        solver: "auto", "pardiso" or "superlu" (see ``solve_spd``).
         progress: Called with a stage name after each stage (for a progress bar).
 
     Returns:
@@ -199,6 +203,7 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     bw_blocks, be_rows, bs_entries, d_vals, spring = [], [], [], [], []
     n_slip_total = 0
     seg_offset = 0
+    most_ring_points = 0
     mapping = mesh._mapping()
     for fib in fibers:
         pts = np.asarray(fib.points, dtype=float)
@@ -222,6 +227,7 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
         # ring points no farther apart than a third of the local element: sparser points act as
         # separate line loads, whose log-singular compliance grows without bound under refinement
         n_ring = max(ring_points, int(math.ceil(2.0 * math.pi * fib.radius / (h_loc.min() / 3.0))))
+        most_ring_points = max(most_ring_points, n_ring)
         psi = 2.0 * math.pi * np.arange(n_ring) / n_ring
         ring = (nodes[:, None, :] + rho[:, None, None] * (
             np.cos(psi)[None, :, None] * n1[:, None, :] + np.sin(psi)[None, :, None] * n2[:, None, :]))
@@ -301,33 +307,39 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     else:
         A, C = Kw, Cw
     t1 = time.perf_counter()
-    Y, solver = solve_spd(A, -np.asarray(C))
+    Y, solver = solve_spd(A, -np.asarray(C), solver)
     timings["factorize_and_solve"] = time.perf_counter() - t1
     note("solved")
     Kbeam = (KEE + C.T @ Y) / L
     Kbeam = 0.5 * (Kbeam + Kbeam.T)
     timings["total"] = time.perf_counter() - tic
     return CellSolution(Kbeam, int(A.shape[0]), cell.n_elements, int(seg_offset), int(ns),
-                        timings, solver)
+                        timings, solver, most_ring_points)
 
 
-def solve_spd(A, B: np.ndarray) -> tuple[np.ndarray, str]:
+def solve_spd(A, B: np.ndarray, method: str = "auto") -> tuple[np.ndarray, str]:
     """Solve A X = B for a sparse symmetric positive definite A; returns (X, solver name).
 
-    MKL PARDISO (nested-dissection ordering, supernodal Cholesky) where ``pypardiso`` is
-    installed: 15x faster than SuperLU on a 43k-unknown cell (6.8 s vs 105 s, one core).
-    Otherwise SuperLU with a minimum-degree ordering of A + A^T in symmetric mode.
+    ``method="auto"``: MKL PARDISO (nested-dissection ordering, supernodal Cholesky) where
+    ``pypardiso`` is installed, many times faster than SuperLU on 3D cells (measured by
+    scripts/bench_homogenization_solver.py); otherwise SuperLU with a minimum-degree ordering of
+    A + A^T in symmetric mode. "pardiso" and "superlu" force one.
     """
     import scipy.sparse as sp
 
-    try:
-        import pypardiso
-    except ImportError:  # no MKL wheel for this platform
-        pypardiso = None
+    if method not in ("auto", "pardiso", "superlu"):
+        raise ValueError(f"unknown sparse solver {method!r}")
+    pypardiso = None
+    if method != "superlu":
+        try:
+            import pypardiso
+        except (ImportError, OSError):  # no MKL wheel for this platform, or MKL fails to load
+            if method == "pardiso":
+                raise
     if pypardiso is not None:
         solver = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
         try:
-            X = solver.solve(sp.triu(A, format="csr"), np.ascontiguousarray(B))
+            X = solver.solve(sp.triu(A, format="csr"), np.asfortranarray(B))
         finally:
             solver.free_memory(everything=True)
         return np.asarray(X).reshape(B.shape), "MKL PARDISO (pypardiso)"

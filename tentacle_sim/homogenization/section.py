@@ -86,11 +86,13 @@ class HelixDesign:
         diameter: Section diameter [m].
         helices: Number of helices N (even; N/2 right-, N/2 left-handed; 0 = unreinforced).
         angle: Fibre angle theta_H from the long axis [rad], in (0, pi/2], at ``helix_radius``;
-            both hands share the pitch 2 pi R / tan(theta_H) (nested hands at R -/+ d/2 are a
-            fraction of a degree off it).
+            both hands share the pitch 2 pi R / tan(theta_H), so nested hands at R -/+ d/2 sit
+            at about theta_H -/+ sin(theta_H) cos(theta_H) d / (2 R) (85 deg, 400 um: -/+ 0.4 deg;
+            60 deg, 200 um: -/+ 1.1 deg; see ``hand_angles``).
         fiber_diameter: d [m].
         fiber_modulus: E_f [Pa].
-        helix_radius: Helix centreline radius [m].
+        helix_radius: Helix radius R [m]: both centrelines ("coincident") or the interface the
+            nested hands touch at (centrelines at R -/+ d/2).
         ring_spacing: Axial spacing of 90 deg rings [m].
         elastomer: Elastomer name (provenance).
         fiber: Fibre name or "" (provenance).
@@ -153,6 +155,13 @@ class HelixDesign:
             return self.helix_radius - half, self.helix_radius + half
         return self.helix_radius, self.helix_radius
 
+    def hand_angles(self) -> tuple[float, float]:
+        """Fibre angles [rad] of the right- and left-handed helices at their own radii (both
+        advance one pitch per turn, so a nested inner hand is flatter: tan theta ~ radius)."""
+        if self.is_rings or self.helices == 0:
+            return self.angle, self.angle
+        return tuple(math.atan(2.0 * math.pi * r / self.pitch) for r in self.hand_radii())
+
     def to_dict(self) -> dict:
         return asdict(self)
 
@@ -187,8 +196,8 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         fiber_diameter: d [m] > 0.
         fiber_modulus: E_f [Pa] > 0; or give ``fiber``.
         fiber: Name in ``materials.FIBERS`` (sets E_f unless ``fiber_modulus`` is given).
-        helix_radius: Helix centreline radius [m]; default ``DEFAULT_HELIX_RADIUS`` scaled with
-            the section (2.25 mm in a 6 mm section).
+        helix_radius: Helix radius R [m] (see ``HelixDesign``); default
+            ``DEFAULT_HELIX_RADIUS`` scaled with the section (2.25 mm in a 6 mm section).
         ring_spacing: Axial spacing of rings at 90 deg [m].
         layout: Radial arrangement of the two hands, a key of ``LAYOUTS`` (default "nested").
         source: Origin of the values, named in error messages (a file name, "command line").
@@ -214,9 +223,11 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         raise _bad(source, keys, "helices",
                    "an even integer >= 0 (N/2 right- and N/2 left-handed helices)", helices)
     r_section = diameter / 2.0
-    if helices == 0:
+    if not isinstance(layout, str) or layout not in LAYOUTS:
+        raise _bad(source, keys, "layout", f"one of {sorted(LAYOUTS)}", layout)
+    if helices == 0:  # no hands to arrange: one normalized layout, one cache entry
         return HelixDesign(mu, kappa, diameter, 0, 0.0, 0.0, 0.0, 0.0, ring_spacing,
-                           elastomer.name, "")
+                           elastomer.name, "", DEFAULT_LAYOUT)
     if angle is None:
         raise _bad(source, keys, "angle", "a fibre angle in (0, 90] deg", None)
     try:
@@ -244,6 +255,7 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         raise _bad(source, keys, "fiber_diameter", "a fibre diameter d > 0 [m]", None)
     d = _finite_positive(fiber_diameter, "fiber_diameter", source, keys,
                          "a finite fibre diameter d > 0 [m]")
+    radius_given = helix_radius is not None
     if helix_radius is None:
         helix_radius = DEFAULT_HELIX_RADIUS * diameter / DEFAULT_DIAMETER
     rh = _finite_positive(helix_radius, "helix_radius", source, keys,
@@ -257,19 +269,28 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         raise _bad(source, keys, "fiber_diameter",
                    f"fiber_diameter/2 < helix_radius {rh:.6g} m", d)
     ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
-    if not isinstance(layout, str) or layout not in LAYOUTS:
-        raise _bad(source, keys, "layout", f"one of {sorted(LAYOUTS)}", layout)
+    if abs(angle_v - math.pi / 2) < 1e-12:
+        layout = "coincident"  # rings sit on the helix radius whatever the layout
     design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
                          elastomer.name, fiber_name, layout)
     r_inner, r_outer = design.hand_radii()
-    if r_outer + d / 2.0 > r_section * (1.0 + 1e-12) or r_inner <= d / 2.0:
-        raise _bad(source, keys, "fiber_diameter",
-                   f"both hands inside the section with the {layout!r} layout (fibre centrelines "
-                   f"at helix_radius -/+ d/2; outer fibre surface <= {r_section:.6g} m)",
-                   f"d = {d:.6g} m puts the outer fibre surface at {r_outer + d / 2:.6g} m")
-    # two helices of one hand must not overlap: their axial gap along the fibre normal
+    # a helix_radius given by the user is the likelier culprit than the fibre diameter
+    fit_key = "helix_radius" if radius_given else "fiber_diameter"
+    if r_outer + d / 2.0 > r_section * (1.0 + 1e-12):
+        raise _bad(source, keys, fit_key,
+                   f"the outer hand inside the section with the {layout!r} layout (centreline at "
+                   f"helix_radius + d/2, surface <= {r_section:.6g} m)",
+                   f"helix_radius {rh:.6g} m, d = {d:.6g} m: outer fibre surface at "
+                   f"{r_outer + d / 2:.6g} m")
+    if r_inner <= d / 2.0:
+        raise _bad(source, keys, fit_key,
+                   f"the inner hand clear of the axis with the {layout!r} layout (centreline at "
+                   f"helix_radius - d/2 > d/2)",
+                   f"helix_radius {rh:.6g} m, d = {d:.6g} m: inner centreline at {r_inner:.6g} m")
+    # two helices of one hand must not overlap: their axial gap along the fibre normal, for the
+    # flatter (inner) hand
     if not design.is_rings:
-        gap = design.cell_length * math.sin(angle_v)
+        gap = design.cell_length * math.sin(min(design.hand_angles()))
     else:
         gap = ring_spacing / (helices // 2)
     if gap <= d:
@@ -396,10 +417,12 @@ def _mesh_for(design: HelixDesign, level):
     """Cell mesh and truss member length for ``level``.
 
     The radial element size ``h_r`` across the outer ring sets the resolution of the fibres'
-    normal plane. A fibre at theta_H meets a z layer over ``h_z / sin theta_H`` along its
-    in-surface normal and a circumferential element over ``h_phi / cos theta_H``; z layers are
-    sized to the coarser of ``h_r`` and what the circumferential elements resolve, so low angles
-    (long cells) are not refined in z beyond what the circumference can use.
+    normal plane. A field varying along a fibre's in-surface normal over a length l is resolved
+    by z layers when ``h_z sin(theta_H) <~ l`` and by circumferential elements when
+    ``h_phi cos(theta_H) <~ l``. The z layers get ``h_z sin(theta_H) = max(h_r, h_phi
+    cos(theta_H))``: at 85 deg that is h_r; below about 80 deg the circumference is the limit and
+    ``n_z`` no longer grows with n_r (long low-angle cells are not refined in z beyond what the
+    circumferential elements can use).
     """
     from tentacle_sim.homogenization.mesh import (
         INNER_FRACTION,
@@ -454,7 +477,7 @@ def homogenize_design(design: HelixDesign, *, mesh="default",
         "level": mesh, "n_c": cell.n_c, "n_r": cell.n_r, "n_z": cell.n_z,
         "cell_length": cell.length, "h_circumferential": cell.h_circumferential,
         "h_z": cell.h_z, "n_elements": sol.n_elements, "n_dofs": sol.n_dofs,
-        "n_truss": sol.n_truss, "n_slip_nodes": sol.n_slip, "ring_points": RING_POINTS,
+        "n_truss": sol.n_truss, "n_slip_nodes": sol.n_slip, "ring_points": sol.ring_points,
         "alpha": ALPHA, "timings_s": sol.timings, "solver": sol.solver,
     }
     convergence = {
@@ -493,11 +516,12 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
         fiber_diameter: d [m].
         fiber_modulus: E_f [Pa] (or ``fiber``, a name in ``materials.FIBERS``).
         fiber: Named fibre.
-        helix_radius: Helix centreline radius [m] (default 2.25 mm for a 6 mm section).
+        helix_radius: Helix radius R [m] (see ``HelixDesign``; default 2.25 mm for a 6 mm
+            section).
         ring_spacing: Ring spacing at 90 deg [m].
         layout: Radial arrangement of the two hands (``LAYOUTS``; default "nested").
-        mesh: "coarse", "default", "fine", "finer", "finest" or an int (elements per quarter
-            circumference).
+        mesh: "coarse", "default", "fine", "finer", "finest" or an int (radial elements across
+            the outer ring of the section, ``mesh.MESH_LEVELS``).
         source: Origin named in error messages.
         keys: Display names of arguments in error messages.
         progress: Called with a stage name after each solver stage.

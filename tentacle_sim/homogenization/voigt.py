@@ -54,13 +54,15 @@ def voigt_estimate(design: HelixDesign) -> VoigtEstimate:
     ei0, gj0, ea0 = E * math.pi * r**4 / 4, mu * math.pi * r**4 / 2, E * math.pi * r**2
     if design.helices == 0:
         return VoigtEstimate(ei0, gj0, ea0, ei0, gj0, ea0)
-    th, R, ea_f = design.angle, design.helix_radius, design.fiber_axial_stiffness
-    if design.is_rings:
-        lam = (design.helices // 2) * 2 * math.pi * R / design.ring_spacing
-    else:
-        lam = design.helices / math.cos(th)
-    axial = math.cos(th) ** 2 - nu * math.sin(th) ** 2
-    d_ea = ea_f * lam * axial**2
-    d_ei = ea_f * lam * R**2 * axial**2 / 2.0
-    d_gj = ea_f * lam * R**2 * (math.sin(th) * math.cos(th)) ** 2
+    ea_f = design.fiber_axial_stiffness
+    d_ea = d_ei = d_gj = 0.0
+    for R, th in zip(design.hand_radii(), design.hand_angles()):  # each hand at its own radius
+        if design.is_rings:
+            lam = (design.helices // 2) * 2 * math.pi * R / design.ring_spacing / 2.0
+        else:
+            lam = (design.helices // 2) / math.cos(th)  # fibre length per rod length, one hand
+        axial = math.cos(th) ** 2 - nu * math.sin(th) ** 2
+        d_ea += ea_f * lam * axial**2
+        d_ei += ea_f * lam * R**2 * axial**2 / 2.0
+        d_gj += ea_f * lam * R**2 * (math.sin(th) * math.cos(th)) ** 2
     return VoigtEstimate(ei0 + d_ei, gj0 + d_gj, ea0 + d_ea, ei0, gj0, ea0)

@@ -1,0 +1,59 @@
+"""Sparse solver of the helix homogenization: MKL PARDISO against SuperLU, one core, one run.
+
+Solves the same periodic cell (N = 2, E_f = 1 GPa, d = 200 um, 7 radial elements; 70 deg by default)
+with both solvers and prints their factorize-and-solve times, the ratio, and the largest
+difference of the 4x4 section stiffness matrices (relative to its largest entry).
+
+Run: OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python scripts/bench_homogenization_solver.py [--angle-deg 70]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from tentacle_sim.homogenization.fe import solve_cell  # noqa: E402
+from tentacle_sim.homogenization.section import (  # noqa: E402
+    ALPHA,
+    RING_POINTS,
+    _mesh_for,
+    helix_fibers,
+    make_design,
+)
+from tentacle_sim.materials import ELASTOMERS  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--angle-deg", type=float, default=70.0)
+    ap.add_argument("--mesh", default="7",
+                    help="mesh level name or radial element count (default 7: ~50k unknowns at "
+                         "70 deg; SuperLU's time grows steeply with size)")
+    args = ap.parse_args()
+    mesh = int(args.mesh) if args.mesh.isdigit() else args.mesh
+    design = make_design(ELASTOMERS["ecoflex-00-30"], helices=2, angle=math.radians(args.angle_deg),
+                         fiber_diameter=200e-6, fiber_modulus=1e9)
+    cell, seg = _mesh_for(design, mesh)
+    fibers = helix_fibers(design, seg)[1]
+    runs = {}
+    for solver in ("pardiso", "superlu"):
+        sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus, fibers,
+                         ring_points=RING_POINTS, alpha=ALPHA, solver=solver)
+        runs[solver] = sol
+        print(f"{sol.solver:<28} unknowns {sol.n_dofs:>7}  factorize+solve "
+              f"{sol.timings['factorize_and_solve']:7.2f} s", flush=True)
+    a, b = runs["pardiso"], runs["superlu"]
+    ratio = b.timings["factorize_and_solve"] / a.timings["factorize_and_solve"]
+    diff = np.abs(a.stiffness - b.stiffness).max() / np.abs(b.stiffness).max()
+    print(f"SuperLU / PARDISO time ratio: {ratio:.1f}; max stiffness difference {diff:.1e} "
+          f"(relative)")
+
+
+if __name__ == "__main__":
+    main()
