@@ -259,7 +259,7 @@ def test_inner_hand_overlap_and_axis_are_refused():
     with pytest.raises(InputError) as err:
         make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA",
                     helix_radius=3.5e-4)
-    assert "helix_radius" in str(err.value) and "inner hand" in str(err.value)
+    assert "helix_radius" in str(err.value) and "clear of the axis" in str(err.value)
     # no hands: the layout is still validated
     with pytest.raises(InputError):
         make_design(ECO, helices=0, layout="braided")

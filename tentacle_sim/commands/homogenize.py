@@ -65,7 +65,7 @@ def _progress_bar():
         return None, None
     from tqdm import tqdm
 
-    bar = tqdm(total=5, desc="homogenize", unit="stage", file=sys.stderr, leave=False)
+    bar = tqdm(total=3, desc="homogenize", unit="stage", file=sys.stderr, leave=False)  # fe.solve_cell stages
 
     def step(stage: str) -> None:
         bar.set_postfix_str(stage)

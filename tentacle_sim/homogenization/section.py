@@ -260,14 +260,6 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         helix_radius = DEFAULT_HELIX_RADIUS * diameter / DEFAULT_DIAMETER
     rh = _finite_positive(helix_radius, "helix_radius", source, keys,
                           "a finite helix radius > 0 [m]")
-    if rh + d / 2.0 > r_section * (1.0 + 1e-12):
-        raise _bad(source, keys, "helix_radius",
-                   f"helix_radius + fiber_diameter/2 <= section radius {r_section:.6g} m "
-                   f"(the fibre inside the section)",
-                   f"{rh:.6g} m + {d / 2:.6g} m = {rh + d / 2:.6g} m")
-    if d / 2.0 >= rh:
-        raise _bad(source, keys, "fiber_diameter",
-                   f"fiber_diameter/2 < helix_radius {rh:.6g} m", d)
     ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
     if abs(angle_v - math.pi / 2) < 1e-12:
         layout = "coincident"  # rings sit on the helix radius whatever the layout
@@ -276,17 +268,16 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     r_inner, r_outer = design.hand_radii()
     # a helix_radius given by the user is the likelier culprit than the fibre diameter
     fit_key = "helix_radius" if radius_given else "fiber_diameter"
+    where = f"{layout!r} layout: fibre centrelines at {r_inner:.6g} m and {r_outer:.6g} m"
     if r_outer + d / 2.0 > r_section * (1.0 + 1e-12):
         raise _bad(source, keys, fit_key,
-                   f"the outer hand inside the section with the {layout!r} layout (centreline at "
-                   f"helix_radius + d/2, surface <= {r_section:.6g} m)",
-                   f"helix_radius {rh:.6g} m, d = {d:.6g} m: outer fibre surface at "
+                   f"every fibre inside the section (outer fibre surface <= {r_section:.6g} m)",
+                   f"helix_radius {rh:.6g} m, d = {d:.6g} m ({where}): outer fibre surface at "
                    f"{r_outer + d / 2:.6g} m")
     if r_inner <= d / 2.0:
         raise _bad(source, keys, fit_key,
-                   f"the inner hand clear of the axis with the {layout!r} layout (centreline at "
-                   f"helix_radius - d/2 > d/2)",
-                   f"helix_radius {rh:.6g} m, d = {d:.6g} m: inner centreline at {r_inner:.6g} m")
+                   "every fibre clear of the axis (inner fibre centreline > d/2)",
+                   f"helix_radius {rh:.6g} m, d = {d:.6g} m ({where})")
     # two helices of one hand must not overlap: their axial gap along the fibre normal, for the
     # flatter (inner) hand
     if not design.is_rings:
