@@ -18,14 +18,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from tentacle_sim.homogenization.fe import solve_cell  # noqa: E402
-from tentacle_sim.homogenization.section import (  # noqa: E402
-    ALPHA,
-    RING_POINTS,
-    _mesh_for,
-    helix_fibers,
-    make_design,
-)
+from tentacle_sim.homogenization.section import homogenize_design, make_design  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 
 
@@ -39,18 +32,16 @@ def main():
     mesh = int(args.mesh) if args.mesh.isdigit() else args.mesh
     design = make_design(ELASTOMERS["ecoflex-00-30"], helices=2, angle=math.radians(args.angle_deg),
                          fiber_diameter=200e-6, fiber_modulus=1e9)
-    cell, seg = _mesh_for(design, mesh)
-    fibers = helix_fibers(design, seg)[1]
     runs = {}
     for solver in ("pardiso", "superlu"):
-        sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus, fibers,
-                         ring_points=RING_POINTS, alpha=ALPHA, solver=solver)
-        runs[solver] = sol
-        print(f"{sol.solver:<28} unknowns {sol.n_dofs:>7}  factorize+solve "
-              f"{sol.timings['factorize_and_solve']:7.2f} s", flush=True)
+        res = homogenize_design(design, mesh=mesh, solver=solver)
+        runs[solver] = res
+        print(f"{res.mesh['solver']:<28} unknowns {res.mesh['n_dofs']:>7}  factorize+solve "
+              f"{res.mesh['timings_s']['factorize_and_solve']:7.2f} s", flush=True)
     a, b = runs["pardiso"], runs["superlu"]
-    ratio = b.timings["factorize_and_solve"] / a.timings["factorize_and_solve"]
-    diff = np.abs(a.stiffness - b.stiffness).max() / np.abs(b.stiffness).max()
+    ratio = b.mesh["timings_s"]["factorize_and_solve"] / a.mesh["timings_s"]["factorize_and_solve"]
+    ka, kb = np.array(a.stiffness_matrix), np.array(b.stiffness_matrix)
+    diff = np.abs(ka - kb).max() / np.abs(kb).max()
     print(f"SuperLU / PARDISO time ratio: {ratio:.1f}; max stiffness difference {diff:.1e} "
           f"(relative)")
 

@@ -441,9 +441,10 @@ def _mesh_for(design: HelixDesign, level):
     return cell, seg
 
 
-def homogenize_design(design: HelixDesign, *, mesh="default",
+def homogenize_design(design: HelixDesign, *, mesh="default", solver: str = "auto",
                       progress: Callable[[str], None] | None = None) -> HomogenizationResult:
-    """Homogenize a validated design (see ``homogenize``)."""
+    """Homogenize a validated design (see ``homogenize``; ``solver`` as for ``fe.solve_spd``,
+    which changes the numbers only at round-off, so it is not part of the cache key)."""
     import skfem
 
     from tentacle_sim import __version__
@@ -453,7 +454,7 @@ def homogenize_design(design: HelixDesign, *, mesh="default",
     cell, seg = _mesh_for(design, mesh)
     fibers = helix_fibers(design, seg)[1] if design.helices else []
     sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus, fibers,
-                     ring_points=RING_POINTS, alpha=ALPHA, progress=progress)
+                     ring_points=RING_POINTS, alpha=ALPHA, solver=solver, progress=progress)
     K = sol.stiffness
     E, mu, d = design.youngs_modulus, design.shear_modulus, design.diameter
     ei0 = section_bending_stiffness(E, d)
