@@ -9,7 +9,8 @@ import numpy as np
 
 from tentacle_sim.builder import Chain
 
-__all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "tip_position", "quat_of_matrix"]
+__all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "centreline_at", "tip_position",
+           "quat_of_matrix"]
 
 
 def quat_of_matrix(rot: np.ndarray) -> np.ndarray:
@@ -93,3 +94,27 @@ def centreline(chain: Chain, data: mujoco.MjData) -> np.ndarray:
 def tip_position(chain: Chain, data: mujoco.MjData) -> np.ndarray:
     """Tip of the tentacle, world frame [m], shape (3,)."""
     return data.site("tip").xpos.copy()
+
+
+def centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray) -> np.ndarray:
+    """Centreline points at material arc lengths `arcs` from the proximal end [m], world frame.
+
+    A point on body b lies on b's local z axis, ``arc - start_b`` from its joint; arcs before the
+    first joint lie on the clamp (or the insertion carriage). Kinematics must be current.
+
+    Args:
+        chain: The chain.
+        data: Its data, kinematics computed.
+        arcs: Material arc lengths in [0, total length] [m], shape (n,).
+
+    Returns:
+        Points [m], shape (n, 3).
+    """
+    arcs = np.asarray(arcs, dtype=float).reshape(-1)
+    starts = np.array([b.start for b in chain.layout.bodies])
+    index = np.searchsorted(starts, arcs, side="right") - 1
+    root = chain.model.body("carriage" if chain.carriage_mocap >= 0 else "clamp").id
+    ids = np.where(index >= 0, chain.body_ids[np.maximum(index, 0)], root)
+    local = arcs - np.where(index >= 0, starts[np.maximum(index, 0)], 0.0)
+    rot_z = data.xmat[ids].reshape(-1, 3, 3)[:, :, 2]
+    return data.xpos[ids] + local[:, None] * rot_z

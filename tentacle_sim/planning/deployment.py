@@ -1,0 +1,90 @@
+"""Quasi-static deployment: the tentacle pushed out of its introducer to an exposed length s.
+
+The model is the one `replay` steps dynamically: a carriage slides the chain along the clamp
+axis so that the proximal end sits at s - L; hinges still inside the introducer (their joint at
+material arc a with a + s - L < 0) are held straight, the others are free. At insertion s the
+body point at arc length sigma from the exit is the material point a = L - s + sigma.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from tentacle_sim.builder import Chain
+from tentacle_sim.energy import ChainState, hessian, set_hinges
+from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium
+from tentacle_sim.metrics import centreline_at
+
+__all__ = ["Deployment"]
+
+
+class Deployment:
+    """A chain built with an introducer, set to a given exposed length.
+
+    Args:
+        chain: A chain built with ``insertion=True``.
+        sample_spacing: Largest arc-length spacing of the points on which the follow-the-leader
+            error is measured [m] (default: half the design's link length).
+    """
+
+    def __init__(self, chain: Chain, sample_spacing: float | None = None):
+        if chain.carriage_mocap < 0:
+            raise ValueError("the chain was built without an introducer (insertion=False)")
+        self.chain = chain
+        self.state = ChainState.create(chain)
+        self.length = chain.design.total_length
+        self.base = np.asarray(chain.design.base_position, dtype=float)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
+        self.axis = rot.reshape(3, 3)[:, 2]
+        self.hinge_arc = np.array([chain.layout.bodies[b].start for b in chain.dof_body])
+        self.spacing = sample_spacing or 0.5 * chain.design.link_length
+        self.insertion = self.length
+        self.set_insertion(self.length)
+
+    @property
+    def n_hinges(self) -> int:
+        return self.chain.stiffness.size
+
+    def set_insertion(self, s: float) -> None:
+        """Place the carriage for exposed length `s` [m] (kinematics are updated by the next solve)."""
+        d = self.state.data
+        d.mocap_pos[self.chain.carriage_mocap] = self.base + (s - self.length) * self.axis
+        d.mocap_quat[self.chain.carriage_mocap] = self.chain.design.base_quaternion
+        self.insertion = float(s)
+
+    def free(self, s: float | None = None) -> np.ndarray:
+        """Hinges outside the introducer at exposed length `s` [m], shape (n_hinges,)."""
+        s = self.insertion if s is None else s
+        return ~(self.hinge_arc + (s - self.length) < 0.0)  # the same test as `Introducer`
+
+    def sigma(self, s: float | None = None) -> np.ndarray:
+        """Arc lengths from the exit where the error is measured, uniform on [0, s] [m]."""
+        s = self.insertion if s is None else s
+        n = max(2, int(math.ceil(s / self.spacing - 1e-9)) + 1)
+        return np.linspace(0.0, s, n)
+
+    def solve(self, b: np.ndarray, q0: np.ndarray) -> Equilibrium:
+        """Equilibrium under field `b` [T] from `q0` [rad] at the current insertion.
+
+        Hinges inside the introducer keep their `q0` values (zero: they are held straight).
+        """
+        return solve_equilibrium(self.state, b, q0, free=self.free())
+
+    def points(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Body points at arc lengths `sigma` from the exit [m], shape (n, 3), for angles `q`."""
+        set_hinges(self.state, q)
+        return centreline_at(self.chain, self.state.data, self.length - self.insertion + sigma)
+
+    def min_eigenvalue(self, q: np.ndarray, b: np.ndarray) -> float:
+        """Smallest eigenvalue of the free-hinge Hessian [N m/rad] (> 0: stable)."""
+        free = self.free()
+        h = hessian(self.state, q, b)[np.ix_(free, free)]
+        return float(np.linalg.eigvalsh(h)[0]) if h.size else math.inf
+
+    def zero_field_eigenvalue(self, q: np.ndarray) -> float:
+        """Smallest free-hinge eigenvalue without the field [N m/rad]: the elastic reference."""
+        return self.min_eigenvalue(q, np.zeros(3))

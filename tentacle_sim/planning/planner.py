@@ -1,0 +1,294 @@
+"""The follow-the-leader planner: fields per insertion step (and optionally the magnetization).
+
+For each insertion step s_k the planner looks for the field B_k whose quasi-static equilibrium of
+the exposed tentacle lies on the path prefix P([0, s_k]). The residual is the arc-matched FTL
+error sampled along the exposed body; its Jacobian with respect to B is exact, from the
+implicit function theorem (`sensitivity`); Levenberg-Marquardt steps keep |B| <= b_max (and
+|B_k - B_k-1| <= b_rate * dt). Each step starts from the previous step's field and shape
+(continuation), so the planned sequence is one a slow deployment can follow. With
+`optimize_magnetization`, a joint Levenberg-Marquardt over all fields and the magnetization
+directions (shared by all steps) refines the per-step plan.
+
+Every reported number comes from `steps.follow`: the plan's fields replayed quasi-statically
+from rest, with a stability check of each equilibrium.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tentacle_sim.builder import Chain
+from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.energy import hessian
+from tentacle_sim.fields import FieldError
+from tentacle_sim.planning.deployment import Deployment
+from tentacle_sim.planning.least_squares import Ball, damped_step
+from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
+from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, moment_coupling,
+                                               point_jacobian)
+from tentacle_sim.planning.steps import StepResult, follow, overall_error
+
+__all__ = ["PlanSettings", "Plan", "Planner", "default_insertions"]
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """Planner options.
+
+    Attributes:
+        b_max: Largest field magnitude [T] > 0.
+        b_rate: Largest field change per second between steps [T/s], or None (no limit).
+        speed: Insertion speed [m/s] > 0 (sets the time between steps, for the rate limit and
+            the written scenario).
+        substeps: Increments between steps in the quasi-static follow-through.
+        max_iterations: Levenberg-Marquardt iterations per step (and for the joint refinement).
+        magnetization_plane: None (3D directions) or "xz", "yz", "xy" (local rest frame).
+        magnetization_iterations: Iterations of the joint field + magnetization refinement.
+    """
+
+    b_max: float = 0.02
+    b_rate: float | None = None
+    speed: float = 0.01
+    substeps: int = 4
+    max_iterations: int = 25
+    magnetization_plane: str | None = None
+    magnetization_iterations: int = 40
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned deployment.
+
+    Attributes:
+        design: The design planned for (with optimized directions when asked).
+        path: The desired path.
+        insertions: s_1 < ... < s_K [m], shape (K,).
+        fields: B_k [T], shape (K, 3).
+        steps: The quasi-static follow-through of the plan, one per step.
+        ftl_error_max: Largest per-step max error [m].
+        ftl_error_rms: RMS over steps of the per-step RMS error [m].
+        solves: Equilibrium solves the planner used.
+        wall_seconds: Planning time [s].
+        directions: Optimized magnetization directions (group name -> unit vector, local frame),
+            or None.
+    """
+
+    design: object
+    path: DesiredPath
+    insertions: np.ndarray
+    fields: np.ndarray
+    steps: tuple[StepResult, ...]
+    ftl_error_max: float
+    ftl_error_rms: float
+    solves: int
+    wall_seconds: float
+    directions: dict | None = field(default=None)
+
+    @property
+    def stable(self) -> bool:
+        return all(s.stable for s in self.steps)
+
+
+def default_insertions(length: float, steps: int) -> np.ndarray:
+    """K evenly spaced insertion steps up to the full `length` [m]: s_k = k L / K."""
+    return length * np.arange(1, steps + 1) / steps
+
+
+class Planner:
+    """Plans field sequences for one chain (built with ``insertion=True``) and path.
+
+    Args:
+        chain: The chain; its `moments_local` is rewritten while the magnetization is optimized.
+        path: Desired centreline from the exit.
+        settings: Options.
+    """
+
+    def __init__(self, chain: Chain, path: DesiredPath, settings: PlanSettings = PlanSettings()):
+        self.chain = chain
+        self.path = path
+        self.settings = settings
+        self.dep = Deployment(chain)
+        self.solves = 0
+
+    # -- one step -------------------------------------------------------------------------
+
+    def _solve(self, b, q):
+        self.solves += 1
+        return self.dep.solve(b, q)
+
+    def _linearize(self, eq, b, dmoments=None):
+        """Residual r (|r|^2 = mean squared FTL error) and dr/dB (and dr/dp) at equilibrium `eq`."""
+        dep = self.dep
+        sigma = dep.sigma()
+        pts = dep.points(eq.q, sigma)
+        scale = 1.0 / np.sqrt(sigma.size)
+        r = (pts - self.path.points(sigma)).reshape(-1) * scale
+        free = dep.free()
+        h = hessian(dep.state, eq.q, b)[np.ix_(free, free)]
+        coupling = field_coupling(dep.state)[free]
+        if dmoments is not None:
+            coupling = np.hstack([coupling, moment_coupling(dep.state, b, dmoments)[free]])
+        jp = point_jacobian(dep.state, dep.length - dep.insertion + sigma, pts)
+        jp = jp.reshape(-1, jp.shape[-1])[:, free]
+        if not free.any():
+            return r, np.zeros((r.size, coupling.shape[1]))
+        return r, scale * jp @ equilibrium_sensitivity(h, coupling)
+
+    def _residual(self, eq):
+        sigma = self.dep.sigma()
+        return (self.dep.points(eq.q, sigma) - self.path.points(sigma)).reshape(-1) / np.sqrt(sigma.size)
+
+    def optimize_step(self, b0: np.ndarray, q0: np.ndarray, b_prev: np.ndarray | None, dt: float):
+        """Best field at the current insertion, from field `b0` and shape `q0` (a solved state).
+
+        Returns:
+            (field [T], equilibrium).
+        """
+        s = self.settings
+        balls = [Ball(np.arange(3), s.b_max)]
+        if s.b_rate is not None and b_prev is not None:
+            balls.append(Ball(np.arange(3), s.b_rate * dt, centre=np.asarray(b_prev, float)))
+        b = np.array(b0, float)
+        eq = self._solve(b, q0)
+        r = self._residual(eq)
+        f = float(r @ r)
+        lam = 1e-3
+        for _ in range(s.max_iterations):
+            if f < 1e-18:  # nanometre RMS: nothing left to gain
+                break
+            r, jac = self._linearize(eq, b)
+            if not np.any(jac):
+                break  # no exposed magnet: the field has no effect yet
+            d = damped_step(jac, r, b, lam, balls)
+            if np.linalg.norm(d) < 1e-12:
+                break
+            trial = self._solve(b + d, eq.q)
+            rt = self._residual(trial)
+            ft = float(rt @ rt)
+            if ft < f:
+                gain = f - ft
+                b, eq, f = b + d, trial, ft
+                lam = max(lam / 3.0, 1e-9)
+                if gain < 1e-8 * f:
+                    break
+            else:
+                lam *= 5.0
+                if lam > 1e6:
+                    break
+        return b, eq
+
+    # -- a whole plan ---------------------------------------------------------------------
+
+    def plan_fields(self, insertions, *, on_step=None) -> np.ndarray:
+        """Per-step fields [T], shape (K, 3), by continuation through `insertions` [m]."""
+        s = self.settings
+        insertions = np.asarray(insertions, float)
+        q = np.zeros(self.dep.n_hinges)
+        b = np.zeros(3)
+        fields = []
+        for k, sk in enumerate(insertions):
+            # push out to s_k under the previous field, then move the field
+            previous = insertions[k - 1] if k else sk
+            for a in np.linspace(0.0, 1.0, s.substeps + 1)[1:] if k else [1.0]:
+                self.dep.set_insertion(previous + a * (sk - previous))
+                q = self._solve(b, q).q
+            dt = (sk - previous) / s.speed
+            b, eq = self.optimize_step(b, q, fields[-1] if fields else None, dt)
+            q = eq.q
+            fields.append(b.copy())
+            if on_step is not None:
+                on_step(k)
+        return np.array(fields)
+
+    def evaluate(self, insertions, fields, *, error: FieldError = FieldError(), on_step=None) -> list[StepResult]:
+        """Quasi-static follow-through of a field sequence (see `steps.follow`)."""
+        return follow(self.dep, self.path, insertions, fields, error=error, substeps=self.settings.substeps,
+                      on_step=on_step)
+
+    def plan(self, insertions, *, optimize_magnetization: bool = False, on_step=None, on_iteration=None) -> Plan:
+        """Plan the fields for `insertions` [m] (and the magnetization when asked)."""
+        start = time.perf_counter()
+        self.solves = 0
+        fields = self.plan_fields(insertions, on_step=on_step)
+        design, directions = self.chain.design, None
+        if optimize_magnetization:
+            params = DirectionParameters(magnetization_groups(self.chain.design), self.settings.magnetization_plane)
+            p, fields = self.refine_with_magnetization(insertions, fields, params, on_iteration=on_iteration)
+            design = params.design(self.chain.design, p)
+            directions = {g.name: n for g, n in zip(params.groups, params.directions(p))}
+        steps = self.evaluate(insertions, fields)
+        worst, rms = overall_error(steps)
+        return Plan(design, self.path, np.asarray(insertions, float), fields, tuple(steps), worst, rms,
+                    self.solves, time.perf_counter() - start, directions)
+
+    # -- joint refinement with the magnetization ------------------------------------------
+
+    def _stacked(self, insertions, fields, params: DirectionParameters, p):
+        """Residuals and Jacobian of all steps for fields (K, 3) and directions p (continuation)."""
+        self.chain.moments_local[:] = params.moments_local(p)
+        dmoments = params.moments_jacobian(p)
+        s = self.settings
+        n_steps = len(insertions)
+        q = np.zeros(self.dep.n_hinges)
+        rows, jacs = [], []
+        ok = True
+        for k, (sk, b) in enumerate(zip(insertions, fields)):
+            if k == 0:
+                self.dep.set_insertion(sk)
+                for a in np.linspace(0.0, 1.0, 11)[1:]:
+                    eq = self._solve(a * b, q)
+                    q = eq.q
+            else:
+                for a in np.linspace(0.0, 1.0, s.substeps + 1)[1:]:
+                    self.dep.set_insertion(insertions[k - 1] + a * (sk - insertions[k - 1]))
+                    eq = self._solve(fields[k - 1] + a * (b - fields[k - 1]), q)
+                    q = eq.q
+            ok = ok and eq.stable
+            r, jac = self._linearize(eq, b, dmoments)
+            full = np.zeros((r.size, 3 * n_steps + params.size))
+            full[:, 3 * k:3 * k + 3] = jac[:, :3]
+            full[:, 3 * n_steps:] = jac[:, 3:]
+            rows.append(r / np.sqrt(n_steps))
+            jacs.append(full / np.sqrt(n_steps))
+        return np.concatenate(rows), np.vstack(jacs), ok
+
+    def refine_with_magnetization(self, insertions, fields, params: DirectionParameters, *, on_iteration=None):
+        """Joint Levenberg-Marquardt on all fields and the directions; returns (p, fields)."""
+        s = self.settings
+        insertions = np.asarray(insertions, float)
+        n_steps = len(insertions)
+        balls = [Ball(np.arange(3 * k, 3 * k + 3), s.b_max) for k in range(n_steps)]
+        if s.b_rate is not None:
+            dts = np.diff(insertions) / s.speed
+            balls += [Ball(np.arange(3 * k, 3 * k + 3), s.b_rate * dts[k - 1], other=np.arange(3 * k - 3, 3 * k))
+                      for k in range(1, n_steps)]
+        x = np.concatenate([np.asarray(fields, float).reshape(-1), params.initial])
+        r, jac, _ = self._stacked(insertions, x[:3 * n_steps].reshape(-1, 3), params, x[3 * n_steps:])
+        f = float(r @ r)
+        lam = 1e-3
+        for it in range(s.magnetization_iterations):
+            d = damped_step(jac, r, x, lam, balls)
+            if np.linalg.norm(d) < 1e-12:
+                break
+            trial = x + d
+            trial[3 * n_steps:] = params.normalized(trial[3 * n_steps:])
+            rt, jt, _ = self._stacked(insertions, trial[:3 * n_steps].reshape(-1, 3), params, trial[3 * n_steps:])
+            ft = float(rt @ rt)
+            if ft < f:
+                gain = f - ft
+                x, r, jac, f = trial, rt, jt, ft
+                lam = max(lam / 3.0, 1e-9)
+                if gain < 1e-7 * f:
+                    break
+            else:
+                lam *= 5.0
+                if lam > 1e6:
+                    break
+            if on_iteration is not None:
+                on_iteration(it, np.sqrt(f))
+        p = x[3 * n_steps:]
+        self.chain.moments_local[:] = params.moments_local(p)
+        return p, x[:3 * n_steps].reshape(-1, 3)

@@ -1,0 +1,90 @@
+"""Exact derivatives of a quasi-static equilibrium with respect to the field and the magnetization.
+
+At an equilibrium g(q*, x) = dU/dq = 0 the implicit function theorem gives
+
+    dq*/dx = -H^-1 d2U/dq dx
+
+with H the (free-hinge) energy Hessian of `tentacle_sim.energy`. With U = ... - sum_b m_b . B and a
+hinge j turning every body beyond it about its axis a_j (dm_b/dq_j = a_j x m_b):
+
+    d2U/dq_j dB  = -(a_j x M_j)                  M_j: summed world moment beyond j
+    d2U/dq_j dp  = -a_j . (dM_j/dp x B)          p: magnetization parameters
+
+and a centreline point x_i on body b moves with every hinge j at or before b:
+dx_i/dq_j = a_j x (x_i - p_j). These functions assume the kinematics are those of `q`
+(`energy.set_hinges`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from tentacle_sim.energy import ChainState, loads
+
+__all__ = ["field_coupling", "moment_coupling", "point_jacobian", "equilibrium_sensitivity"]
+
+
+def _rev_cumsum(x: np.ndarray) -> np.ndarray:
+    return np.flip(np.cumsum(np.flip(x, axis=0), axis=0), axis=0)
+
+
+def _axes_anchors(state: ChainState) -> tuple[np.ndarray, np.ndarray]:
+    c, d = state.chain, state.data
+    jids = c.model.dof_jntid[c.hinge_dofs]
+    return d.xaxis[jids], d.xanchor[jids]
+
+
+def field_coupling(state: ChainState) -> np.ndarray:
+    """d2U/dq dB [N m/(rad T)], shape (n_hinges, 3)."""
+    axes, _ = _axes_anchors(state)
+    summed = _rev_cumsum(loads(state).moments)[state.chain.dof_body]
+    return -np.cross(axes, summed)
+
+
+def moment_coupling(state: ChainState, b: np.ndarray, dmoments_local: np.ndarray) -> np.ndarray:
+    """d2U/dq dp [N m/rad per unit p], shape (n_hinges, n_params).
+
+    Args:
+        state: Chain at the current kinematics.
+        b: Field [T], shape (3,).
+        dmoments_local: d m_b / dp in each body's local frame [A m^2], shape (n_bodies, 3, n_params).
+    """
+    c, d = state.chain, state.data
+    axes, _ = _axes_anchors(state)
+    rot = d.xmat[c.body_ids].reshape(-1, 3, 3)
+    dm_world = np.einsum("bij,bjp->bip", rot, dmoments_local)
+    summed = _rev_cumsum(dm_world)[c.dof_body]
+    # a . (dM x B) = dM . (B x a)
+    return -np.einsum("ji,jip->jp", np.cross(b[None, :], axes), summed)
+
+
+def point_jacobian(state: ChainState, arcs: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """dx_i/dq_j [m/rad] of centreline points at material arcs `arcs`, shape (n, 3, n_hinges).
+
+    Args:
+        state: Chain at the current kinematics.
+        arcs: Material arc lengths of the points from the proximal end [m], shape (n,).
+        points: Their world positions [m], shape (n, 3) (`metrics.centreline_at`).
+    """
+    c = state.chain
+    axes, anchors = _axes_anchors(state)
+    starts = np.array([b.start for b in c.layout.bodies])
+    body = np.searchsorted(starts, arcs, side="right") - 1  # -1: on the clamp / carriage
+    moves = c.dof_body[None, :] <= body[:, None]  # (n, n_hinges)
+    lever = points[:, None, :] - anchors[None, :, :]
+    jac = np.cross(axes[None, :, :], lever) * moves[:, :, None]
+    return np.transpose(jac, (0, 2, 1))
+
+
+def equilibrium_sensitivity(h_free: np.ndarray, coupling_free: np.ndarray) -> np.ndarray:
+    """dq*/dx = -H^-1 d2U/dq dx over the free hinges, shape (n_free, n_x).
+
+    Raises:
+        numpy.linalg.LinAlgError: H is singular (the equilibrium is at a bifurcation).
+    """
+    try:
+        factor = scipy.linalg.cho_factor(h_free, check_finite=False)
+        return -scipy.linalg.cho_solve(factor, coupling_free, check_finite=False)
+    except np.linalg.LinAlgError:  # not positive definite (unstable): still a valid linearization
+        return -np.linalg.solve(h_free, coupling_free)

@@ -1,0 +1,123 @@
+"""Quasi-static follow-through of a field sequence during deployment, and its FTL error.
+
+`follow` is the quasi-static counterpart of `replay`: for each insertion step it pushes the
+tentacle out in `substeps` increments while the field moves linearly to the step's field, solving
+the equilibrium at every increment from the last one (continuation), so that it stays on the branch
+a slow deployment follows. The follow-the-leader error of a step is arc-matched: the body point at
+arc length sigma from the exit against the path point at the same sigma, max and RMS over sigma
+sampled uniformly on [0, s] (`Deployment.sigma`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tentacle_sim.desired_path import DesiredPath, arc_matched_error
+from tentacle_sim.equilibrium import Equilibrium, Status
+from tentacle_sim.fields import FieldError
+from tentacle_sim.planning.deployment import Deployment
+
+__all__ = ["StepResult", "step_result", "follow", "overall_error"]
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One insertion step of a plan.
+
+    Attributes:
+        insertion: Exposed length s [m].
+        field: Commanded field [T], shape (3,).
+        applied_field: Field the tentacle felt (with errors) [T], shape (3,).
+        q: Equilibrium hinge angles [rad], shape (n_hinges,).
+        ftl_error_max: Largest arc-matched distance to the path over the exposed body [m].
+        ftl_error_rms: RMS of that distance over the exposed body [m].
+        stable: The equilibrium converged and its free-hinge Hessian is positive definite.
+        min_eigenvalue: Smallest free-hinge Hessian eigenvalue [N m/rad].
+        stability_margin: min_eigenvalue over the same without the field [-] (1: the field does
+            not soften the softest mode; 0: at the loss of stability; < 0: unstable).
+        status: Equilibrium solver status.
+        shape: Body points at `sigma` [m], shape (n, 3).
+        sigma: Arc lengths from the exit [m], shape (n,).
+    """
+
+    insertion: float
+    field: np.ndarray
+    applied_field: np.ndarray
+    q: np.ndarray
+    ftl_error_max: float
+    ftl_error_rms: float
+    stable: bool
+    min_eigenvalue: float
+    stability_margin: float
+    status: Status
+    shape: np.ndarray
+    sigma: np.ndarray
+
+    def as_dict(self) -> dict:
+        return {"insertion": self.insertion, "field": self.field.tolist(),
+                "ftl_error_max": self.ftl_error_max, "ftl_error_rms": self.ftl_error_rms,
+                "stable": bool(self.stable), "min_eigenvalue": self.min_eigenvalue,
+                "stability_margin": self.stability_margin, "status": self.status.name.lower()}
+
+
+def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: np.ndarray,
+                eq: Equilibrium) -> StepResult:
+    """Evaluate the equilibrium `eq` at the deployment's current insertion."""
+    sigma = dep.sigma()
+    shape = dep.points(eq.q, sigma)
+    worst, rms = arc_matched_error(shape, path, sigma)
+    lam = dep.min_eigenvalue(eq.q, applied)
+    lam0 = dep.zero_field_eigenvalue(eq.q)
+    return StepResult(dep.insertion, np.array(field, float), np.array(applied, float), eq.q.copy(), worst, rms,
+                      bool(eq.stable and lam > 0), lam, lam / lam0 if lam0 > 0 else np.nan, eq.status,
+                      shape, sigma)
+
+
+def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: FieldError = FieldError(),
+           substeps: int = 4, ramp_steps: int = 10, on_step=None) -> list[StepResult]:
+    """Deploy through `insertions` [m] under `fields` [T] quasi-statically, from rest.
+
+    The first step's field is ramped up from zero at the first insertion (as the written scenario
+    does); each later step inserts and moves the field in `substeps` linear increments.
+
+    Args:
+        dep: The deployment model.
+        path: Desired path (for the errors).
+        insertions: s_1 < ... < s_K [m], shape (K,).
+        fields: Commanded fields [T], shape (K, 3).
+        error: Field error applied to every commanded field.
+        substeps: Increments between consecutive steps.
+        ramp_steps: Increments of the first field's ramp.
+        on_step: Called with each step's index after it is solved.
+    """
+    insertions = np.asarray(insertions, float)
+    fields = np.asarray(fields, float).reshape(-1, 3)
+    q = np.zeros(dep.n_hinges)
+    out = []
+    for k, (s, b) in enumerate(zip(insertions, fields)):
+        if k == 0:
+            dep.set_insertion(s)
+            path_fields = [a * b for a in np.linspace(0.0, 1.0, ramp_steps + 1)[1:]]
+            path_s = [s] * ramp_steps
+        else:
+            a = np.linspace(0.0, 1.0, substeps + 1)[1:]
+            path_s = insertions[k - 1] + a * (s - insertions[k - 1])
+            path_fields = [fields[k - 1] + ai * (b - fields[k - 1]) for ai in a]
+        for si, bi in zip(path_s, path_fields):
+            dep.set_insertion(si)
+            eq = dep.solve(error.apply(bi), q)
+            q = eq.q
+        out.append(step_result(dep, path, b, error.apply(b), eq))
+        if on_step is not None:
+            on_step(k)
+    return out
+
+
+def overall_error(steps: list[StepResult]) -> tuple[float, float]:
+    """(max over steps of the per-step max, RMS over steps of the per-step RMS) [m]."""
+    if not steps:
+        return float("nan"), float("nan")
+    return (max(s.ftl_error_max for s in steps),
+            float(np.sqrt(np.mean([s.ftl_error_rms ** 2 for s in steps]))))
