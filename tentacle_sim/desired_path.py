@@ -105,6 +105,21 @@ class DesiredPath:
     polyline: np.ndarray | None
     knots: np.ndarray
 
+    @classmethod
+    def from_points(cls, points: np.ndarray, name: str = "", source: str = "") -> "DesiredPath":
+        """A polyline path through `points` (n, 3) [m], arc length from the first point.
+
+        No check against an exit: this is how a scenario's ``[path]`` is measured. Consecutive
+        duplicate points are dropped.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0])
+        pts = pts[keep]
+        if len(pts) < 2:
+            raise ValueError("a path needs at least two distinct points")
+        knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        return cls(name, "", source, (), pts, knots)
+
     @property
     def length(self) -> float:
         """Total arc length [m]."""

@@ -5,8 +5,10 @@ against the recorded series of its metric and returns an `ExpectationResult` say
 
 Metric names (`metric_names`): for each magnet M (``magnet_1`` nearest the clamp, ...)
 ``M.bend_deg``, ``M.twist_deg``, ``M.abs_twist_deg`` [deg]; ``tip.x``, ``tip.y``, ``tip.z`` [m,
-world frame]; ``field.magnitude`` [T]; ``contact.force`` [N]; ``path.error`` [m]; ``stable``
-(1 stable, 0 not).
+world frame]; ``field.magnitude`` [T]; ``contact.force`` [N]; ``path.error`` [m] (tip to the
+desired path polyline); ``ftl.error`` [m] (follow-the-leader error: the largest distance between
+the body point at arc length sigma from the introducer exit and the path point at arc length sigma
+from the path's start, over the exposed body); ``stable`` (1 stable, 0 not).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ __all__ = [
 MAGNET_METRICS = ("bend_deg", "twist_deg", "abs_twist_deg")
 """Per-magnet metric suffixes [deg]."""
 
-GLOBAL_METRICS = ("tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force", "path.error", "stable")
+GLOBAL_METRICS = ("tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force", "path.error", "ftl.error",
+                  "stable")
 """Metrics that do not depend on the magnets."""
 
 
@@ -42,7 +45,8 @@ def metric_names(magnet_names: Iterable[str]) -> tuple[str, ...]:
 
     Returns:
         ``("magnet_1.bend_deg", "magnet_1.twist_deg", "magnet_1.abs_twist_deg", ...,
-        "tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force", "path.error", "stable")``.
+        "tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force", "path.error", "ftl.error",
+        "stable")``.
     """
     names = [f"{m}.{suffix}" for m in magnet_names for suffix in MAGNET_METRICS]
     return tuple(names) + GLOBAL_METRICS

@@ -16,12 +16,13 @@ from tentacle_sim.errors import SimulationDiverged
 from tentacle_sim.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.metrics import centreline, magnet_poses
+from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.metrics import centreline, centreline_at, magnet_poses
 from tentacle_sim.recorders.base import Frame, MagnetInfo, Obstacle, Recorder, RecordingInfo
 from tentacle_sim.simulator import Simulator
 from tentacle_sim.threads import single_threaded_blas
 
-__all__ = ["ReplayResult", "build_scenario_chain", "run_replay", "path_distance", "contact_force"]
+__all__ = ["ReplayResult", "build_scenario_chain", "run_replay", "path_distance", "ftl_error", "contact_force"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,20 @@ def path_distance(point: np.ndarray, path: np.ndarray) -> float:
     return float(np.min(np.linalg.norm(closest - point, axis=1)))
 
 
+def ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: float) -> float:
+    """Follow-the-leader error [m]: max over the exposed body of |body(sigma) - P(sigma)|.
+
+    sigma is the arc length from the introducer exit (body) and from the path's first point
+    (path), sampled every half link length on [0, exposed]; body points beyond the path's end
+    are compared with its end point. Kinematics must be current.
+    """
+    n = max(2, int(np.ceil(exposed / (0.5 * chain.design.link_length) - 1e-9)) + 1)
+    sigma = np.linspace(0.0, exposed, n)
+    body = centreline_at(chain, data, chain.design.total_length - exposed + sigma)
+    target = path.points(np.minimum(sigma, path.length))
+    return float(np.max(np.linalg.norm(body - target, axis=1)))
+
+
 def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     """Sum of the normal contact forces [N] (the tentacle only touches obstacles)."""
     total = 0.0
@@ -123,6 +138,7 @@ class _Metrics:
         self.index = {n: i for i, n in enumerate(self.names)}
         self.chain = chain
         self.path = scenario.desired_path
+        self.path_curve = DesiredPath.from_points(self.path) if self.path is not None else None
         self.introducer = introducer
         self.state = ChainState.create(chain)
         self.stability_interval = stability_interval
@@ -143,11 +159,23 @@ class _Metrics:
         values[self.index["contact.force"]] = contact_force(self.chain.model, data)
         if self.path is not None:
             values[self.index["path.error"]] = path_distance(tip, self.path)
+            exposed = self._exposed(data)
+            values[self.index["ftl.error"]] = ftl_error(self.chain, data, self.path_curve, exposed)
         if t - self.last_check >= self.stability_interval - 1e-12:
             self.last_check = t
             self.stable = self._stable(data, field)
         values[self.index["stable"]] = self.stable
         return poses, values
+
+    def _exposed(self, data: mujoco.MjData) -> float:
+        """Length outside the introducer [m], from where the carriage is now."""
+        c = self.chain
+        if c.carriage_mocap < 0:
+            return c.design.total_length
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, c.design.base_quaternion)
+        offset = float((data.mocap_pos[c.carriage_mocap] - c.design.base_position) @ rot.reshape(3, 3)[:, 2])
+        return float(np.clip(c.design.total_length + offset, 0.0, c.design.total_length))
 
     def _stable(self, data: mujoco.MjData, field: np.ndarray) -> float:
         """1.0 when the energy is locally convex in the free hinges here (stable), else 0.0."""

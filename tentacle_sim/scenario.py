@@ -502,8 +502,8 @@ def _read_expectations(root: TableReader, names: tuple[str, ...], duration: floa
         metric = t.string("metric")
         if metric not in names:
             raise t.error("metric", "one of " + ", ".join(names), metric)
-        if metric == "path.error" and not has_path:
-            raise t.error("metric", "a metric other than path.error (the scenario has no [path])", metric)
+        if metric in ("path.error", "ftl.error") and not has_path:
+            raise t.error("metric", f"a metric other than {metric} (the scenario has no [path])", metric)
         if t.has("at") and t.has("interval"):
             raise t.error("interval", "either at or interval, not both", "<both given>")
         at = interval = None

@@ -18,10 +18,10 @@ def test_metric_names():
     assert metric_names(["magnet_1", "magnet_2"]) == (
         "magnet_1.bend_deg", "magnet_1.twist_deg", "magnet_1.abs_twist_deg",
         "magnet_2.bend_deg", "magnet_2.twist_deg", "magnet_2.abs_twist_deg",
-        "tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force", "path.error", "stable",
+        "tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force", "path.error", "ftl.error", "stable",
     )
     assert metric_names([]) == ("tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force",
-                                "path.error", "stable")
+                                "path.error", "ftl.error", "stable")
 
 
 def test_at_interpolates_linearly():

@@ -194,7 +194,7 @@ class RerunRecorder(Recorder):
         for path, name in zip(self._metric_paths, info.metric_names):
             head, _, tail = name.rpartition(".")
             key = tail if tail.endswith("_deg") else (head or tail)
-            if key in ("abs_twist_deg", "field") or (key == "path" and info.desired_path is None):
+            if key in ("abs_twist_deg", "field") or (key in ("path", "ftl") and info.desired_path is None):
                 continue  # |twist| repeats twist; |B| has the field view; no path, no error
             groups.setdefault(key, []).append("/" + path)
         if len(groups) <= _MAX_METRIC_VIEWS:
