@@ -12,3 +12,4 @@ STIFFNESS_DIR = MODELS_DIR / "stiffness"
 LOGS_DIR = REPO_ROOT / "logs"
 
 DEFAULT_DESIGN = DESIGNS_DIR / "two_segment_unreinforced.toml"
+PATHS_DIR = MODELS_DIR / "paths"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 
 from tentacle_sim.errors import InputError
 
-__all__ = ["read_toml", "TableReader"]
+__all__ = ["read_toml", "TableReader", "dumps_toml"]
 
 
 def read_toml(path: str | Path) -> dict:
@@ -29,6 +30,19 @@ def read_toml(path: str | Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, "<syntax>", "valid TOML", f"<{exc}>") from None
+
+
+_INNER_ARRAY = re.compile(r"\[\n((?:[ ]*[^\[\]\n]+,\n)+)[ ]*\]")
+
+
+def dumps_toml(table: dict) -> str:
+    """`table` as TOML text (tomli_w), with every innermost array on one line: ``[t, x, y, z]``."""
+    import tomli_w
+
+    def one_line(match: re.Match) -> str:
+        return "[" + ", ".join(item.strip().rstrip(",") for item in match.group(1).splitlines()) + "]"
+
+    return _INNER_ARRAY.sub(one_line, tomli_w.dumps(table))
 
 
 class TableReader:

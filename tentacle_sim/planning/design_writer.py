@@ -14,10 +14,10 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-import tomli_w
 from scipy.spatial.transform import Rotation
 
 from tentacle_sim.constants import MAGNET_GRADES, NDFEB_DENSITY
+from tentacle_sim.tomlio import dumps_toml
 from tentacle_sim.design import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness
 from tentacle_sim.materials import ELASTOMERS, FIBERS, Elastomer
 
@@ -41,18 +41,19 @@ def _parser_unit(v: np.ndarray) -> np.ndarray:
     return w / np.linalg.norm(w)
 
 
+_STEPS = sorted(itertools.product(range(-2, 3), repeat=3), key=lambda ks: sum(map(abs, ks)))
+
+
 def _direction(v: np.ndarray) -> list[float]:
     """A vector that the parser normalizes to exactly `v`: the unit vector within 2 ulps per entry of
     `v` if there is one, else `v` scaled to a largest entry of +-1 (what the parser divides by its norm)."""
     v = [float(x) for x in v]
     big = int(np.argmax(np.abs(v)))
     scaled = [math.copysign(1.0, x) if i == big else x / abs(v[big]) for i, x in enumerate(v)]
-    candidates = [[_ulps(x, k) for x, k in zip(v, ks)] for ks in _STEPS]
-    candidates += [[x if i == big else _ulps(x, k) for i, (x, k) in enumerate(zip(scaled, ks))] for ks in _STEPS]
+    candidates = itertools.chain(
+        ([_ulps(x, k) for x, k in zip(v, ks)] for ks in _STEPS),
+        ([x if i == big else _ulps(x, k) for i, (x, k) in enumerate(zip(scaled, ks))] for ks in _STEPS))
     return next((c for c in candidates if np.array_equal(_parser_unit(np.array(c)), v)), v)
-
-
-_STEPS = sorted(itertools.product(range(-2, 3), repeat=3), key=lambda ks: sum(map(abs, ks)))
 
 
 def _vector(v) -> list[float]:
@@ -135,7 +136,7 @@ def design_table(design: Design, *, name: str | None = None) -> dict:
 def design_toml(design: Design, *, name: str | None = None, header: str = "") -> str:
     """The design file's text: `header` as ``#`` comment lines, then the table."""
     comments = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
-    return comments + tomli_w.dumps(design_table(design, name=name))
+    return comments + dumps_toml(design_table(design, name=name))
 
 
 def write_design(design: Design, path: str | Path, *, name: str | None = None, header: str = "") -> None:

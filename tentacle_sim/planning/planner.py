@@ -74,6 +74,7 @@ class Plan:
         wall_seconds: Planning time [s].
         directions: Optimized magnetization directions (group name -> unit vector, local frame),
             or None.
+        gravity: Whether gravity acted.
     """
 
     design: object
@@ -86,6 +87,7 @@ class Plan:
     solves: int
     wall_seconds: float
     directions: dict | None = field(default=None)
+    gravity: bool = True
 
     @property
     def stable(self) -> bool:
@@ -222,7 +224,8 @@ class Planner:
         steps = self.evaluate(insertions, fields)
         worst, rms = overall_error(steps)
         return Plan(design, self.path, np.asarray(insertions, float), fields, tuple(steps), worst, rms,
-                    self.solves, time.perf_counter() - start, directions)
+                    self.solves, time.perf_counter() - start, directions,
+                    bool(np.any(self.chain.model.opt.gravity)))
 
     # -- joint refinement with the magnetization ------------------------------------------
 

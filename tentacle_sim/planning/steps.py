@@ -10,13 +10,14 @@ sampled uniformly on [0, s] (`Deployment.sigma`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from tentacle_sim.desired_path import DesiredPath, arc_matched_error
 from tentacle_sim.equilibrium import Equilibrium, Status
 from tentacle_sim.fields import FieldError
+from tentacle_sim.metrics import magnet_poses
 from tentacle_sim.planning.deployment import Deployment
 
 __all__ = ["StepResult", "step_result", "follow", "overall_error"]
@@ -40,6 +41,7 @@ class StepResult:
         status: Equilibrium solver status.
         shape: Body points at `sigma` [m], shape (n, 3).
         sigma: Arc lengths from the exit [m], shape (n,).
+        magnets: Per magnet name, (bend, twist) [rad] of the equilibrium (`metrics.swing_twist`).
     """
 
     insertion: float
@@ -54,12 +56,15 @@ class StepResult:
     status: Status
     shape: np.ndarray
     sigma: np.ndarray
+    magnets: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {"insertion": self.insertion, "field": self.field.tolist(),
                 "ftl_error_max": self.ftl_error_max, "ftl_error_rms": self.ftl_error_rms,
                 "stable": bool(self.stable), "min_eigenvalue": self.min_eigenvalue,
-                "stability_margin": self.stability_margin, "status": self.status.name.lower()}
+                "stability_margin": self.stability_margin, "status": self.status.name.lower(),
+                "magnets": {name: {"bend_deg": float(np.degrees(b)), "twist_deg": float(np.degrees(t))}
+                            for name, (b, t) in self.magnets.items()}}
 
 
 def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: np.ndarray,
@@ -70,9 +75,11 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
     worst, rms = arc_matched_error(shape, path, sigma)
     lam = dep.min_eigenvalue(eq.q, applied)
     lam0 = dep.zero_field_eigenvalue(eq.q)
+    dep.points(eq.q, sigma[:1])  # kinematics back at the equilibrium
+    magnets = {p.name: (p.bend, p.twist) for p in magnet_poses(dep.chain, dep.state.data)}
     return StepResult(dep.insertion, np.array(field, float), np.array(applied, float), eq.q.copy(), worst, rms,
                       bool(eq.stable and lam > 0), lam, lam / lam0 if lam0 > 0 else np.nan, eq.status,
-                      shape, sigma)
+                      shape, sigma, magnets)
 
 
 def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: FieldError = FieldError(),

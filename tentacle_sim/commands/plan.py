@@ -1,0 +1,283 @@
+"""`tentacle-sim plan`: the field sequence that makes a tentacle follow a path as it deploys."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from tentacle_sim.commands.common import check_output_path, json_safe, print_table, progress_bar
+from tentacle_sim.errors import InputError
+from tentacle_sim.paths import LOGS_DIR
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "plan", help="plan the field sequence for a follow-the-leader deployment along a path",
+        description="Find, for each insertion step, the field whose quasi-static equilibrium of the exposed "
+        "tentacle lies on the path (follow-the-leader), check every planned equilibrium's stability, compare "
+        "with two baselines (tip-tangent steering, constant field) and write the plan as a scenario that "
+        "`tentacle-sim replay` runs. Exit 0 when planned within --tolerance and stable, 1 when not, 2 for "
+        "bad input.")
+    p.add_argument("design", help="design file (TOML)")
+    p.add_argument("path", help="path file (TOML, see models/paths/)")
+    p.add_argument("--steps", type=int, default=20, help="insertion steps, evenly spaced up to the full length "
+                   "(default 20)")
+    p.add_argument("--b-max", type=float, default=0.02, metavar="T", help="largest field magnitude [T] (default 0.02)")
+    p.add_argument("--b-rate", type=float, default=None, metavar="T/s",
+                   help="largest field change per second between steps [T/s] (default: no limit)")
+    p.add_argument("--speed", type=float, default=0.01, metavar="M/S",
+                   help="insertion speed of the written scenario [m/s] (default 0.01)")
+    p.add_argument("--dwell", type=float, default=0.0, metavar="S",
+                   help="pause of the written scenario at every step [s] (default 0), to let slow modes settle")
+    p.add_argument("--optimize-magnetization", action="store_true",
+                   help="also choose the magnetization directions (shared by all steps)")
+    p.add_argument("--magnetization-plane", choices=("xz", "yz", "xy"), default=None,
+                   help="keep optimized directions in this plane of the local rest frame")
+    p.add_argument("--robust-seeds", type=int, nargs="?", const=20, default=0, metavar="N",
+                   help="evaluate the plan under N seeded out-of-plane field errors (N = 20 when given bare)")
+    p.add_argument("--field-error", type=float, default=0.02, metavar="REL",
+                   help="relative out-of-plane field error of the robustness evaluation (default 0.02)")
+    p.add_argument("--scenario-field-error", type=float, default=0.0, metavar="REL",
+                   help="field error (seed 1) the written scenario replays with (default 0: as planned)")
+    p.add_argument("--tolerance", type=float, default=0.05, metavar="REL",
+                   help="acceptable FTL error relative to the deployed length (default 0.05)")
+    p.add_argument("--no-gravity", action="store_true", help="switch gravity off")
+    p.add_argument("--out", metavar="SCENARIO.toml", help="scenario to write (default: logs/<path>_plan.toml)")
+    p.add_argument("--out-design", metavar="DESIGN.toml",
+                   help="write the design planned for (with optimized magnetization) here")
+    p.add_argument("--plot", metavar="PNG", help="planned against desired shapes, and error against insertion")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def _check_number(value, option: str, expected: str, ok) -> None:
+    if value is None:
+        return
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok(value)):
+        raise InputError("command line", option, expected, value)
+
+
+def _check_args(args) -> None:
+    from tentacle_sim.fields import MAX_FIELD
+
+    if args.steps < 1 or args.steps > 1000:
+        raise InputError("command line", "--steps", "a number of steps in [1, 1000]", args.steps)
+    _check_number(args.b_max, "--b-max", f"a field limit in (0, {MAX_FIELD:g}] T (values are in T, not mT)",
+                  lambda v: 0 < v <= MAX_FIELD)
+    _check_number(args.b_rate, "--b-rate", "a positive field rate [T/s]", lambda v: v > 0)
+    _check_number(args.speed, "--speed", "a positive insertion speed [m/s]", lambda v: 0 < v <= 10)
+    _check_number(args.field_error, "--field-error", "a relative error in [0, 1]", lambda v: 0 <= v <= 1)
+    _check_number(args.scenario_field_error, "--scenario-field-error", "a relative error in [0, 1]",
+                  lambda v: 0 <= v <= 1)
+    _check_number(args.dwell, "--dwell", "a pause in [0, 60] s", lambda v: 0 <= v <= 60)
+    _check_number(args.tolerance, "--tolerance", "a positive relative tolerance", lambda v: v > 0)
+    if args.robust_seeds < 0 or args.robust_seeds > 10000:
+        raise InputError("command line", "--robust-seeds", "a number of seeds in [0, 10000]", args.robust_seeds)
+    if args.magnetization_plane and not args.optimize_magnetization:
+        raise InputError("command line", "--magnetization-plane", "only together with --optimize-magnetization",
+                         args.magnetization_plane)
+
+
+def _outputs(args, path_name: str) -> dict[str, Path]:
+    """Output paths, checked before any work: writable, distinct, never an input."""
+    outputs = {"--out": Path(args.out) if args.out else LOGS_DIR / f"{path_name}_plan.toml"}
+    if not args.out:
+        outputs["--out"].parent.mkdir(parents=True, exist_ok=True)
+    if args.out_design:
+        outputs["--out-design"] = Path(args.out_design)
+    if args.plot:
+        outputs["--plot"] = Path(args.plot)
+    inputs = {Path(args.design).resolve(): "the design file", Path(args.path).resolve(): "the path file"}
+    taken: dict[Path, str] = {}
+    for option, p in outputs.items():
+        check_output_path(str(p), option)
+        resolved = p.resolve()
+        if resolved in inputs:
+            raise InputError("command line", option, f"an output path that is not an input ({inputs[resolved]})",
+                             str(p))
+        if resolved in taken:
+            raise InputError("command line", option, f"a path other than {taken[resolved]}'s", str(p))
+        taken[resolved] = option
+    return outputs
+
+
+def report_dict(report, args, outputs, wall: float) -> dict:
+    plan = report.plan
+    length = float(plan.insertions[-1])
+    tolerance = args.tolerance * length
+    reasons = []
+    if plan.ftl_error_max > tolerance:
+        reasons.append(f"FTL error {plan.ftl_error_max * 1e3:.3f} mm exceeds the tolerance "
+                       f"{tolerance * 1e3:.3f} mm ({args.tolerance:g} of {length * 1e3:.1f} mm)")
+    unstable = [k + 1 for k, s in enumerate(plan.steps) if not s.stable]
+    if unstable:
+        reasons.append(f"unstable planned equilibrium at step(s) {', '.join(map(str, unstable))}")
+    out = {
+        "design": plan.design.name,
+        "path": plan.path.name,
+        "ftl_error_max": plan.ftl_error_max,
+        "ftl_error_rms": plan.ftl_error_rms,
+        "ftl_error_max_relative": plan.ftl_error_max / length,
+        "tolerance": tolerance,
+        "stable": plan.stable,
+        "planned": not reasons,
+        "reason": "; ".join(reasons) or None,
+        "steps": [s.as_dict() for s in plan.steps],
+        "baselines": report.baseline_errors(),
+        "scenario": str(outputs["--out"]),
+        "wall_seconds": wall,
+        "planning_seconds": plan.wall_seconds,
+        "equilibrium_solves": plan.solves,
+        "seconds_per_step": plan.wall_seconds / len(plan.steps),
+        "seconds_per_solve": plan.wall_seconds / max(plan.solves, 1),
+    }
+    if plan.directions is not None:
+        out["magnetization"] = {name: list(map(float, n)) for name, n in plan.directions.items()}
+    if "--out-design" in outputs:
+        out["design_file"] = str(outputs["--out-design"])
+    if "--plot" in outputs:
+        out["plot"] = str(outputs["--plot"])
+    if report.robustness is not None:
+        out["robust"] = report.robustness.as_dict()
+    return out
+
+
+def run(args) -> int:
+    import time
+
+    import numpy as np
+
+    from tentacle_sim.design import load_design
+    from tentacle_sim.desired_path import load_path
+    from tentacle_sim.fields import FieldError
+    from tentacle_sim.planning import PlanSettings, plan_navigation
+
+    start = time.perf_counter()
+    _check_args(args)
+    design = load_design(args.design)
+    path = load_path(args.path, base_position=design.base_position, base_quaternion=design.base_quaternion)
+    if args.optimize_magnetization and not design.magnets and not any(s.magnetization for s in design.segments):
+        raise InputError(args.design, "magnet", "at least one magnet or magnetized segment to optimize",
+                         "<none>")
+    outputs = _outputs(args, Path(args.path).stem)
+    settings = PlanSettings(b_max=args.b_max, b_rate=args.b_rate, speed=args.speed,
+                            magnetization_plane=args.magnetization_plane)
+    quiet = args.quiet or args.json
+    bar = None if quiet else progress_bar(args.steps, f"plan {path.name}")
+    bar_m = None
+    seeds_bar = None
+
+    def on_step(k):
+        if bar is not None:
+            bar.update(1)
+
+    def on_iteration(it, rms):
+        nonlocal bar_m
+        if quiet:
+            return
+        if bar_m is None:
+            bar_m = progress_bar(settings.magnetization_iterations, "magnetization")
+        bar_m.update(1)
+        bar_m.set_postfix_str(f"rms {rms * 1e3:.3f} mm")
+
+    def on_seed():
+        nonlocal seeds_bar
+        if quiet:
+            return
+        if seeds_bar is None:
+            seeds_bar = progress_bar(args.robust_seeds, "field errors")
+        seeds_bar.update(1)
+
+    try:
+        report = plan_navigation(design, path, steps=args.steps, settings=settings, gravity=not args.no_gravity,
+                                 optimize_magnetization=args.optimize_magnetization,
+                                 robust_seeds=args.robust_seeds, field_error=args.field_error,
+                                 on_step=on_step, on_iteration=on_iteration, on_seed=on_seed)
+    finally:
+        for b in (bar, bar_m, seeds_bar):
+            if b is not None:
+                b.close()
+    _write_outputs(report, args, outputs, design)
+    out = report_dict(report, args, outputs, time.perf_counter() - start)
+    if args.json:
+        print(json.dumps(json_safe(out), indent=2))
+    else:
+        print_report(out, report)
+    if not out["planned"]:
+        print(f"tentacle-sim: plan not good enough: {out['reason']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _write_outputs(report, args, outputs, design) -> None:
+    from tentacle_sim.fields import FieldError
+    from tentacle_sim.planning.design_writer import design_table, write_design
+    from tentacle_sim.planning.scenario_writer import plan_scenario_toml
+
+    plan = report.plan
+    optimized = plan.directions is not None
+    header = (f"Planned by `tentacle-sim plan {args.design} {args.path} --steps {args.steps} --b-max {args.b_max:g}"
+              f"{' --optimize-magnetization' if optimized else ''}`.\n"
+              f"Follow-the-leader plan of {plan.design.name} along {plan.path.name}: {len(plan.steps)} steps, "
+              f"planned (quasi-static) FTL error max {plan.ftl_error_max * 1e3:.3f} mm, "
+              f"RMS {plan.ftl_error_rms * 1e3:.3f} mm; stable at every step: {plan.stable}.\n"
+              "Field keyframes are the planned field per insertion step; each [[expect]] bounds the replayed\n"
+              "FTL error at a step by the planned one plus 10 % or 0.3 mm.")
+    if "--out-design" in outputs:
+        write_design(plan.design, outputs["--out-design"],
+                     header=f"{plan.design.name}{' with magnetization optimized' if optimized else ''} "
+                            f"for the path {plan.path.name} by `tentacle-sim plan`.")
+    if "--out-design" in outputs:
+        design_path, inline = outputs["--out-design"], None
+    elif optimized:
+        design_path, inline = None, design_table(plan.design)
+    else:
+        design_path, inline = Path(args.design), None
+    text = plan_scenario_toml(plan, outputs["--out"], design_path=design_path, design_table=inline, header=header,
+                              name=outputs["--out"].stem, speed=args.speed, dwell=args.dwell,
+                              interpolation="linear" if args.b_rate else "cubic",
+                              field_error=FieldError(relative=args.scenario_field_error, seed=1),
+                              description=f"follow-the-leader deployment of {plan.design.name} along "
+                                          f"{plan.path.name}, planned by tentacle-sim plan")
+    outputs["--out"].write_text(text, encoding="utf-8")
+    if "--plot" in outputs:
+        from tentacle_sim.planning.plot import plot_plan
+
+        plot_plan(outputs["--plot"], plan.path, list(plan.steps), baselines=report.baselines,
+                  title=f"{plan.design.name} along {plan.path.name}: FTL max {plan.ftl_error_max * 1e3:.2f} mm")
+
+
+def print_report(out: dict, report) -> None:
+    plan = report.plan
+    print(f"{out['design']} along {out['path']}: {len(plan.steps)} steps planned in {out['planning_seconds']:.2f} s "
+          f"({out['equilibrium_solves']} equilibrium solves)")
+    rows = []
+    for s in plan.steps:
+        b = s.field
+        rows.append([f"{s.insertion * 1e3:.2f}", f"{b[0] * 1e3:.2f}", f"{b[1] * 1e3:.2f}", f"{b[2] * 1e3:.2f}",
+                     f"{float((b @ b) ** 0.5) * 1e3:.2f}", f"{s.ftl_error_max * 1e3:.3f}",
+                     f"{s.ftl_error_rms * 1e3:.3f}", "yes" if s.stable else "NO", f"{s.stability_margin:.3f}"])
+    print_table(["s [mm]", "Bx [mT]", "By [mT]", "Bz [mT]", "|B| [mT]", "FTL max [mm]", "FTL rms [mm]", "stable",
+                 "margin"], rows)
+    print(f"\nplan: FTL error max {out['ftl_error_max'] * 1e3:.3f} mm ({out['ftl_error_max_relative'] * 100:.2f} % "
+          f"of the length), RMS {out['ftl_error_rms'] * 1e3:.3f} mm")
+    rows = [[name, f"{b['ftl_error_max'] * 1e3:.3f}", f"{b['ftl_error_rms'] * 1e3:.3f}",
+             f"{b['max_ratio']:.2f}x", f"{b['rms_ratio']:.2f}x", "yes" if b["stable"] else "NO"]
+            for name, b in out["baselines"].items()]
+    print_table(["baseline", "FTL max [mm]", "FTL rms [mm]", "max / plan's", "rms / plan's", "stable"], rows)
+    if "robust" in out:
+        r = out["robust"]
+        print(f"\nunder {r['field_error'] * 100:g} % out-of-plane field errors ({r['seeds']} seeds): FTL error max "
+              f"median {r['ftl_error_max_median'] * 1e3:.3f} mm, worst {r['ftl_error_max_worst'] * 1e3:.3f} mm; "
+              f"{r['unstable_seeds']} seed(s) with an unstable step")
+    if "magnetization" in out:
+        print("\noptimized magnetization (local rest frame):")
+        for name, n in out["magnetization"].items():
+            print(f"  {name}: [{n[0]:+.4f}, {n[1]:+.4f}, {n[2]:+.4f}]")
+    print(f"\nscenario: {out['scenario']}  (replay: tentacle-sim replay {out['scenario']})")
+    for key in ("design_file", "plot"):
+        if key in out:
+            print(f"{key.replace('_', ' ')}: {out[key]}")
