@@ -27,8 +27,8 @@ def register(subparsers) -> None:
     p.add_argument("--b-max", type=float, default=0.02, metavar="T", help="largest field magnitude [T] (default 0.02)")
     p.add_argument("--b-rate", type=float, default=None, metavar="T/s",
                    help="largest field change per second between steps [T/s] (default: no limit)")
-    p.add_argument("--speed", type=float, default=0.01, metavar="M/S",
-                   help="insertion speed of the written scenario [m/s] (default 0.01)")
+    p.add_argument("--speed", type=float, default=0.0025, metavar="M/S",
+                   help="insertion speed of the written scenario [m/s] (default 0.0025)")
     p.add_argument("--dwell", type=float, default=0.0, metavar="S",
                    help="pause of the written scenario at every step [s] (default 0), to let slow modes settle")
     p.add_argument("--optimize-magnetization", action="store_true",

@@ -51,7 +51,7 @@ class PlanSettings:
 
     b_max: float = 0.02
     b_rate: float | None = None
-    speed: float = 0.01
+    speed: float = 0.0025
     substeps: int = 4
     max_iterations: int = 25
     magnetization_plane: str | None = None
