@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-__all__ = ["Ball", "damped_step", "project"]
+__all__ = ["Ball", "damped_step", "project", "Damping"]
 
 
 @dataclass(frozen=True)
@@ -90,3 +90,31 @@ def damped_step(jac: np.ndarray, r: np.ndarray, x: np.ndarray, lam: float, balls
     d = res.x
     # SLSQP may end a hair outside: pull plain balls back in
     return project(x + d, balls) - x
+
+
+class Damping:
+    """Nielsen's update of the Levenberg-Marquardt damping from the gain ratio.
+
+    rho = actual / predicted decrease; accepted steps shrink the damping by
+    max(1/3, 1 - (2 rho - 1)^3), rejected ones grow it by a factor that doubles each time.
+    """
+
+    def __init__(self, lam: float = 1e-3):
+        self.lam = lam
+        self._nu = 2.0
+
+    def update(self, f: float, f_trial: float, predicted: float) -> bool:
+        """Whether to accept the step that took f to f_trial (the model predicted `predicted`)."""
+        rho = (f - f_trial) / predicted if predicted > 0 else -1.0
+        if f_trial < f:
+            self.lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            self.lam = max(self.lam, 1e-12)
+            self._nu = 2.0
+            return True
+        self.lam *= self._nu
+        self._nu *= 2.0
+        return False
+
+    @property
+    def exhausted(self) -> bool:
+        return self.lam > 1e8

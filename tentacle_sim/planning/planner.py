@@ -25,7 +25,7 @@ from tentacle_sim.desired_path import DesiredPath
 from tentacle_sim.energy import hessian
 from tentacle_sim.fields import FieldError
 from tentacle_sim.planning.deployment import Deployment
-from tentacle_sim.planning.least_squares import Ball, damped_step
+from tentacle_sim.planning.least_squares import Ball, Damping, damped_step
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
 from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, moment_coupling,
                                                point_jacobian)
@@ -157,29 +157,25 @@ class Planner:
         eq = self._solve(b, q0)
         r = self._residual(eq)
         f = float(r @ r)
-        lam = 1e-3
+        damping = Damping()
+        r, jac = self._linearize(eq, b)
         for _ in range(s.max_iterations):
-            if f < 1e-18:  # nanometre RMS: nothing left to gain
+            if f < 1e-18 or not np.any(jac):  # nanometre RMS, or no exposed magnet: nothing to gain
                 break
-            r, jac = self._linearize(eq, b)
-            if not np.any(jac):
-                break  # no exposed magnet: the field has no effect yet
-            d = damped_step(jac, r, b, lam, balls)
+            d = damped_step(jac, r, b, damping.lam, balls)
             if np.linalg.norm(d) < 1e-12:
                 break
             trial = self._solve(b + d, eq.q)
             rt = self._residual(trial)
             ft = float(rt @ rt)
-            if ft < f:
+            if damping.update(f, ft, f - float(np.sum((r + jac @ d) ** 2))):
                 gain = f - ft
                 b, eq, f = b + d, trial, ft
-                lam = max(lam / 3.0, 1e-9)
                 if gain < 1e-8 * f:
                     break
-            else:
-                lam *= 5.0
-                if lam > 1e6:
-                    break
+                r, jac = self._linearize(eq, b)
+            elif damping.exhausted:
+                break
         return b, eq
 
     # -- a whole plan ---------------------------------------------------------------------
@@ -271,25 +267,22 @@ class Planner:
         x = np.concatenate([np.asarray(fields, float).reshape(-1), params.initial])
         r, jac, _ = self._stacked(insertions, x[:3 * n_steps].reshape(-1, 3), params, x[3 * n_steps:])
         f = float(r @ r)
-        lam = 1e-3
+        damping = Damping()
         for it in range(s.magnetization_iterations):
-            d = damped_step(jac, r, x, lam, balls)
+            d = damped_step(jac, r, x, damping.lam, balls)
             if np.linalg.norm(d) < 1e-12:
                 break
             trial = x + d
             trial[3 * n_steps:] = params.normalized(trial[3 * n_steps:])
             rt, jt, _ = self._stacked(insertions, trial[:3 * n_steps].reshape(-1, 3), params, trial[3 * n_steps:])
             ft = float(rt @ rt)
-            if ft < f:
+            if damping.update(f, ft, f - float(np.sum((r + jac @ d) ** 2))):
                 gain = f - ft
                 x, r, jac, f = trial, rt, jt, ft
-                lam = max(lam / 3.0, 1e-9)
                 if gain < 1e-7 * f:
                     break
-            else:
-                lam *= 5.0
-                if lam > 1e6:
-                    break
+            elif damping.exhausted:
+                break
             if on_iteration is not None:
                 on_iteration(it, np.sqrt(f))
         p = x[3 * n_steps:]
