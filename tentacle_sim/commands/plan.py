@@ -9,7 +9,9 @@ from pathlib import Path
 
 from tentacle_sim.commands.common import check_output_path, json_safe, print_table, progress_bar
 from tentacle_sim.errors import InputError
-from tentacle_sim.paths import LOGS_DIR
+from tentacle_sim.paths import DEFAULT_DESIGN, LOGS_DIR, PATHS_DIR
+
+DEFAULT_PATH = PATHS_DIR / "j_curve.toml"
 
 
 def register(subparsers) -> None:
@@ -20,8 +22,10 @@ def register(subparsers) -> None:
         "with two baselines (tip-tangent steering, constant field) and write the plan as a scenario that "
         "`tentacle-sim replay` runs. Exit 0 when planned within --tolerance and stable, 1 when not, 2 for "
         "bad input.")
-    p.add_argument("design", help="design file (TOML)")
-    p.add_argument("path", help="path file (TOML, see models/paths/)")
+    p.add_argument("design", nargs="?", default=str(DEFAULT_DESIGN),
+                   help=f"design file (TOML; default: {DEFAULT_DESIGN.name})")
+    p.add_argument("path", nargs="?", default=str(DEFAULT_PATH),
+                   help=f"path file (TOML, see models/paths/; default: {DEFAULT_PATH.name})")
     p.add_argument("--steps", type=int, default=20, help="insertion steps, evenly spaced up to the full length "
                    "(default 20)")
     p.add_argument("--b-max", type=float, default=0.02, metavar="T", help="largest field magnitude [T] (default 0.02)")
