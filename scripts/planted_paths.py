@@ -9,8 +9,6 @@ within 0.2 %) and the field it found.
 
 from __future__ import annotations
 
-import numpy as np
-
 from tentacle_sim.design import load_design
 from tentacle_sim.paths import DESIGNS_DIR
 from tentacle_sim.planning import plan_navigation

@@ -17,12 +17,12 @@ from tentacle_sim.builder import build_chain
 from tentacle_sim.cli import main
 from tentacle_sim.constants import MU0
 from tentacle_sim.design import load_design, parse_design
-from tentacle_sim.desired_path import load_path, parse_path
+from tentacle_sim.desired_path import load_path
 from tentacle_sim.energy import gradient, set_hinges
 from tentacle_sim.equilibrium import solve_equilibrium
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.metrics import centreline_at
-from tentacle_sim.planning import PlanSettings, Planner, plan_navigation
+from tentacle_sim.planning import PlanSettings, plan_navigation
 from tentacle_sim.planning.baselines import baseline_fields
 from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.least_squares import Ball, damped_step

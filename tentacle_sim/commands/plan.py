@@ -108,6 +108,27 @@ def _outputs(args, path_name: str) -> dict[str, Path]:
     return outputs
 
 
+class _LazyBar:
+    """A progress bar that appears with its first update (none at all when `quiet`)."""
+
+    def __init__(self, total: int, desc: str, quiet: bool):
+        self.total, self.desc, self.quiet = total, desc, quiet
+        self.bar = None
+
+    def update(self, postfix: str | None = None) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            self.bar = progress_bar(self.total, self.desc)
+        self.bar.update(1)
+        if postfix:
+            self.bar.set_postfix_str(postfix)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def report_dict(report, args, outputs, wall: float) -> dict:
     plan = report.plan
     length = float(plan.insertions[-1])
@@ -152,11 +173,8 @@ def report_dict(report, args, outputs, wall: float) -> dict:
 def run(args) -> int:
     import time
 
-    import numpy as np
-
     from tentacle_sim.design import load_design
     from tentacle_sim.desired_path import load_path
-    from tentacle_sim.fields import FieldError
     from tentacle_sim.planning import PlanSettings, plan_navigation
 
     start = time.perf_counter()
@@ -170,30 +188,18 @@ def run(args) -> int:
     settings = PlanSettings(b_max=args.b_max, b_rate=args.b_rate, speed=args.speed,
                             magnetization_plane=args.magnetization_plane)
     quiet = args.quiet or args.json
-    bar = None if quiet else progress_bar(args.steps, f"plan {path.name}")
-    bar_m = None
-    seeds_bar = None
+    bars = {"steps": _LazyBar(args.steps, f"plan {path.name}", quiet),
+            "magnetization": _LazyBar(settings.magnetization_iterations, "magnetization", quiet),
+            "seeds": _LazyBar(args.robust_seeds, "field errors", quiet)}
 
     def on_step(k):
-        if bar is not None:
-            bar.update(1)
+        bars["steps"].update()
 
     def on_iteration(it, rms):
-        nonlocal bar_m
-        if quiet:
-            return
-        if bar_m is None:
-            bar_m = progress_bar(settings.magnetization_iterations, "magnetization")
-        bar_m.update(1)
-        bar_m.set_postfix_str(f"rms {rms * 1e3:.3f} mm")
+        bars["magnetization"].update(f"rms {rms * 1e3:.3f} mm")
 
     def on_seed():
-        nonlocal seeds_bar
-        if quiet:
-            return
-        if seeds_bar is None:
-            seeds_bar = progress_bar(args.robust_seeds, "field errors")
-        seeds_bar.update(1)
+        bars["seeds"].update()
 
     try:
         report = plan_navigation(design, path, steps=args.steps, settings=settings, gravity=not args.no_gravity,
@@ -201,9 +207,8 @@ def run(args) -> int:
                                  robust_seeds=args.robust_seeds, field_error=args.field_error,
                                  on_step=on_step, on_iteration=on_iteration, on_seed=on_seed)
     finally:
-        for b in (bar, bar_m, seeds_bar):
-            if b is not None:
-                b.close()
+        for b in bars.values():
+            b.close()
     _write_outputs(report, args, outputs, design)
     out = report_dict(report, args, outputs, time.perf_counter() - start)
     if args.json:

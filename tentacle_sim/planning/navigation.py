@@ -15,7 +15,6 @@ This is what `tentacle-sim plan` runs; in Python::
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np

@@ -29,7 +29,7 @@ from tentacle_sim.planning.least_squares import Ball, Damping, damped_step
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
 from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, moment_coupling,
                                                point_jacobian)
-from tentacle_sim.planning.steps import StepResult, follow, overall_error
+from tentacle_sim.planning.steps import StepResult, continuation, follow, overall_error
 
 __all__ = ["PlanSettings", "Plan", "Planner", "default_insertions"]
 
@@ -229,22 +229,11 @@ class Planner:
         """Residuals and Jacobian of all steps for fields (K, 3) and directions p (continuation)."""
         self.chain.moments_local[:] = params.moments_local(p)
         dmoments = params.moments_jacobian(p)
-        s = self.settings
         n_steps = len(insertions)
-        q = np.zeros(self.dep.n_hinges)
         rows, jacs = [], []
         ok = True
-        for k, (sk, b) in enumerate(zip(insertions, fields)):
-            if k == 0:
-                self.dep.set_insertion(sk)
-                for a in np.linspace(0.0, 1.0, 11)[1:]:
-                    eq = self._solve(a * b, q)
-                    q = eq.q
-            else:
-                for a in np.linspace(0.0, 1.0, s.substeps + 1)[1:]:
-                    self.dep.set_insertion(insertions[k - 1] + a * (sk - insertions[k - 1]))
-                    eq = self._solve(fields[k - 1] + a * (b - fields[k - 1]), q)
-                    q = eq.q
+        for k, eq in continuation(self.dep, insertions, fields, substeps=self.settings.substeps, solve=self._solve):
+            b = fields[k]
             ok = ok and eq.stable
             r, jac = self._linearize(eq, b, dmoments)
             full = np.zeros((r.size, 3 * n_steps + params.size))

@@ -20,7 +20,7 @@ from tentacle_sim.fields import FieldError
 from tentacle_sim.metrics import magnet_poses
 from tentacle_sim.planning.deployment import Deployment
 
-__all__ = ["StepResult", "step_result", "follow", "overall_error"]
+__all__ = ["StepResult", "step_result", "continuation", "follow", "overall_error"]
 
 
 @dataclass(frozen=True)
@@ -82,12 +82,37 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
                       shape, sigma, magnets)
 
 
+def continuation(dep: Deployment, insertions, fields, *, error: FieldError = FieldError(), substeps: int = 4,
+                 ramp_steps: int = 10, solve=None):
+    """Yield (k, equilibrium) for each step of a quasi-static deployment from rest.
+
+    The first step's field is ramped up from zero at the first insertion in `ramp_steps`
+    increments (as the written scenario does); each later step inserts and moves the field in
+    `substeps` linear increments, each solved from the last. `solve(b, q)` defaults to
+    `dep.solve`; `error` is applied to every field solved for.
+    """
+    solve = solve or dep.solve
+    insertions = np.asarray(insertions, float)
+    fields = np.asarray(fields, float).reshape(-1, 3)
+    q = np.zeros(dep.n_hinges)
+    for k, (s, b) in enumerate(zip(insertions, fields)):
+        if k == 0:
+            levels = np.linspace(0.0, 1.0, ramp_steps + 1)[1:]
+            path_s, path_b = [s] * ramp_steps, [a * b for a in levels]
+        else:
+            levels = np.linspace(0.0, 1.0, substeps + 1)[1:]
+            path_s = insertions[k - 1] + levels * (s - insertions[k - 1])
+            path_b = [fields[k - 1] + a * (b - fields[k - 1]) for a in levels]
+        for si, bi in zip(path_s, path_b):
+            dep.set_insertion(si)
+            eq = solve(error.apply(bi), q)
+            q = eq.q
+        yield k, eq
+
+
 def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: FieldError = FieldError(),
            substeps: int = 4, ramp_steps: int = 10, on_step=None) -> list[StepResult]:
-    """Deploy through `insertions` [m] under `fields` [T] quasi-statically, from rest.
-
-    The first step's field is ramped up from zero at the first insertion (as the written scenario
-    does); each later step inserts and moves the field in `substeps` linear increments.
+    """Deploy through `insertions` [m] under `fields` [T] quasi-statically, from rest (`continuation`).
 
     Args:
         dep: The deployment model.
@@ -99,24 +124,10 @@ def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: Fie
         ramp_steps: Increments of the first field's ramp.
         on_step: Called with each step's index after it is solved.
     """
-    insertions = np.asarray(insertions, float)
     fields = np.asarray(fields, float).reshape(-1, 3)
-    q = np.zeros(dep.n_hinges)
     out = []
-    for k, (s, b) in enumerate(zip(insertions, fields)):
-        if k == 0:
-            dep.set_insertion(s)
-            path_fields = [a * b for a in np.linspace(0.0, 1.0, ramp_steps + 1)[1:]]
-            path_s = [s] * ramp_steps
-        else:
-            a = np.linspace(0.0, 1.0, substeps + 1)[1:]
-            path_s = insertions[k - 1] + a * (s - insertions[k - 1])
-            path_fields = [fields[k - 1] + ai * (b - fields[k - 1]) for ai in a]
-        for si, bi in zip(path_s, path_fields):
-            dep.set_insertion(si)
-            eq = dep.solve(error.apply(bi), q)
-            q = eq.q
-        out.append(step_result(dep, path, b, error.apply(b), eq))
+    for k, eq in continuation(dep, insertions, fields, error=error, substeps=substeps, ramp_steps=ramp_steps):
+        out.append(step_result(dep, path, fields[k], error.apply(fields[k]), eq))
         if on_step is not None:
             on_step(k)
     return out
