@@ -24,7 +24,7 @@ from tentacle_sim.design import load_design
 from tentacle_sim.desired_path import load_path
 from tentacle_sim.fields import FieldError
 from tentacle_sim.paths import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR
-from tentacle_sim.planning import Planner, plan_navigation
+from tentacle_sim.planning import Planner, PlanSettings, plan_navigation
 from tentacle_sim.planning.scenario_writer import plan_scenario_toml, schedule_times
 from tentacle_sim.replay import run_replay
 from tentacle_sim.scenario import load_scenario
@@ -89,6 +89,19 @@ def main() -> None:
         print(f"{kind:>13} {plan.ftl_error_max * 1e3:17.3f} {plan.steps[-1].stability_margin:14.3f} "
               f"{erred[-1].ftl_error_max * 1e3:20.3f} {twist:15.1f} {rep_ftl:16.3f} {rep_twist:19.1f} "
               f"{np.median(r.ftl_error_max) * 1e3:15.3f} / {np.max(r.ftl_error_max) * 1e3:.3f}   {passed}")
+    print("\nrobust planning (--robust-plan N: each step planned for the nominal field and N seeded 2 % errors,"
+          " seeds 1001...; evaluated on seeds 1-20):")
+    print(f"{'design':>13} {'N':>3} {'nominal FTL [mm]':>17} {'margin step 2':>14} {'20 seeds FTL median/worst [mm]':>31}")
+    for kind in ("unreinforced", "reinforced"):
+        design = load_design(DESIGNS_DIR / f"two_segment_{kind}.toml")
+        path = load_path(PATHS_DIR / "fig2_two_step.toml", base_position=design.base_position,
+                         base_quaternion=design.base_quaternion)
+        for n in (0, 4, 8):
+            rep = plan_navigation(design, path, steps=2, robust_seeds=20, field_error=ERROR.relative,
+                                  settings=PlanSettings(robust_seeds=n, robust_error=ERROR.relative))
+            r = rep.robustness.ftl_error_max
+            print(f"{kind:>13} {n:3d} {rep.plan.ftl_error_max * 1e3:17.3f} {rep.plan.steps[-1].stability_margin:14.3f} "
+                  f"{np.median(r) * 1e3:15.3f} / {np.max(r) * 1e3:.3f}")
     fields = "; ".join(f"{kind}: " + ", ".join(f"[{', '.join(f'{v * 1e3:.2f}' for v in b)}] mT" for b in plan.fields)
                        for kind, plan, *_ in rows)
     print(f"\nplanned fields: {fields}")

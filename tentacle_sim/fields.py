@@ -116,6 +116,27 @@ class FieldError:
             out = out + magnitude * self.noise * xi
         return out
 
+    def jacobian(self, b: np.ndarray) -> np.ndarray:
+        """d apply(b) / db of the constant error (the noise term is not included) [-], (3, 3).
+
+        With b^ = b/|b|, P = I - b^ b^T, w = P s (s the seed vector), u = w/|w|:
+        d(|b| u) = u b^T db + (I - u u^T) dw |b| / |w|, dw = -(b^ . s) P db / |b| - b^ s^T P db / |b|.
+        """
+        b = np.asarray(b, dtype=float)
+        magnitude = math.sqrt(float(b @ b))
+        if self.relative == 0.0 or magnitude == 0.0:
+            return np.eye(3)
+        s = self._seed_vector
+        bh = b / magnitude
+        proj = np.eye(3) - np.outer(bh, bh)
+        w = proj @ s
+        wn = float(np.linalg.norm(w))
+        if wn < 1e-9 * float(np.linalg.norm(s)):  # seed parallel to B: the direction jumps; no derivative
+            return np.eye(3)
+        u = w / wn
+        dw = -(float(bh @ s) * proj + np.outer(bh, s) @ proj) / magnitude
+        return np.eye(3) + self.relative * (np.outer(u, bh) + magnitude * (np.eye(3) - np.outer(u, u)) @ dw / wn)
+
 
 @dataclass(frozen=True)
 class PerturbedField:

@@ -391,3 +391,29 @@ def test_cli_plan_bad_path_exits_2_naming_the_key(tmp_path, capsys, text, key):
     code = main(["plan", str(TWO_SEGMENT), str(path), "--out", str(tmp_path / "o.toml")])
     err = capsys.readouterr().err
     assert code == 2 and f": {key}:" in err and str(path) in err
+
+
+# -- robustness -----------------------------------------------------------------------------------------
+
+def test_field_error_jacobian_matches_finite_differences():
+    from tentacle_sim.fields import FieldError
+
+    for seed in (1, 5, 9):
+        error = FieldError(relative=0.02, seed=seed)
+        b = np.array([0.01, -0.004, 0.007])
+        h = 1e-9
+        fd = np.array([(error.apply(b + h * e) - error.apply(b - h * e)) / (2 * h) for e in np.eye(3)]).T
+        np.testing.assert_allclose(error.jacobian(b), fd, atol=1e-8)
+    np.testing.assert_array_equal(FieldError().jacobian(b), np.eye(3))
+
+
+def test_robust_plan_holds_the_fig2_navigation_under_field_errors(two_segment):
+    """Planning for 4 seeded 2 % errors besides the nominal field moves the unreinforced Fig. 2
+    plan away from the instability (measured: margin 0.08 -> 0.25, median error under 20 other
+    seeds 3.75 -> 0.94 mm), at a cost in nominal accuracy."""
+    path = _path(two_segment, "fig2_two_step")
+    nominal = plan_navigation(two_segment, path, steps=2, robust_seeds=20)
+    robust = plan_navigation(two_segment, path, steps=2, robust_seeds=20, settings=PlanSettings(robust_seeds=4))
+    assert robust.plan.steps[-1].stability_margin > 2 * nominal.plan.steps[-1].stability_margin
+    assert np.median(robust.robustness.ftl_error_max) < 0.5 * np.median(nominal.robustness.ftl_error_max)
+    assert robust.plan.ftl_error_max > nominal.plan.ftl_error_max  # the price

@@ -41,8 +41,12 @@ def register(subparsers) -> None:
                    help="keep optimized directions in this plane of the local rest frame")
     p.add_argument("--robust-seeds", type=int, nargs="?", const=20, default=0, metavar="N",
                    help="evaluate the plan under N seeded out-of-plane field errors (N = 20 when given bare)")
+    p.add_argument("--robust-plan", type=int, default=0, metavar="N",
+                   help="plan each step for the nominal field and N seeded field errors of --field-error "
+                   "(mean squared FTL error; trades nominal accuracy for robustness; default 0)")
     p.add_argument("--field-error", type=float, default=0.02, metavar="REL",
-                   help="relative out-of-plane field error of the robustness evaluation (default 0.02)")
+                   help="relative out-of-plane field error of the robustness evaluation and of --robust-plan "
+                   "(default 0.02)")
     p.add_argument("--scenario-field-error", type=float, default=0.0, metavar="REL",
                    help="field error (seed 1) the written scenario replays with (default 0: as planned)")
     p.add_argument("--tolerance", type=float, default=0.05, metavar="REL",
@@ -78,6 +82,8 @@ def _check_args(args) -> None:
                   lambda v: 0 <= v <= 1)
     _check_number(args.dwell, "--dwell", "a pause in [0, 60] s", lambda v: 0 <= v <= 60)
     _check_number(args.tolerance, "--tolerance", "a positive relative tolerance", lambda v: v > 0)
+    if args.robust_plan < 0 or args.robust_plan > 100:
+        raise InputError("command line", "--robust-plan", "a number of planning seeds in [0, 100]", args.robust_plan)
     if args.robust_seeds < 0 or args.robust_seeds > 10000:
         raise InputError("command line", "--robust-seeds", "a number of seeds in [0, 10000]", args.robust_seeds)
     if args.magnetization_plane and not args.optimize_magnetization:
@@ -186,7 +192,8 @@ def run(args) -> int:
                          "<none>")
     outputs = _outputs(args, Path(args.path).stem)
     settings = PlanSettings(b_max=args.b_max, b_rate=args.b_rate, speed=args.speed,
-                            magnetization_plane=args.magnetization_plane)
+                            magnetization_plane=args.magnetization_plane, robust_seeds=args.robust_plan,
+                            robust_error=args.field_error)
     quiet = args.quiet or args.json
     bars = {"steps": _LazyBar(args.steps, f"plan {path.name}", quiet),
             "magnetization": _LazyBar(settings.magnetization_iterations, "magnetization", quiet),

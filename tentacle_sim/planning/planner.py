@@ -31,7 +31,10 @@ from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_co
                                                point_jacobian)
 from tentacle_sim.planning.steps import StepResult, continuation, follow, overall_error
 
-__all__ = ["PlanSettings", "Plan", "Planner", "default_insertions"]
+__all__ = ["PlanSettings", "Plan", "Planner", "default_insertions", "ROBUST_PLANNING_FIRST_SEED"]
+
+ROBUST_PLANNING_FIRST_SEED = 1001
+"""First seed of the field errors a robust plan is planned for (evaluation uses 1, 2, ...)."""
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,11 @@ class PlanSettings:
         max_iterations: Levenberg-Marquardt iterations per step (and for the joint refinement).
         magnetization_plane: None (3D directions) or "xz", "yz", "xy" (local rest frame).
         magnetization_iterations: Iterations of the joint field + magnetization refinement.
+        robust_seeds: Seeded out-of-plane field errors each step is also planned for (0: plan
+            for the nominal field only); the objective is then the mean squared FTL error over
+            the nominal field and these (seeds from `ROBUST_PLANNING_FIRST_SEED`, so they differ
+            from the evaluation's seeds 1, 2, ...).
+        robust_error: Their magnitude relative to |B| [-].
     """
 
     b_max: float = 0.02
@@ -56,6 +64,8 @@ class PlanSettings:
     max_iterations: int = 25
     magnetization_plane: str | None = None
     magnetization_iterations: int = 40
+    robust_seeds: int = 0
+    robust_error: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -139,44 +149,55 @@ class Planner:
             return r, np.zeros((r.size, coupling.shape[1]))
         return r, scale * jp @ equilibrium_sensitivity(h, coupling)
 
-    def _residual(self, eq):
-        sigma = self.dep.sigma()
-        return (self.dep.points(eq.q, sigma) - self.path.points(sigma)).reshape(-1) / np.sqrt(sigma.size)
+    def _errors(self) -> list[FieldError]:
+        """The field-error models a step is planned for: none, plus the robust-planning seeds."""
+        s = self.settings
+        return [FieldError()] + [FieldError(relative=s.robust_error, seed=ROBUST_PLANNING_FIRST_SEED + i)
+                                 for i in range(s.robust_seeds)]
 
-    def optimize_step(self, b0: np.ndarray, q0: np.ndarray, b_prev: np.ndarray | None, dt: float):
-        """Best field at the current insertion, from field `b0` and shape `q0` (a solved state).
+    def _evaluate_all(self, b, qs, errors):
+        """Equilibria, stacked residual and Jacobian over the error models, for commanded field b."""
+        eqs = [self._solve(e.apply(b), q) for e, q in zip(errors, qs)]
+        scale = 1.0 / np.sqrt(len(errors))
+        parts = [self._linearize(eq, e.apply(b)) for eq, e in zip(eqs, errors)]
+        r = np.concatenate([p[0] for p in parts]) * scale
+        jac = np.vstack([p[1] @ e.jacobian(b) for p, e in zip(parts, errors)]) * scale
+        return eqs, r, jac
+
+    def optimize_step(self, b0: np.ndarray, qs: list[np.ndarray], b_prev: np.ndarray | None, dt: float):
+        """Best field at the current insertion, from field `b0` and shapes `qs` (one per error model).
+
+        The objective is the mean over the error models (`_errors`: the nominal field, plus
+        `robust_seeds` seeded field errors) of the squared FTL error.
 
         Returns:
-            (field [T], equilibrium).
+            (field [T], equilibria, one per error model).
         """
         s = self.settings
+        errors = self._errors()
         balls = [Ball(np.arange(3), s.b_max)]
         if s.b_rate is not None and b_prev is not None:
             balls.append(Ball(np.arange(3), s.b_rate * dt, centre=np.asarray(b_prev, float)))
         b = np.array(b0, float)
-        eq = self._solve(b, q0)
-        r = self._residual(eq)
+        eqs, r, jac = self._evaluate_all(b, qs, errors)
         f = float(r @ r)
         damping = Damping()
-        r, jac = self._linearize(eq, b)
         for _ in range(s.max_iterations):
             if f < 1e-18 or not np.any(jac):  # nanometre RMS, or no exposed magnet: nothing to gain
                 break
             d = damped_step(jac, r, b, damping.lam, balls)
             if np.linalg.norm(d) < 1e-12:
                 break
-            trial = self._solve(b + d, eq.q)
-            rt = self._residual(trial)
+            trial, rt, jt = self._evaluate_all(b + d, [eq.q for eq in eqs], errors)
             ft = float(rt @ rt)
             if damping.update(f, ft, f - float(np.sum((r + jac @ d) ** 2))):
                 gain = f - ft
-                b, eq, f = b + d, trial, ft
+                b, eqs, f, r, jac = b + d, trial, ft, rt, jt
                 if gain < 1e-8 * f:
                     break
-                r, jac = self._linearize(eq, b)
             elif damping.exhausted:
                 break
-        return b, eq
+        return b, eqs
 
     # -- a whole plan ---------------------------------------------------------------------
 
@@ -184,7 +205,8 @@ class Planner:
         """Per-step fields [T], shape (K, 3), by continuation through `insertions` [m]."""
         s = self.settings
         insertions = np.asarray(insertions, float)
-        q = np.zeros(self.dep.n_hinges)
+        errors = self._errors()
+        qs = [np.zeros(self.dep.n_hinges) for _ in errors]
         b = np.zeros(3)
         fields = []
         for k, sk in enumerate(insertions):
@@ -192,10 +214,10 @@ class Planner:
             previous = insertions[k - 1] if k else sk
             for a in np.linspace(0.0, 1.0, s.substeps + 1)[1:] if k else [1.0]:
                 self.dep.set_insertion(previous + a * (sk - previous))
-                q = self._solve(b, q).q
+                qs = [self._solve(e.apply(b), q).q for e, q in zip(errors, qs)]
             dt = (sk - previous) / s.speed
-            b, eq = self.optimize_step(b, q, fields[-1] if fields else None, dt)
-            q = eq.q
+            b, eqs = self.optimize_step(b, qs, fields[-1] if fields else None, dt)
+            qs = [eq.q for eq in eqs]
             fields.append(b.copy())
             if on_step is not None:
                 on_step(k)
