@@ -490,7 +490,10 @@ def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
 def _read_path(t: TableReader) -> np.ndarray:
     t.check_keys(_PATH_KEYS)
     _require(t, "points", "rows [x m, y m, z m], at least 2")
-    return _readonly(_rows(t, "points", 3, ("x m", "y m", "z m"), min_rows=2))
+    points = _rows(t, "points", 3, ("x m", "y m", "z m"), min_rows=2)
+    if not np.any(np.linalg.norm(np.diff(points, axis=0), axis=1) > 0):
+        raise t.error("points", "a path of non-zero length (at least two different points)", t.raw("points"))
+    return _readonly(points)
 
 
 def _read_expectations(root: TableReader, names: tuple[str, ...], duration: float,

@@ -23,7 +23,7 @@ ELASTIC_LENGTH = 0.018 - 0.0016  # clamp to the magnet's proximal face [m]
 
 
 def test_design_numbers_match_the_paper():
-    # DESIGN.md: E ~ 98.3 kPa, nu ~ 0.445, EI0 ~ 6.25e-6, GJ0 ~ 4.33e-6, |m| ~ 0.0298
+    # docs/conventions.md: E ~ 98.3 kPa, nu ~ 0.445, EI0 ~ 6.25e-6, GJ0 ~ 4.33e-6, |m| ~ 0.0298
     assert ECOFLEX.youngs_modulus == pytest.approx(98.3e3, rel=2e-3)
     assert ECOFLEX.poisson_ratio == pytest.approx(0.445, abs=1e-3)
     assert EI0 == pytest.approx(6.25e-6, rel=2e-3)

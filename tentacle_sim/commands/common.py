@@ -8,7 +8,7 @@ import sys
 from tentacle_sim.errors import InputError
 
 __all__ = ["finite_vector", "add_field_error_args", "field_error_from_args", "progress_bar", "print_table",
-           "check_output_path", "json_safe"]
+           "check_output_path", "json_safe", "write_text_atomically"]
 
 
 def finite_vector(values, option: str, *, nonzero: bool = False):
@@ -82,6 +82,24 @@ def check_output_path(path: str, option: str) -> None:
         raise InputError("command line", option, "a path in an existing folder", str(path))
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise InputError("command line", option, "a writable path", str(path))
+
+
+def write_text_atomically(path, text: str) -> None:
+    """Write `text` to `path` through a temporary file in the same folder, so an interrupted
+    write never leaves a half file where an older one was."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def json_safe(value):

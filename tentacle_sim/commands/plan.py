@@ -7,7 +7,8 @@ import math
 import sys
 from pathlib import Path
 
-from tentacle_sim.commands.common import check_output_path, json_safe, print_table, progress_bar
+from tentacle_sim.commands.common import (check_output_path, json_safe, print_table, progress_bar,
+                                          write_text_atomically)
 from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN, LOGS_DIR, PATHS_DIR
 
@@ -230,7 +231,7 @@ def run(args) -> int:
 
 def _write_outputs(report, args, outputs, design) -> None:
     from tentacle_sim.fields import FieldError
-    from tentacle_sim.planning.design_writer import design_table, write_design
+    from tentacle_sim.planning.design_writer import design_table, design_toml
     from tentacle_sim.planning.scenario_writer import plan_scenario_toml
 
     plan = report.plan
@@ -243,9 +244,9 @@ def _write_outputs(report, args, outputs, design) -> None:
               "Field keyframes are the planned field per insertion step; each [[expect]] bounds the replayed\n"
               "FTL error at a step by the planned one plus 10 % or 0.3 mm.")
     if "--out-design" in outputs:
-        write_design(plan.design, outputs["--out-design"],
-                     header=f"{plan.design.name}{' with magnetization optimized' if optimized else ''} "
-                            f"for the path {plan.path.name} by `tentacle-sim plan`.")
+        write_text_atomically(outputs["--out-design"], design_toml(plan.design,
+                              header=f"{plan.design.name}{' with magnetization optimized' if optimized else ''} "
+                            f"for the path {plan.path.name} by `tentacle-sim plan`."))
     if "--out-design" in outputs:
         design_path, inline = outputs["--out-design"], None
     elif optimized:
@@ -258,7 +259,7 @@ def _write_outputs(report, args, outputs, design) -> None:
                               field_error=FieldError(relative=args.scenario_field_error, seed=1),
                               description=f"follow-the-leader deployment of {plan.design.name} along "
                                           f"{plan.path.name}, planned by tentacle-sim plan")
-    outputs["--out"].write_text(text, encoding="utf-8")
+    write_text_atomically(outputs["--out"], text)
     if "--plot" in outputs:
         from tentacle_sim.planning.plot import plot_plan
 

@@ -8,6 +8,7 @@ is imported inside the function (Agg canvas, no pyplot state) so that the CLI st
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -111,4 +112,10 @@ def plot_plan(path_png: str | Path, path: DesiredPath, steps: list[StepResult], 
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(Path(path_png), dpi=120)
+    target = Path(path_png)
+    tmp = target.with_name(f".{target.name}.tmp")  # a half-written PNG never replaces an old one
+    try:
+        fig.savefig(tmp, dpi=120, format="png")
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
