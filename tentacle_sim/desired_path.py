@@ -37,6 +37,10 @@ SEGMENT_KINDS = ("line", "arc")
 _EXIT_TOL = 1e-6        # [m] first polyline point vs the exit
 _AXIS_TOL_DEG = 1.0     # [deg] first polyline piece vs the base axis
 _SIGMA_SLACK = 1e-12    # relative slack on sigma outside [0, length]
+MAX_LENGTH = 100.0      # [m] a longer "path" is a unit mistake, not a catheter's route
+MAX_SEGMENTS = 1000     # exact pieces are evaluated piece by piece; a finer curve is a polyline
+MAX_POINTS = 100_000
+MIN_RADIUS = 1e-6       # [m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,22 +164,27 @@ class DesiredPath:
         """Unit tangents (m, 3) at arc lengths `sigma` (m,) [m]; at a polyline vertex, the next piece's."""
         return self._evaluate(sigma, tangent=True)
 
-    def sample(self, spacing: float) -> np.ndarray:
-        """Points (n, 3) [m] at most `spacing` [m] of arc apart, sigma = 0 first and `length` last.
+    def sample(self, spacing: float, up_to: float | None = None) -> np.ndarray:
+        """Points (n, 3) [m] at most `spacing` [m] of arc apart, from sigma = 0 to `up_to` (default
+        the whole `length`).
 
-        Every piece boundary (polyline vertex) is among the samples, so a polyline is reproduced exactly.
+        Every piece boundary (polyline vertex) in that range is among the samples, so a polyline is
+        reproduced exactly.
         """
         if not (math.isfinite(spacing) and spacing > 0):
             raise ValueError(f"spacing must be a positive number [m], got {spacing!r}")
-        n = max(1, math.ceil(self.length / spacing))
-        return self.points(np.union1d(np.linspace(0.0, self.length, n + 1), self.knots))
+        end = self.length if up_to is None else min(float(up_to), self.length)
+        n = max(1, math.ceil(end / spacing))
+        knots = self.knots[self.knots < end]
+        return self.points(np.union1d(np.linspace(0.0, end, n + 1), knots))
 
 
 def _rows(value, source: str, key: str) -> np.ndarray:
     """A list of at least 2 rows [x, y, z] [m], every entry finite; shape (n, 3)."""
-    expected = "a list of at least 2 rows [x, y, z] [m]"
-    if not isinstance(value, list) or len(value) < 2:
-        raise InputError(source, key, expected, value)
+    expected = f"a list of 2 to {MAX_POINTS} rows [x, y, z] [m]"
+    if not isinstance(value, list) or not 2 <= len(value) <= MAX_POINTS:
+        raise InputError(source, key, expected,
+                         value if not isinstance(value, list) or len(value) < 10 else f"<{len(value)} rows>")
     out = np.empty((len(value), 3))
     for i, row in enumerate(value):
         if not isinstance(row, list) or len(row) != 3:
@@ -191,12 +200,18 @@ def _polyline(points: np.ndarray, source: str, key: str, start: np.ndarray, axis
     if offset > _EXIT_TOL:
         raise InputError(source, f"{key}[0]", f"the exit position {(np.round(start, 12) + 0.0).tolist()} [m] "
                          f"(within {_EXIT_TOL:g} m)", points[0].tolist())
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        total = float(np.sum(steps))
     for i, step in enumerate(steps):
         if step <= 0.0:
             raise InputError(source, f"{key}[{i + 1}]", f"a point different from {key}[{i}] "
                              "(no zero-length pieces)", points[i + 1].tolist())
-    cos_angle = np.clip(np.dot(points[1] - points[0], axis) / steps[0], -1.0, 1.0)
+    if not total <= MAX_LENGTH:
+        raise InputError(source, key, f"a polyline at most {MAX_LENGTH:g} m long", f"<{total:.4g} m>")
+    first = points[1] - points[0]
+    first = first / np.abs(first).max()  # scaled first: no overflow in the norm
+    cos_angle = np.clip(np.dot(first, axis) / np.linalg.norm(first), -1.0, 1.0)
     angle = math.degrees(math.acos(cos_angle))
     if angle > _AXIS_TOL_DEG:
         raise InputError(source, f"{key}[1]", f"a first piece along the base axis "
@@ -213,8 +228,13 @@ def _segment(t: TableReader, sigma0: float, start: np.ndarray, frame: np.ndarray
         t.check_keys(("kind", "length"))
         return Piece("line", sigma0, t.number("length", positive=True, unit="m"), start, frame)
     t.check_keys(("kind", "length", "radius", "plane_deg"))
-    return Piece("arc", sigma0, t.number("length", positive=True, unit="m"), start, frame,
-                 t.number("radius", positive=True, unit="m"), t.number("plane_deg", 0.0, unit="deg"))
+    radius = t.number("radius", positive=True, unit="m")
+    if radius < MIN_RADIUS:
+        raise t.error("radius", f"a radius of at least {MIN_RADIUS:g} m", radius)
+    plane = t.number("plane_deg", 0.0, unit="deg")
+    if not -360.0 <= plane <= 360.0:
+        raise t.error("plane_deg", "a bend-plane angle in [-360, 360] deg", plane)
+    return Piece("arc", sigma0, t.number("length", positive=True, unit="m"), start, frame, radius, plane)
 
 
 def parse_path(table: dict, source: str, *, base_position, base_quaternion) -> DesiredPath:
@@ -245,11 +265,17 @@ def parse_path(table: dict, source: str, *, base_position, base_quaternion) -> D
         return DesiredPath(name, description, source, (), points, knots)
     if not segments:
         raise InputError(source, "path", "either path.points or at least one [[segment]]", "<neither>")
+    if len(segments) > MAX_SEGMENTS:
+        raise InputError(source, "segment", f"at most {MAX_SEGMENTS} [[segment]] tables (a finer curve is a "
+                         "polyline, path.points)", f"<{len(segments)} segments>")
     pieces, sigma = [], 0.0
-    for seg in segments:
+    for i, seg in enumerate(segments):
         piece = _segment(seg, sigma, start, frame)
         pieces.append(piece)
         sigma += piece.length
+        if not sigma <= MAX_LENGTH:
+            raise InputError(source, f"segment[{i}].length", f"a path at most {MAX_LENGTH:g} m long in all",
+                             f"<{sigma:.4g} m>")
         start = piece.evaluate(np.array([piece.length]))[0]
         frame = piece.end_frame()
     knots = np.array([p.sigma0 for p in pieces] + [sigma])

@@ -85,6 +85,9 @@ def solve_equilibrium(
     k = state.chain.stiffness
     q = np.zeros_like(k) if q0 is None else np.array(q0, dtype=float)
     mask = _free_mask(state, free)
+    if not mask.any():  # nothing may move (all held, e.g. inside an introducer): q0 is the answer
+        u = energy(state, q, b)
+        return Equilibrium(q, b.copy(), u, 0.0, np.inf, True, 0, Status.CONVERGED)
     tol = tolerance * float(k.max())
     u = energy(state, q, b)
     status = Status.MAX_ITERATIONS

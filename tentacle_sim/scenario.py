@@ -297,6 +297,8 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
     desired_path = _read_path(root.sub("path")) if root.has("path") else None
     names = metric_names(m.name for m in design.magnets)
     expectations = _read_expectations(root, names, simulation.duration, desired_path is not None)
+    if desired_path is not None and any(e.metric == "ftl.error" for e in expectations):
+        _check_path_covers(root, desired_path, insertion.max_length if insertion is not None else design.total_length)
     return Scenario(name, description, path, design, design_path, design_text, bytes(scenario_text),
                     simulation, nominal, field_error, keyframes, rotating, insertion, obstacles,
                     desired_path, expectations)
@@ -491,9 +493,22 @@ def _read_path(t: TableReader) -> np.ndarray:
     t.check_keys(_PATH_KEYS)
     _require(t, "points", "rows [x m, y m, z m], at least 2")
     points = _rows(t, "points", 3, ("x m", "y m", "z m"), min_rows=2)
-    if not np.any(np.linalg.norm(np.diff(points, axis=0), axis=1) > 0):
+    with np.errstate(over="ignore", invalid="ignore"):
+        length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    if not np.isfinite(length):
+        raise t.error("points", "points whose distances are finite (within about 1e150 m)", "<an overflowing length>")
+    if not length > 0:
         raise t.error("points", "a path of non-zero length (at least two different points)", t.raw("points"))
     return _readonly(points)
+
+
+def _check_path_covers(root: TableReader, points: np.ndarray, exposed: float) -> None:
+    """An ftl.error expectation compares the whole exposed body with the path: it must be long enough."""
+    length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    if length < exposed * (1 - 1e-3):  # slack: a dense polyline of a curve is shorter by its chords
+        raise InputError(root.source, "path.points",
+                         f"a path at least as long as the exposed length {exposed * 1e3:.6g} mm (an ftl.error "
+                         "expectation compares the whole exposed body with it)", f"<{length * 1e3:.6g} mm long>")
 
 
 def _read_expectations(root: TableReader, names: tuple[str, ...], duration: float,

@@ -148,7 +148,10 @@ def check_number(value: Any, source: str, key: str, *, positive: bool = False,
     kind += _unit_text(unit)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(source, key, kind, value)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer literal beyond the float range
+        raise InputError(source, key, kind, f"<an integer of {len(str(abs(value)))} digits>") from None
     if not math.isfinite(value) or (positive and value <= 0) or (nonnegative and value < 0):
         raise InputError(source, key, kind, value)
     return value
@@ -162,7 +165,10 @@ def check_vector(value: Any, source: str, key: str, length: int = 3, *, nonzero:
         raise InputError(source, key, kind, value)
     if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
         raise InputError(source, key, kind, value)
-    out = np.asarray(value, dtype=float)
+    try:
+        out = np.asarray(value, dtype=float)
+    except OverflowError:
+        raise InputError(source, key, kind, "<an integer beyond the float range>") from None
     if not np.all(np.isfinite(out)) or (nonzero and not np.any(out)):
         raise InputError(source, key, kind, value)
     return out

@@ -230,7 +230,7 @@ def test_refuses_bad_lengths_and_radii(tmp_path):
 
 
 def test_refuses_single_point_and_duplicates(tmp_path):
-    _refused(tmp_path, "[path]\npoints = [[0, 0, 0]]\n", "path.points", "at least 2 rows")
+    _refused(tmp_path, "[path]\npoints = [[0, 0, 0]]\n", "path.points", "2 to 100000 rows")
     _refused(tmp_path, "[path]\npoints = [[0, 0, 0], [0, 0, -0.01], [0, 0, -0.01]]\n", "path.points[2]",
              "zero-length")
     _refused(tmp_path, "[path]\npoints = [[0, 0, 0], [0, 0]]\n", "path.points[1]", "3 numbers")

@@ -417,3 +417,80 @@ def test_robust_plan_holds_the_fig2_navigation_under_field_errors(two_segment):
     assert robust.plan.steps[-1].stability_margin > 2 * nominal.plan.steps[-1].stability_margin
     assert np.median(robust.robustness.ftl_error_max) < 0.5 * np.median(nominal.robustness.ftl_error_max)
     assert robust.plan.ftl_error_max > nominal.plan.ftl_error_max  # the price
+
+
+# -- hostile input and limits (from a review) ---------------------------------------------------------
+
+@pytest.mark.parametrize("text, key", [
+    ('[[segment]]\nkind = "line"\nlength = 1' + "0" * 400 + '\n', "segment[0].length"),  # beyond float
+    ('[[segment]]\nkind = "line"\nlength = 1e308\n', "segment[0].length"),  # over 100 m
+    ('[[segment]]\nkind = "arc"\nlength = 0.05\nradius = 1e-300\n', "segment[0].radius"),
+    ('[[segment]]\nkind = "arc"\nlength = 0.05\nradius = 0.02\nplane_deg = 1e300\n', "segment[0].plane_deg"),
+    ('[path]\npoints = [[0, 0, 0], [0, 0, -0.05], [1e300, 1e300, 1e300]]\n', "path.points"),
+])
+def test_cli_plan_absurd_paths_exit_2(tmp_path, capsys, text, key):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    code = main(["plan", str(TWO_SEGMENT), str(path), "--out", str(tmp_path / "o.toml")])
+    err = capsys.readouterr().err
+    assert code == 2 and f": {key}:" in err and "Traceback" not in err
+
+
+def test_cli_plan_refuses_a_scenario_too_long_to_replay(tmp_path, capsys):
+    code, out = _plan(tmp_path, "--speed", "1e-30")
+    assert code == 2 and "--speed" in capsys.readouterr().err and not out.exists()
+
+
+def test_cli_plan_refuses_a_folder_spelled_with_a_slash(tmp_path, capsys):
+    code = main(["plan", str(TWO_SEGMENT), str(PATHS / "j_curve.toml"), "--out", str(tmp_path / "new") + "/"])
+    assert code == 2 and "a file path, not a folder" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_step_with_every_hinge_inside_the_introducer(two_segment):
+    """0.1 mm out: no joint has left the introducer; the step is the straight, stable rest state."""
+    report = plan_navigation(two_segment, _path(two_segment, "j_curve"), insertions=[1e-4, 0.04])
+    first = report.plan.steps[0]
+    assert first.stable and first.ftl_error_max < 1e-15 and first.min_eigenvalue == math.inf
+
+
+def test_written_scenario_keeps_the_field_limits_between_keyframes(two_segment, tmp_path):
+    path = _path(two_segment, "j_curve")
+    for settings, kwargs in ((PlanSettings(b_max=0.006), {"b_max": 0.006}),
+                             (PlanSettings(b_rate=0.004), {"b_max": 0.02, "b_rate": 0.004})):
+        plan = plan_navigation(two_segment, path, steps=8, settings=settings).plan
+        table = plan_scenario_table(plan, name="t", design=str(TWO_SEGMENT), speed=settings.speed, **kwargs)
+        scenario = parse_scenario(table, tmp_path / "t.toml")
+        ts = np.linspace(0.0, scenario.simulation.duration, 20001)
+        b = np.array([scenario.field.field(t) for t in ts])
+        assert np.max(np.linalg.norm(b, axis=1)) <= kwargs["b_max"] * (1 + 1e-9)
+        if "b_rate" in kwargs:
+            rate = np.linalg.norm(np.diff(b, axis=0), axis=1) / np.diff(ts)
+            assert np.max(rate) <= kwargs["b_rate"] * (1 + 1e-6)
+
+
+def test_planner_reports_the_design_its_moments_belong_to(two_segment):
+    from tentacle_sim.planning import Planner
+
+    path = _path(two_segment, "arcs_3d")
+    planner = Planner(build_chain(two_segment, insertion=True), path, PlanSettings(magnetization_iterations=3))
+    insertions = np.array([0.02, 0.04])
+    optimized = planner.plan(insertions, optimize_magnetization=True)
+    again = planner.plan(insertions)
+    for a, b in zip(optimized.design.magnets, again.design.magnets):
+        np.testing.assert_array_equal(a.direction, b.direction)
+    fresh = plan_navigation(again.design, path, insertions=insertions).plan
+    np.testing.assert_allclose(again.fields, fresh.fields, atol=1e-12)
+
+
+def test_scenario_with_ftl_expectation_needs_a_path_covering_the_body(tmp_path):
+    from tentacle_sim.errors import InputError
+
+    table = {"scenario": {"design": str(TWO_SEGMENT)}, "simulation": {"duration": 1.0},
+             "path": {"points": [[0, 0, 0], [0, 0, -0.01]]},
+             "expect": [{"metric": "ftl.error", "max": 0.001}]}
+    with pytest.raises(InputError) as err:
+        parse_scenario(table, tmp_path / "s.toml")
+    assert err.value.key == "path.points" and "40 mm" in str(err.value)
+    table["expect"] = [{"metric": "path.error", "max": 0.001}]  # a tip path may be short
+    parse_scenario(table, tmp_path / "s.toml")

@@ -40,8 +40,9 @@ def register(subparsers) -> None:
                    help="also choose the magnetization directions (shared by all steps)")
     p.add_argument("--magnetization-plane", choices=("xz", "yz", "xy"), default=None,
                    help="keep optimized directions in this plane of the local rest frame")
-    p.add_argument("--robust-seeds", type=int, nargs="?", const=20, default=0, metavar="N",
-                   help="evaluate the plan under N seeded out-of-plane field errors (N = 20 when given bare)")
+    p.add_argument("--robust-seeds", type=int, default=0, metavar="N",
+                   help="evaluate the plan under N seeded out-of-plane field errors of --field-error "
+                   "(20 is a good choice; default 0: not evaluated)")
     p.add_argument("--robust-plan", type=int, default=0, metavar="N",
                    help="plan each step for the nominal field and N seeded field errors of --field-error "
                    "(mean squared FTL error; trades nominal accuracy for robustness; default 0)")
@@ -92,6 +93,38 @@ def _check_args(args) -> None:
                          args.magnetization_plane)
 
 
+MAX_SCENARIO_DURATION = 3600.0
+"""Longest scenario [s] plan writes: replay runs about 10-15x faster than real time here."""
+
+
+def _check_duration(args, length: float) -> None:
+    """Refuse a speed or dwell whose scenario could not be replayed in reasonable time."""
+    duration = 1.0 + length / args.speed + args.dwell * args.steps
+    if args.b_rate:
+        duration += args.b_max / args.b_rate
+    if duration > MAX_SCENARIO_DURATION:
+        option = "--speed" if length / args.speed > args.dwell * args.steps else "--dwell"
+        raise InputError("command line", option,
+                         f"a deployment the written scenario replays in at most {MAX_SCENARIO_DURATION:g} s "
+                         f"(with --speed {args.speed:g} m/s and --dwell {args.dwell:g} s)", f"<{duration:.4g} s>")
+
+
+def _command(args) -> str:
+    """The command line that reproduces this plan (for the scenario's header)."""
+    parts = ["tentacle-sim plan", args.design, args.path, f"--steps {args.steps}", f"--b-max {args.b_max:g}",
+             f"--speed {args.speed:g}"]
+    for option, value in (("--b-rate", args.b_rate), ("--dwell", args.dwell or None),
+                          ("--robust-plan", args.robust_plan or None),
+                          ("--field-error", args.field_error if args.robust_plan else None),
+                          ("--scenario-field-error", args.scenario_field_error or None),
+                          ("--magnetization-plane", args.magnetization_plane)):
+        if value is not None:
+            parts.append(f"{option} {value:g}" if isinstance(value, float) else f"{option} {value}")
+    parts += [flag for flag, on in (("--optimize-magnetization", args.optimize_magnetization),
+                                    ("--no-gravity", args.no_gravity)) if on]
+    return " ".join(parts)
+
+
 def _outputs(args, path_name: str) -> dict[str, Path]:
     """Output paths, checked before any work: writable, distinct, never an input."""
     outputs = {"--out": Path(args.out) if args.out else LOGS_DIR / f"{path_name}_plan.toml"}
@@ -104,6 +137,9 @@ def _outputs(args, path_name: str) -> dict[str, Path]:
     inputs = {Path(args.design).resolve(): "the design file", Path(args.path).resolve(): "the path file"}
     taken: dict[Path, str] = {}
     for option, p in outputs.items():
+        given = getattr(args, option[2:].replace("-", "_"))
+        if given and given.endswith(("/", "\\")):
+            raise InputError("command line", option, "a file path, not a folder", given)
         check_output_path(str(p), option)
         resolved = p.resolve()
         if resolved in inputs:
@@ -191,6 +227,7 @@ def run(args) -> int:
     if args.optimize_magnetization and not design.magnets and not any(s.magnetization for s in design.segments):
         raise InputError(args.design, "magnet", "at least one magnet or magnetized segment to optimize",
                          "<none>")
+    _check_duration(args, design.total_length)
     outputs = _outputs(args, Path(args.path).stem)
     settings = PlanSettings(b_max=args.b_max, b_rate=args.b_rate, speed=args.speed,
                             magnetization_plane=args.magnetization_plane, robust_seeds=args.robust_plan,
@@ -236,8 +273,7 @@ def _write_outputs(report, args, outputs, design) -> None:
 
     plan = report.plan
     optimized = plan.directions is not None
-    header = (f"Planned by `tentacle-sim plan {args.design} {args.path} --steps {args.steps} --b-max {args.b_max:g}"
-              f"{' --optimize-magnetization' if optimized else ''}`.\n"
+    header = (f"Planned by `{_command(args)}`.\n"
               f"Follow-the-leader plan of {plan.design.name} along {plan.path.name}: {len(plan.steps)} steps, "
               f"planned (quasi-static) FTL error max {plan.ftl_error_max * 1e3:.3f} mm, "
               f"RMS {plan.ftl_error_rms * 1e3:.3f} mm; stable at every step: {plan.stable}.\n"
@@ -255,7 +291,7 @@ def _write_outputs(report, args, outputs, design) -> None:
         design_path, inline = Path(args.design), None
     text = plan_scenario_toml(plan, outputs["--out"], design_path=design_path, design_table=inline, header=header,
                               name=outputs["--out"].stem, speed=args.speed, dwell=args.dwell,
-                              interpolation="linear" if args.b_rate else "cubic",
+                              b_max=args.b_max, b_rate=args.b_rate,
                               field_error=FieldError(relative=args.scenario_field_error, seed=1),
                               description=f"follow-the-leader deployment of {plan.design.name} along "
                                           f"{plan.path.name}, planned by tentacle-sim plan")

@@ -82,8 +82,10 @@ class Deployment:
     def min_eigenvalue(self, q: np.ndarray, b: np.ndarray) -> float:
         """Smallest eigenvalue of the free-hinge Hessian [N m/rad] (> 0: stable)."""
         free = self.free()
+        if not free.any():
+            return math.inf
         h = hessian(self.state, q, b)[np.ix_(free, free)]
-        return float(np.linalg.eigvalsh(h)[0]) if h.size else math.inf
+        return float(np.linalg.eigvalsh(h)[0])
 
     def zero_field_eigenvalue(self, q: np.ndarray) -> float:
         """Smallest free-hinge eigenvalue without the field [N m/rad]: the elastic reference."""

@@ -124,6 +124,7 @@ class Planner:
         self.settings = settings
         self.dep = Deployment(chain)
         self.solves = 0
+        self.design = chain.design  # the design the chain's moments now belong to
 
     # -- one step -------------------------------------------------------------------------
 
@@ -233,12 +234,13 @@ class Planner:
         start = time.perf_counter()
         self.solves = 0
         fields = self.plan_fields(insertions, on_step=on_step)
-        design, directions = self.chain.design, None
+        directions = None
         if optimize_magnetization:
-            params = DirectionParameters(magnetization_groups(self.chain.design), self.settings.magnetization_plane)
+            params = DirectionParameters(magnetization_groups(self.design), self.settings.magnetization_plane)
             p, fields = self.refine_with_magnetization(insertions, fields, params, on_iteration=on_iteration)
-            design = params.design(self.chain.design, p)
+            self.design = params.design(self.design, p)  # the chain's moments are now this design's
             directions = {g.name: n for g, n in zip(params.groups, params.directions(p))}
+        design = self.design
         steps = self.evaluate(insertions, fields)
         worst, rms = overall_error(steps)
         return Plan(design, self.path, np.asarray(insertions, float), fields, tuple(steps), worst, rms,

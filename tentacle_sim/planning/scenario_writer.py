@@ -1,18 +1,21 @@
 """A plan as a scenario file that `tentacle-sim replay` runs through the introducer.
 
 Timing: at t = 0 the first step's length is out and the field is zero; the field ramps to B_1
-over `ramp_time`; then the tentacle is pushed out at `speed` and reaches s_k at t_k with the field
-at B_k (keyframes interpolated with PCHIP, "cubic", so the field moves smoothly; "linear" under a
-rate limit, whose secant bound then holds at every instant); the last state is held for
-`hold_time`. With a `dwell`, insertion and field pause for that long at every step, so that slow
-modes (a twist near the instability relaxes slowly) settle before the next step. Keyframe times are
-rounded to the record interval, so every step is a recorded frame. Each step gets an ``[[expect]]``
+over `ramp_time` (longer when a rate limit asks for it); then the tentacle is pushed out at `speed`
+and reaches s_k at t_k with the field at B_k; the last state is held for `hold_time`. Keyframes are
+interpolated with PCHIP ("cubic") so the field moves smoothly, except under a rate limit, or where
+the PCHIP curve would leave the |B| <= b_max ball between keyframes (it interpolates each component
+on its own): there "linear", which stays inside the ball and keeps the secant rate at every instant. With a `dwell`, insertion and field pause for that long at every step, so that slow
+modes (a twist near the instability relaxes slowly) settle before the next step. Every interval is
+rounded up to the record interval (never shortened, so rate limits hold), so every step is a
+recorded frame. Each step gets an ``[[expect]]``
 on ``ftl.error`` at the end of its dwell: the expected error (by default the planned one) plus 10 %
 or 0.3 mm, whichever is larger (what a dynamic replay of a quasi-static plan should meet).
 """
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -31,23 +34,37 @@ def schedule_times(insertions, *, speed: float, ramp_time: float, record_interva
                    dwell: float = 0.0) -> np.ndarray:
     """t_k [s] at which the scenario reaches insertion s_k, shape (K,), on the record grid."""
     s = np.asarray(insertions, float)
-    raw = ramp_time + (s - s[0]) / speed + dwell * np.arange(len(s))
-    grid = np.maximum(np.round(raw / record_interval), 1) * record_interval
-    for k in range(1, len(grid)):  # keep them strictly increasing after rounding
-        grid[k] = max(grid[k], grid[k - 1] + record_interval)
-    return np.round(grid, 9)
+    # each interval rounded up to the grid: no interval is ever shorter than planned (rate limits hold)
+    ticks = [max(1, math.ceil(ramp_time / record_interval - 1e-9))]
+    for gap in np.diff(s) / speed + dwell:
+        ticks.append(ticks[-1] + max(1, math.ceil(gap / record_interval - 1e-9)))
+    return np.round(np.array(ticks) * record_interval, 9)
 
 
-def _floats(a, quantum: float | None = None) -> list:
+def _floats(a, decimals: int | None = None) -> list:
     a = np.asarray(a, float).reshape(-1)
-    if quantum is not None:  # drop round-off digits (1e-19 T components) a person would only stumble on
-        a = np.round(a / quantum) * quantum + 0.0
+    if decimals is not None:  # drop round-off digits (1e-19 T components) a person would only stumble on
+        return [round(float(x), decimals) + 0.0 for x in a]
     return [float(x) for x in a]
+
+
+def _smooth_or_linear(rows, b_max: float | None) -> str:
+    """"cubic" when the PCHIP field stays within b_max between keyframes, else "linear"."""
+    if b_max is None or len(rows) < 3:
+        return "cubic"
+    from tentacle_sim.field_sequence import KeyframeField
+
+    keys = np.array(rows, float)
+    field = KeyframeField(keys[:, 0], keys[:, 1:], "cubic")
+    ts = np.concatenate([np.linspace(a, b, 41) for a, b in zip(keys[:-1, 0], keys[1:, 0])])
+    peak = float(np.max(np.linalg.norm(field.field_many(ts), axis=1)))
+    return "cubic" if peak <= b_max * (1 + 1e-9) else "linear"
 
 
 def plan_scenario_table(plan, *, name: str, design: str | dict, speed: float, ramp_time: float = 0.5,
                         hold_time: float = 0.5, timestep: float = 5e-3, record_interval: float = 0.02,
-                        interpolation: str = "cubic", field_error: FieldError = FieldError(),
+                        interpolation: str = "auto", field_error: FieldError = FieldError(),
+                        b_max: float | None = None, b_rate: float | None = None,
                         description: str = "", dwell: float = 0.0, step_errors=None,
                         extra_expectations: tuple[dict, ...] = ()) -> dict:
     """The scenario table of `plan` (a `planner.Plan`).
@@ -61,14 +78,19 @@ def plan_scenario_table(plan, *, name: str, design: str | dict, speed: float, ra
         hold_time: Time the final state is held [s].
         timestep: Simulation step [s].
         record_interval: Recording interval [s] (a multiple of `timestep`).
-        interpolation: Field keyframe interpolation.
+        interpolation: Field keyframe interpolation, or "auto" (see the module docstring).
         field_error: Field error the replay applies (none by default: the plan as planned).
+        b_max: The plan's field limit [T], for "auto".
+        b_rate: The plan's rate limit [T/s] or None: "auto" then interpolates linearly, and the
+            first ramp lasts at least |B_1| / b_rate.
         description: Scenario description.
         dwell: Pause at every step [s] (rounded to the record interval).
         step_errors: Expected FTL error per step [m] (default: the planned ones), shape (K,).
         extra_expectations: More ``[[expect]]`` tables, appended as given.
     """
-    dwell = float(np.round(dwell / record_interval) * record_interval)
+    dwell = math.ceil(dwell / record_interval - 1e-9) * record_interval if dwell > 0 else 0.0
+    if b_rate is not None:
+        ramp_time = max(ramp_time, float(np.linalg.norm(plan.fields[0])) / b_rate)
     times = schedule_times(plan.insertions, speed=speed, ramp_time=ramp_time, record_interval=record_interval,
                            dwell=dwell)
     settled = np.round(times + dwell, 9)
@@ -85,13 +107,16 @@ def plan_scenario_table(plan, *, name: str, design: str | dict, speed: float, ra
     field_rows, insertion_rows = [[0.0, 0.0, 0.0, 0.0]], [[0.0, float(plan.insertions[0])]]
     for t, t_end, b, s in zip(times, settled, plan.fields, plan.insertions):
         for when in ((t, t_end) if dwell > 0 else (t,)):
-            field_rows.append([float(when), *_floats(b, 1e-10)])
+            field_rows.append([float(when), *_floats(b, 10)])
             insertion_rows.append([float(when), float(s)])
+    if interpolation == "auto":
+        interpolation = "linear" if b_rate is not None else _smooth_or_linear(field_rows, b_max)
     table["field"] = {"interpolation": interpolation, "keyframes": field_rows}
     if field_error.relative or field_error.noise:
         table["field"]["error"] = {"relative": field_error.relative, "seed": field_error.seed}
     table["insertion"] = {"keyframes": insertion_rows}
-    table["path"] = {"points": [_floats(p, 1e-12) for p in plan.path.sample(5e-4)]}
+    # the deployed prefix (and 2 mm more), every 0.5 mm: what ftl.error and the recordings use
+    table["path"] = {"points": [_floats(p, 12) for p in plan.path.sample(5e-4, up_to=plan.insertions[-1] + 2e-3)]}
     rel, absolute = REPLAY_TOLERANCE
     expected = [st.ftl_error_max for st in plan.steps] if step_errors is None else list(step_errors)
     what = "planned" if step_errors is None else "expected"

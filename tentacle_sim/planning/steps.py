@@ -78,7 +78,8 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
     dep.points(eq.q, sigma[:1])  # kinematics back at the equilibrium
     magnets = {p.name: (p.bend, p.twist) for p in magnet_poses(dep.chain, dep.state.data)}
     return StepResult(dep.insertion, np.array(field, float), np.array(applied, float), eq.q.copy(), worst, rms,
-                      bool(eq.stable and lam > 0), lam, lam / lam0 if lam0 > 0 else np.nan, eq.status,
+                      bool(eq.stable and lam > 0), lam,
+                      1.0 if np.isinf(lam0) else (lam / lam0 if lam0 > 0 else np.nan), eq.status,
                       shape, sigma, magnets)
 
 
