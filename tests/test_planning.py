@@ -494,3 +494,13 @@ def test_scenario_with_ftl_expectation_needs_a_path_covering_the_body(tmp_path):
     assert err.value.key == "path.points" and "40 mm" in str(err.value)
     table["expect"] = [{"metric": "path.error", "max": 0.001}]  # a tip path may be short
     parse_scenario(table, tmp_path / "s.toml")
+
+
+def test_written_files_get_ordinary_permissions(tmp_path, capsys):
+    import os
+    import stat
+
+    code, out = _plan(tmp_path)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert code == 0 and stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
