@@ -40,13 +40,7 @@ def build_parser() -> ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"tentacle_sim.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"tentacle_sim.commands.{name}":
-                continue  # command not built yet
-            raise
-        module.register(sub)
+        importlib.import_module(f"tentacle_sim.commands.{name}").register(sub)
     return parser
 
 
@@ -57,7 +51,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        return int(args.func(args) or 0)
+        with _quiet_numpy():
+            return int(args.func(args) or 0)
+    except BrokenPipeError:  # output piped into `head` and friends: end quietly
+        _silence_stdout()
+        return EXIT_OK
     except SimulationDiverged as exc:
         print(f"tentacle-sim: simulation diverged: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -65,14 +63,39 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tentacle-sim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:  # a file we were told to write could not be (checked up front where we can)
-        print(f"tentacle-sim: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else "writing an output file: "
+        print(f"tentacle-sim: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except BrokenPipeError:  # output piped into `head` and friends
-        sys.stderr.close()
-        return EXIT_OK
     except KeyboardInterrupt:
         print("tentacle-sim: interrupted", file=sys.stderr)
         return 130
+
+
+class _quiet_numpy:
+    """Floating-point warnings off while a command runs: inputs that would overflow are refused
+    with a message, and results are checked for finiteness where they matter."""
+
+    def __enter__(self):
+        import numpy as np
+
+        self._old = np.seterr(all="ignore")
+
+    def __exit__(self, *exc):
+        import numpy as np
+
+        np.seterr(**self._old)
+        return False
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

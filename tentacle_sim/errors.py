@@ -24,8 +24,29 @@ class InputError(TentacleSimError):
         self.key = key
         self.expected = expected
         self.found = found
-        found_text = found if isinstance(found, str) and found.startswith("<") else repr(found)
-        super().__init__(f"{self.source}: {key}: expected {expected}, found {found_text}")
+        found_text = found if isinstance(found, str) and found.startswith("<") else _safe_repr(found)
+        super().__init__(f"{_cut(self.source, MAX_SHOWN)}: {_cut(key, MAX_SHOWN)}: expected {expected}, "
+                         f"found {_cut(found_text, MAX_SHOWN)}")
+
+
+MAX_SHOWN = 200
+"""Longest file name, key or value quoted back in a message [characters]."""
+
+
+def _safe_repr(value: object) -> str:
+    try:
+        return repr(value)
+    except (RecursionError, ValueError):  # a deeply nested list, or an int too long to print
+        return f"<a {type(value).__name__} too large to show>"
+
+
+def _cut(text: str, limit: int) -> str:
+    """`text` with its middle replaced by an ellipsis when longer than `limit`; one line."""
+    text = text.replace("\n", "\\n")
+    if len(text) <= limit:
+        return text
+    half = (limit - 5) // 2
+    return f"{text[:half]} ... {text[-half:]}"
 
 
 class SimulationDiverged(TentacleSimError):

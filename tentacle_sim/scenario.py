@@ -56,7 +56,7 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,8 +67,8 @@ from tentacle_sim.errors import InputError
 from tentacle_sim.expectations import Expectation, metric_names
 from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
 from tentacle_sim.fields import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
-from tentacle_sim.recorders.base import Obstacle
-from tentacle_sim.tomlio import TableReader, check_number
+from tentacle_sim.obstacles import Obstacle
+from tentacle_sim.tomlio import TableReader, check_number, read_toml_file
 
 __all__ = [
     "SimulationSettings",
@@ -93,6 +93,25 @@ _INSERTION_KEYS = ("keyframes",)
 _OBSTACLE_KEYS = ("kind", "position", "size", "euler_deg", "name")
 _PATH_KEYS = ("points",)
 _EXPECT_KEYS = ("metric", "at", "interval", "min", "max", "abs_max", "description")
+
+
+MAX_STEPS = 10_000_000
+"""Most simulation steps a scenario may ask for: at ~0.1-0.3 ms a step (the shipped chains) this is
+15 to 50 minutes of replay; more is a unit mistake or a run nobody will wait for."""
+
+MAX_FRAMES = 1_000_000
+"""Most recorded frames (every frame's metrics are kept for the expectations)."""
+
+MAX_OBSTACLE_SIZE = 1.0
+"""Largest obstacle size [m] (MuJoCo's collision crashes on sizes near 1e15 m)."""
+
+MAX_POSITION = 10.0
+"""Largest distance of a base or an obstacle from the origin [m]."""
+
+MAX_SEED = 2**63 - 1
+"""Largest field-error seed."""
+
+_NAME = re.compile(r"[^\x00-\x1f\x7f/\\]{1,100}")
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -252,18 +271,7 @@ def load_scenario(path: str | Path) -> Scenario:
             names the file, the dotted key, what was expected and what was found.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(path, "<file>", "an existing scenario file", "<no such file>") from None
-    except OSError as exc:
-        raise InputError(path, "<file>", "a readable scenario file", f"<{exc.strerror}>") from None
-    try:
-        table = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(path, "<file>", "a UTF-8 text file", "<undecodable bytes>") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, "<syntax>", "valid TOML", f"<{exc}>") from None
+    table, data = read_toml_file(path, "scenario file")
     return parse_scenario(table, path, scenario_text=data)
 
 
@@ -285,12 +293,20 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
     head = root.sub("scenario", {})
     head.check_keys(_SCENARIO_KEYS)
     name = head.string("name", path.stem)
+    if not _NAME.fullmatch(name) or name.strip(". ") == "":
+        raise head.error("name", "a name of 1 to 100 characters without slashes or control characters "
+                         "(it names the recordings)", name)
     description = head.string("description", "")
 
     design, design_path, design_text = _read_design(root, head, path)
     simulation = _read_simulation(root.sub("simulation", {}), design)
     keyframes, rotating, field_error = _read_field(root.sub("field", {}))
     parts = [p for p in (keyframes, rotating) if p is not None]
+    if keyframes is not None and rotating is not None:
+        peak = float(np.max(np.linalg.norm(keyframes.values, axis=1))) + rotating.magnitude
+        if peak > MAX_FIELD:
+            raise InputError(source, "field.rotating.magnitude", f"keyframes and rotating field summing to at most "
+                             f"{MAX_FIELD:g} T (values are in T, not mT)", f"<up to {peak:g} T together>")
     nominal = parts[0] if len(parts) == 1 else SumField(tuple(parts)) if parts else ConstantField(np.zeros(3))
     insertion = _read_insertion(root.sub("insertion"), design) if root.has("insertion") else None
     obstacles = _read_obstacles(root)
@@ -305,7 +321,7 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
 
 
 def _read_design(root: TableReader, head: TableReader, path: Path):
-    from tentacle_sim.design import load_design, parse_design
+    from tentacle_sim.design import parse_design
 
     source = str(path)
     if head.has("design") and root.has("design"):
@@ -317,11 +333,8 @@ def _read_design(root: TableReader, head: TableReader, path: Path):
         if not design_path.is_file():
             raise head.error("design", "an existing design file (path relative to the scenario file)",
                              str(design_path))
-        try:
-            design_text = design_path.read_bytes()
-        except OSError as exc:
-            raise head.error("design", "a readable design file", f"<{exc.strerror}>") from None
-        return load_design(design_path), design_path, design_text
+        table, design_text = read_toml_file(design_path, "design file")
+        return parse_design(table, str(design_path)), design_path, design_text
     if root.has("design"):
         if not isinstance(root.raw("design"), dict):
             raise root.error("design", "an inline [design] table (a design file goes in scenario.design)",
@@ -352,8 +365,18 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
         steps = value / timestep
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise t.error(key, f"a whole number of timesteps ({timestep:g} s each)", value)
+    steps = duration / timestep
+    if steps > MAX_STEPS:
+        raise t.error("duration", f"at most {MAX_STEPS:.0e} steps of {timestep:g} s (this run: {steps:.3g} steps, "
+                      f"about {steps * 2e-4 / 3600:.3g} h at 0.2 ms a step)", duration)
+    if duration / record_interval > MAX_FRAMES:
+        raise t.error("record_interval", f"at most {MAX_FRAMES:.0e} recorded frames over {duration:g} s "
+                      f"(a record interval >= {duration / MAX_FRAMES:g} s)", record_interval)
     gravity = t.boolean("gravity", True)
     base_position = t.vector("base_position", 3, unit="m") if t.has("base_position") else design.base_position
+    if np.linalg.norm(base_position) > MAX_POSITION:
+        raise t.error("base_position", f"a position within {MAX_POSITION:g} m of the origin",
+                      list(map(float, base_position)))
     if t.has("base_euler_deg"):
         base_quaternion = euler_xyz_to_quat(np.radians(t.vector("base_euler_deg", 3, unit="deg")))
     else:
@@ -423,10 +446,17 @@ def _read_field(t: TableReader):
         e = t.sub("error")
         e.check_keys(_ERROR_KEYS)
         error = FieldError(relative=e.number("relative", 0.0, nonnegative=True),
-                           seed=e.integer("seed", 0, minimum=0),
+                           seed=_seed(e),
                            noise=e.number("noise", 0.0, nonnegative=True),
                            noise_interval=e.number("noise_interval", 0.01, positive=True, unit="s"))
     return keyframes, rotating, error
+
+
+def _seed(t: TableReader) -> int:
+    seed = t.integer("seed", 0, minimum=0)
+    if seed > MAX_SEED:
+        raise t.error("seed", "a seed in [0, 2^63 - 1]", f"<an integer of {len(str(seed))} digits>")
+    return seed
 
 
 def _read_rotating(t: TableReader) -> RotatingField:
@@ -477,8 +507,11 @@ def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
             raise t.error("kind", "one of " + ", ".join(f'"{k}"' for k in OBSTACLE_KINDS), kind)
         position = t.vector("position", 3, unit="m")
         size = t.vector("size", OBSTACLE_KINDS[kind], unit="m")
-        if np.any(size <= 0):
-            raise t.error("size", f"{OBSTACLE_KINDS[kind]} positive sizes [m] for a {kind}", t.raw("size"))
+        if np.any(size <= 0) or np.any(size > MAX_OBSTACLE_SIZE):
+            raise t.error("size", f"{OBSTACLE_KINDS[kind]} positive sizes of at most {MAX_OBSTACLE_SIZE:g} m for a {kind}",
+                          t.raw("size"))
+        if np.linalg.norm(position) > MAX_POSITION:
+            raise t.error("position", f"a position within {MAX_POSITION:g} m of the origin", t.raw("position"))
         quaternion = euler_xyz_to_quat(np.radians(t.vector("euler_deg", 3, [0.0, 0.0, 0.0], unit="deg")))
         name = t.string("name", f"{kind}_{i}")
         if name in names:

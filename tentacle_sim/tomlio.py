@@ -12,24 +12,56 @@ import numpy as np
 
 from tentacle_sim.errors import InputError
 
-__all__ = ["read_toml", "TableReader", "dumps_toml"]
+__all__ = ["read_toml", "read_toml_file", "TableReader", "dumps_toml", "MAX_FILE_BYTES"]
+
+MAX_FILE_BYTES = 16 * 1024 * 1024
+"""Largest input file read [bytes]: a design or scenario is a few kB; this stops /dev/zero and friends."""
 
 
 def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; a missing or malformed file raises `InputError`."""
+    """Parse a TOML file; a missing, oversized or malformed file raises `InputError`."""
+    return read_toml_file(path)[0]
+
+
+def read_toml_file(path: str | Path, what: str = "TOML file") -> tuple[dict, bytes]:
+    """Parse a TOML file and return (table, the file's bytes); every failure is an `InputError`.
+
+    Only regular files are read (a FIFO or a device would block or never end), at most
+    `MAX_FILE_BYTES`; a UTF-8 byte-order mark is allowed; nesting too deep for the parser is refused.
+    """
+    import os
+    import stat
+
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        info = os.stat(path)
     except FileNotFoundError:
-        raise InputError(path, "<file>", "an existing TOML file", "<no such file>") from None
+        raise InputError(path, "<file>", f"an existing {what}", "<no such file>") from None
+    except OSError as exc:
+        raise InputError(path, "<file>", f"a readable {what}", f"<{exc.strerror}>") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(path, "<file>", f"a {what}, not a folder", "<a folder>")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(path, "<file>", f"a regular {what}", "<a device, pipe or socket>")
+    if info.st_size > MAX_FILE_BYTES:
+        raise InputError(path, "<file>", f"a {what} of at most {MAX_FILE_BYTES // 2**20} MiB", f"<{info.st_size} bytes>")
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise InputError(path, "<file>", f"a readable {what}", f"<{exc.strerror}>") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise InputError(path, "<file>", f"a {what} of at most {MAX_FILE_BYTES // 2**20} MiB", "<more>")
+    try:
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InputError(path, "<file>", "a UTF-8 text file", "<undecodable bytes>") from None
-    except OSError as exc:
-        raise InputError(path, "<file>", "a readable TOML file", f"<{exc.strerror}>") from None
     try:
-        return tomllib.loads(text)
+        return tomllib.loads(text), data
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, "<syntax>", "valid TOML", f"<{exc}>") from None
+    except RecursionError:
+        raise InputError(path, "<syntax>", "TOML nested to a sane depth", "<nesting too deep to parse>") from None
 
 
 _INNER_ARRAY = re.compile(r"\[\n((?:[ ]*[^\[\]\n]+,\n)+)[ ]*\]")

@@ -1,7 +1,7 @@
 """`tentacle-sim check SCENARIO [--json]`: validate a scenario file and its design without running it.
 
-Prints a short summary (name, design, duration, timestep, keyframes, field peak, insertion,
-obstacles, expectations) and exits 0; an invalid file raises `InputError`, which the CLI turns
+Builds the MuJoCo model too (a file that MuJoCo refuses is not valid). Prints a short summary (name,
+design, duration, timestep, keyframes, field peak, insertion, obstacles, expectations) and exits 0; an invalid file raises `InputError`, which the CLI turns
 into one line on stderr and exit code 2. Angles in the summary are in degrees, fields in mT.
 """
 
@@ -132,8 +132,15 @@ def run(args: argparse.Namespace) -> int:
     """Validate ``args.scenario`` and print its summary; 0 when valid (invalid raises `InputError`)."""
     import json
 
+    from tentacle_sim.errors import InputError
+    from tentacle_sim.replay import build_scenario_chain
     from tentacle_sim.scenario import load_scenario
 
-    summary = summarize(load_scenario(args.scenario))
+    scenario = load_scenario(args.scenario)
+    try:  # the model must compile too: a valid file MuJoCo refuses is not valid
+        build_scenario_chain(scenario)
+    except ValueError as exc:
+        raise InputError(args.scenario, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
+    summary = summarize(scenario)
     print(json.dumps(summary, indent=2) if args.json else _text(summary))
     return 0

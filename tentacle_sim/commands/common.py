@@ -8,7 +8,7 @@ import sys
 from tentacle_sim.errors import InputError
 
 __all__ = ["finite_vector", "add_field_error_args", "field_error_from_args", "progress_bar", "print_table",
-           "check_output_path", "json_safe", "write_text_atomically"]
+           "check_output_path", "check_outputs", "same_file", "json_safe", "write_text_atomically"]
 
 
 def finite_vector(values, option: str, *, nonzero: bool = False):
@@ -70,10 +70,14 @@ def print_table(headers: list[str], rows: list[list], file=None) -> None:
 
 
 def check_output_path(path: str, option: str) -> None:
-    """Fail before any work when `path` cannot be written (parent missing, a folder, read-only)."""
+    """Fail before any work when `path` cannot be written (empty, parent missing, a folder, read-only)."""
     import os
     from pathlib import Path
 
+    if not str(path).strip():
+        raise InputError("command line", option, "a file path", str(path))
+    if str(path).endswith(("/", "\\")):
+        raise InputError("command line", option, "a file path, not a folder", str(path))
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
@@ -103,6 +107,40 @@ def write_text_atomically(path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def same_file(a, b) -> bool:
+    """Whether paths `a` and `b` name one file: the same resolved path, or (both existing) the same
+    inode, which also catches hard links."""
+    import os
+    from pathlib import Path
+
+    a, b = Path(a), Path(b)
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist yet
+        return False
+
+
+def check_outputs(outputs: dict, inputs: dict) -> None:
+    """Refuse, before any work, outputs that cannot be written, that name an input, or each other.
+
+    Args:
+        outputs: Option (``"--csv"``) -> output path, for each output asked for.
+        inputs: Input path -> what it is (``"the design file"``).
+    """
+    seen: dict = {}
+    for option, path in outputs.items():
+        check_output_path(str(path), option)
+        for source, what in inputs.items():
+            if same_file(path, source):
+                raise InputError("command line", option, f"an output path that is not an input ({what})", str(path))
+        for other, other_option in seen.items():
+            if same_file(path, other):
+                raise InputError("command line", option, f"a path other than {other_option}'s", str(path))
+        seen[path] = option
 
 
 def json_safe(value):

@@ -37,18 +37,20 @@ def run(args) -> int:
 
     from tentacle_sim.design_space import (default_grid, dominance, evaluate_designs, pareto_front,
                                            trade_gradients, unit_gradient)
+    from tentacle_sim.commands.common import check_outputs
     from tentacle_sim.errors import InputError
 
     if args.processes < 1:
         raise InputError("command line", "--processes", "at least 1", args.processes)
+    LOGS_DIR.mkdir(exist_ok=True)
+    csv_path = args.csv if args.csv is not None else str(LOGS_DIR / f"design_sweep_{args.vary}.csv")
+    png_path = args.plot if args.plot is not None else str(LOGS_DIR / f"design_sweep_{args.vary}.png")
+    check_outputs({"--csv": csv_path, "--plot": png_path}, {})  # before the (long) work
     grid = default_grid(args.vary)
     t0 = time.perf_counter()
     points = evaluate_designs(grid, mesh=args.mesh, processes=args.processes)
     elapsed = time.perf_counter() - t0
     rows = [p.as_row() for p in points]
-    LOGS_DIR.mkdir(exist_ok=True)
-    csv_path = args.csv or str(LOGS_DIR / f"design_sweep_{args.vary}.csv")
-    png_path = args.plot or str(LOGS_DIR / f"design_sweep_{args.vary}.png")
     write_csv(csv_path, rows)
     plot(png_path, points, args.vary)
     findings: dict = {}

@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from tentacle_sim.commands.common import (check_output_path, json_safe, print_table, progress_bar,
+from tentacle_sim.commands.common import (check_outputs, json_safe, print_table, progress_bar,
                                           write_text_atomically)
 from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN, LOGS_DIR, PATHS_DIR
@@ -127,27 +127,18 @@ def _command(args) -> str:
 
 def _outputs(args, path_name: str) -> dict[str, Path]:
     """Output paths, checked before any work: writable, distinct, never an input."""
-    outputs = {"--out": Path(args.out) if args.out else LOGS_DIR / f"{path_name}_plan.toml"}
-    if not args.out:
+    outputs = {"--out": Path(args.out) if args.out is not None else LOGS_DIR / f"{path_name}_plan.toml"}
+    if args.out is None:
         outputs["--out"].parent.mkdir(parents=True, exist_ok=True)
-    if args.out_design:
+    if args.out_design is not None:
         outputs["--out-design"] = Path(args.out_design)
-    if args.plot:
+    if args.plot is not None:
         outputs["--plot"] = Path(args.plot)
-    inputs = {Path(args.design).resolve(): "the design file", Path(args.path).resolve(): "the path file"}
-    taken: dict[Path, str] = {}
-    for option, p in outputs.items():
-        given = getattr(args, option[2:].replace("-", "_"))
-        if given and given.endswith(("/", "\\")):
-            raise InputError("command line", option, "a file path, not a folder", given)
-        check_output_path(str(p), option)
-        resolved = p.resolve()
-        if resolved in inputs:
-            raise InputError("command line", option, f"an output path that is not an input ({inputs[resolved]})",
-                             str(p))
-        if resolved in taken:
-            raise InputError("command line", option, f"a path other than {taken[resolved]}'s", str(p))
-        taken[resolved] = option
+    given = {option: str(p) for option, p in outputs.items()}
+    for option in outputs:  # the text as given: Path("dir/") drops the slash that marks a folder
+        text = getattr(args, option[2:].replace("-", "_"))
+        given[option] = text if text is not None else given[option]
+    check_outputs(given, {args.design: "the design file", args.path: "the path file"})
     return outputs
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from tentacle_sim.commands.common import (add_field_error_args, check_field_magnitude, check_output_path,
+from tentacle_sim.commands.common import (add_field_error_args, check_field_magnitude, check_outputs,
                                           field_error_from_args,
                                           finite_vector, json_safe, print_table)
 from tentacle_sim.paths import DEFAULT_DESIGN
@@ -37,8 +37,8 @@ def run(args) -> int:
     field = finite_vector(args.field, "--field")
     check_field_magnitude([float(np.linalg.norm(field))], "--field")
     error = field_error_from_args(args)
-    if args.mjcf:
-        check_output_path(args.mjcf, "--mjcf")
+    if args.mjcf is not None:
+        check_outputs({"--mjcf": args.mjcf}, {args.design: "the design file"})
     design = load_design(args.design)
     chain = build_chain(design, gravity=not args.no_gravity)
     if args.mjcf:

@@ -6,7 +6,7 @@ import json
 import math
 import time
 
-from tentacle_sim.commands.common import (add_field_error_args, check_output_path, field_error_from_args,
+from tentacle_sim.commands.common import (add_field_error_args, check_outputs, field_error_from_args,
                                           finite_vector, json_safe, print_table, progress_bar)
 from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN
@@ -60,9 +60,8 @@ def run(args) -> int:
     from tentacle_sim.design import load_design
 
     direction = finite_vector(args.direction, "--direction", nonzero=True)
-    for option, path in (("--csv", args.csv), ("--plot", args.plot)):
-        if path:
-            check_output_path(path, option)
+    check_outputs({option: path for option, path in (("--csv", args.csv), ("--plot", args.plot)) if path is not None},
+                  {args.design: "the design file"})
     mags = magnitudes(args.start, args.stop, args.step)
     error = field_error_from_args(args)
     design = load_design(args.design)
