@@ -6,6 +6,8 @@ element's compliance is lumped into one joint at its midpoint: two bending hinge
 k = EI/h) and one twist hinge (about d3, k = GJ/h). So the compliances between the clamp and a
 magnet add up to exactly L/EI and L/GJ (a tip-moment cantilever is exact at any n), and the
 half-elements at the clamp and at each magnet face belong to the clamp or to the rigid magnet body.
+A magnet flush with the clamp (or with another magnet that is) has no elastomer between it and the
+clamp: it is part of the clamp (or of the insertion carriage), never moves, and is in no body.
 
 Damping is stiffness-proportional, c = damping_time * k: every quasi-static mode relaxes on the
 same time scale and the equilibria are untouched.
@@ -20,13 +22,26 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.constants import MU0
-from tentacle_sim.design import Design
+from tentacle_sim.design import Design, check_body_count, elastic_stretches
+from tentacle_sim.errors import InputError
 from tentacle_sim.section import segment_stiffness
 
-__all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain"]
+__all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
+           "MIN_BODY_MASS"]
 
 TENTACLE_CONTYPE, TENTACLE_CONAFFINITY = 1, 2  # tentacle touches obstacles, never itself
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 2, 1
+
+CLAMP = -1
+"""`ChainLayout.magnet_bodies` entry of a magnet carried by the clamp (or the insertion carriage)."""
+
+MIN_BODY_MASS = 1e-14
+"""Least mass [kg] and principal inertia [kg m^2] a body gets in the MuJoCo model.
+
+MuJoCo refuses moving bodies under 1e-15 (mjMINVAL); a thin link reaches that already (a 0.3 mm
+elastomer link 1 mm long has I_zz ~ 9e-16 kg m^2). Raising the inertia only slows the transients
+of such bodies (the statics do not use it); raising the mass changes gravity by < 1e-13 N a body.
+"""
 
 
 @dataclass(frozen=True)
@@ -69,27 +84,22 @@ class ChainLayout:
     Attributes:
         bodies: Movable bodies, clamp outwards.
         fixed_length: Arc length rigidly held by the clamp [m] (half the first element).
-        magnet_bodies: For each magnet, the index of the body that carries it.
+        magnet_bodies: For each magnet, the index of the body that carries it, or `CLAMP` (-1) for
+            a magnet flush with the clamp: it is part of the clamp (or the insertion carriage),
+            does not move relative to it and adds no moment or mass to any body.
     """
 
     bodies: tuple[BodyLayout, ...]
     fixed_length: float
     magnet_bodies: tuple[int, ...]
 
+    @property
+    def clamp_magnets(self) -> tuple[int, ...]:
+        """Indices into `Design.magnets` of the magnets the clamp carries."""
+        return tuple(i for i, b in enumerate(self.magnet_bodies) if b == CLAMP)
 
-def _elastic_intervals(design: Design) -> list[tuple[float, float, int]]:
-    """(start, end, segment index) of every stretch with no magnet in it."""
-    cuts = sorted({0.0, design.total_length, *[s.end for s in design.segments],
-                   *[m.start for m in design.magnets], *[m.end for m in design.magnets]})
-    out = []
-    for a, b in zip(cuts, cuts[1:]):
-        if b - a < 1e-12:
-            continue
-        mid = 0.5 * (a + b)
-        if any(m.start <= mid <= m.end for m in design.magnets):
-            continue
-        out.append((a, b, design.segment_at(mid).index))
-    return out
+
+_elastic_intervals = elastic_stretches  # (start, end, segment index) of every stretch with no magnet
 
 
 class _MassSum:
@@ -116,7 +126,16 @@ class _MassSum:
 
 
 def chain_layout(design: Design) -> ChainLayout:
-    """Discretize `design` into rigid bodies and joints (pure; no MuJoCo)."""
+    """Discretize `design` into rigid bodies and joints (pure; no MuJoCo).
+
+    Raises:
+        InputError: the design (or a link length it was given after parsing) makes more than
+            `tentacle_sim.design.MAX_BODIES` bodies, or its magnets leave nothing elastic.
+    """
+    check_body_count(design)
+    if not _elastic_intervals(design):
+        raise InputError(design.source, "magnet", "magnets that leave some of the tentacle elastic",
+                         "<magnets covering all of it>")
     stiff = [segment_stiffness(s, design.source) for s in design.segments]
     joints: list[tuple[float, np.ndarray]] = []  # (arc length, stiffness triple)
     for a, b, seg in _elastic_intervals(design):
@@ -128,7 +147,7 @@ def chain_layout(design: Design) -> ChainLayout:
     joints.sort(key=lambda j: j[0])
     ends = [j[0] for j in joints[1:]] + [design.total_length]
     bodies = []
-    magnet_bodies = [-1] * len(design.magnets)
+    magnet_bodies = [CLAMP] * len(design.magnets)  # a magnet before the first joint stays CLAMP
     for i, ((s0, k), s1) in enumerate(zip(joints, ends)):
         mass = _MassSum(s0)
         moment = np.zeros(3)
@@ -193,15 +212,27 @@ class Chain:
     carriage_mocap: int = -1
 
     @property
+    def root_body_id(self) -> int:
+        """MuJoCo body id of the chain's root: the clamp, or the insertion carriage."""
+        return int(self.model.body("carriage" if self.carriage_mocap >= 0 else "clamp").id)
+
+    @property
     def magnet_body_ids(self) -> np.ndarray:
-        """MuJoCo body id of each magnet's body."""
-        return self.body_ids[list(self.layout.magnet_bodies)]
+        """MuJoCo body id of each magnet's body (`root_body_id` for a magnet the clamp carries)."""
+        root = self.root_body_id
+        return np.array([self.body_ids[b] if b != CLAMP else root for b in self.layout.magnet_bodies],
+                        dtype=int)
 
     def magnet_offsets(self) -> np.ndarray:
-        """Centre of each magnet in its body's frame [m], shape (nmagnet, 3)."""
+        """Centre of each magnet in its body's frame [m], shape (nmagnet, 3).
+
+        A magnet the clamp carries is given in the root's frame (`root_body_id`), which sits at arc
+        length 0 of the tentacle.
+        """
         out = np.zeros((len(self.design.magnets), 3))
         for i, m in enumerate(self.design.magnets):
-            out[i, 2] = m.position - self.layout.bodies[self.layout.magnet_bodies[i]].start
+            b = self.layout.magnet_bodies[i]
+            out[i, 2] = m.position - (self.layout.bodies[b].start if b != CLAMP else 0.0)
         return out
 
     def to_xml(self) -> str:
@@ -250,12 +281,14 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
         parent.add_geom(name="clamped_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[r0, 0, 0],
                         fromto=[0, 0, 0, 0, 0, layout.fixed_length], contype=0, conaffinity=0,
                         rgba=[0.3, 0.75, 0.4, 1])
+    for mi in layout.clamp_magnets:  # flush with the clamp: carried by the root, never moves
+        _add_magnet(parent, design.magnets[mi], 0.0)
     for body in layout.bodies:
         b = parent.add_body(name=body.name, pos=[0, 0, body.start - parent_start])
         b.explicitinertial = True
-        b.mass = body.mass
+        b.mass = max(body.mass, MIN_BODY_MASS)
         b.ipos = [0, 0, body.com]
-        b.inertia = body.inertia
+        b.inertia = np.maximum(body.inertia, MIN_BODY_MASS)
         for axis, name, k in zip(np.eye(3), ("bend1", "bend2", "twist"), body.stiffness):
             j = b.add_joint(name=f"{body.name}_{name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis)
             j.stiffness = [k, 0.0, 0.0]
@@ -264,14 +297,18 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
                    fromto=[0, 0, 0, 0, 0, body.length], contype=TENTACLE_CONTYPE,
                    conaffinity=TENTACLE_CONAFFINITY, rgba=[0.3, 0.75, 0.4, 0.6])
         for mi in body.magnets:
-            m = design.magnets[mi]
-            b.add_geom(name=f"{m.name}_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                       size=[m.diameter / 2, m.length / 2, 0], pos=[0, 0, m.position - body.start],
-                       contype=0, conaffinity=0, rgba=[0.8, 0.2, 0.2, 1])
-            b.add_site(name=m.name, pos=[0, 0, m.position - body.start])
+            _add_magnet(b, design.magnets[mi], body.start)
         parent, parent_start = b, body.start
     parent.add_site(name="tip", pos=[0, 0, design.total_length - parent_start])
     return spec
+
+
+def _add_magnet(body: mujoco.MjsBody, m, start: float) -> None:
+    """The magnet's cylinder and its site (its name) on `body`, whose frame is at arc `start`."""
+    body.add_geom(name=f"{m.name}_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                  size=[m.diameter / 2, m.length / 2, 0], pos=[0, 0, m.position - start],
+                  contype=0, conaffinity=0, rgba=[0.8, 0.2, 0.2, 1])
+    body.add_site(name=m.name, pos=[0, 0, m.position - start])
 
 
 def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,

@@ -22,7 +22,7 @@ COMMANDS = ("replay", "check", "static", "sweep", "plan", "homogenize", "design_
 # A negative number in any notation (-2, -2.5, -.5, -2e-2) is a value, never an option.
 _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 2, 3  # 1 (an expectation or a plan failed) is the commands' own
 
 
 class ArgumentParser(argparse.ArgumentParser):

@@ -22,3 +22,6 @@ MAGNET_GRADES: dict[str, float] = {
 
 NDFEB_DENSITY = 7500.0
 """Density of sintered NdFeB [kg/m^3]."""
+
+MAX_REMANENCE = 2.0
+"""Largest remanence a design may give [T] (the best sintered NdFeB reaches about 1.5 T)."""

@@ -7,12 +7,13 @@ A design lists the elastomer, the segments from the clamp outwards, and the rigi
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.constants import MAGNET_GRADES, NDFEB_DENSITY
+from tentacle_sim.constants import MAGNET_GRADES, MAX_REMANENCE, NDFEB_DENSITY
 from tentacle_sim.errors import InputError
 from tentacle_sim.materials import ELASTOMERS, Elastomer
 from tentacle_sim.tomlio import TableReader, read_toml
@@ -27,7 +28,14 @@ __all__ = [
     "load_design",
     "parse_design",
     "euler_xyz_to_quat",
-    "MAX_LINKS",
+    "elastic_stretches",
+    "body_count",
+    "check_body_count",
+    "MAX_BODIES",
+    "MIN_LENGTH",
+    "MAX_LENGTH",
+    "MAGNET_NAME",
+    "RESERVED_NAMES",
 ]
 
 
@@ -218,8 +226,68 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ])
 
 
-MAX_LINKS = 2000
-"""Most links a design may be cut into (a chain's step cost grows roughly as links^3)."""
+MAX_BODIES = 400
+"""Most rigid bodies a chain may have (one per elastic element; see `body_count`).
+
+A step's cost grows as bodies^3 (MuJoCo factorizes the dense 3n x 3n mass matrix of a chain) and
+MuJoCo refuses a chain deeper than about 1,020 bodies. Measured on one core (40 mm x 6 mm
+magnetized rod, 1 ms steps, MuJoCo 4.1; build, step, static solve at 10 mT):
+200 bodies 0.24 s, 9 ms, 1.5 s; 400 bodies 1.8 s, 72 ms (1.2 min of wall time per simulated
+second), 11 s; 800 bodies 17 s, 0.67 s (11 min per simulated second), 75 s.
+"""
+
+MIN_LENGTH = 1e-6
+"""Shortest length, diameter, link length and elastic stretch a design may give [m] (1 um)."""
+
+MAX_LENGTH = 100.0
+"""Longest length or diameter (and whole tentacle) a design may give [m]."""
+
+FLUSH = 1e-12
+"""Two faces closer than this [m] touch (no elastic stretch between them)."""
+
+_DENSITY = (1.0, 1e5)  # [kg/m^3]: from aerogels to beyond osmium (22,590)
+_MAX_MODULUS = 1e12  # Yeoh constants and bulk modulus [Pa] (diamond: E ~ 1.1e12 Pa)
+_MIN_C1 = 1.0  # [Pa]: the softest gels are ~10 Pa
+_FIBER_MODULUS = (1.0, 1e13)  # [Pa]
+_SECTION_STIFFNESS = (1e-30, 1e12)  # EI, GJ [N m^2]
+_MAX_DAMPING_TIME = 1e3  # [s]
+_MAX_BASE_OFFSET = 1e3  # |base_position| per axis [m]
+
+MAGNET_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+"""A magnet name: a letter, then letters, digits and underscores (recordings keep it as is)."""
+
+_MAX_NAME = 64
+RESERVED_NAMES = frozenset({
+    "clamp", "clamped", "carriage", "introducer", "tip", "world",  # the builder's bodies, geoms, sites
+    "base", "field", "tentacle", "centreline", "desired_path",  # recordings' frames and entities
+    "contact", "path", "ftl", "stable",  # metric name prefixes (tip.x, field.magnitude, ...)
+})
+"""Names a magnet may not take: the generated model, the recordings and the metrics use them."""
+
+_RESERVED_PREFIXES = ("link_", "obstacle_")  # the builder's link_<i> bodies, obstacle_<name> geoms
+
+
+def _short(value: object, limit: int = 80) -> object:
+    """`value` for a message: as is when its repr is short, else its repr cut to `limit` characters."""
+    text = repr(value)
+    if len(text) <= limit:
+        return value
+    return f"<{text[:limit]}... ({len(text)} characters)>"
+
+
+def _bounded(t: TableReader, key: str, lo: float, hi: float, unit: str, default=..., *,
+             what: str = "a number", why: str = "") -> float:
+    """A positive number in [lo, hi] from `t`, else `InputError` naming the bounds."""
+    value = t.number(key, default, positive=True, unit=unit)
+    if not lo <= value <= hi:  # positive=True already keeps a lower bound of 0 open
+        note = f"; {why}" if why else ""
+        raise t.error(key, f"{what} in {'(' if lo == 0 else '['}{lo:g}, {hi:g}] {unit}{note}", value)
+    return value
+
+
+def _length(t: TableReader, key: str, default=..., what: str = "a length") -> float:
+    return _bounded(t, key, MIN_LENGTH, MAX_LENGTH, "m", default, what=what,
+                    why="1 um is the shortest the chain can resolve")
 
 _TOP_KEYS = ("tentacle", "elastomer", "segment", "magnet")
 _TENTACLE_KEYS = ("name", "link_length", "base_position", "base_euler_deg", "damping_time")
@@ -244,12 +312,14 @@ def _parse_elastomer(t: TableReader) -> Elastomer:
     t.check_keys(_ELASTOMER_KEYS)
     if t.has("yeoh"):
         c = t.vector("yeoh", 3, unit="Pa")
-        if c[0] <= 0:
-            raise t.error("yeoh", "C1 > 0 [Pa]", list(c))
+        if not _MIN_C1 <= c[0] <= _MAX_MODULUS or np.abs(c[1:]).max() > _MAX_MODULUS:
+            raise t.error("yeoh", f"[C1, C2, C3] with C1 in [{_MIN_C1:g}, {_MAX_MODULUS:g}] Pa and "
+                          f"|C2|, |C3| <= {_MAX_MODULUS:g} Pa", [float(x) for x in c])
         kappa = t.number("bulk_modulus", positive=True, unit="Pa")
-        if kappa <= 2.0 * c[0] / 3.0:
-            raise t.error("bulk_modulus", f"a bulk modulus above 2*C1/3 = {2 * c[0] / 3:g} Pa (nu > 0)", kappa)
-        density = t.number("density", positive=True, unit="kg/m^3")
+        if not 2.0 * c[0] / 3.0 < kappa <= _MAX_MODULUS:
+            raise t.error("bulk_modulus", f"a bulk modulus in ({2 * c[0] / 3:g}, {_MAX_MODULUS:g}] Pa (above "
+                          "2*C1/3: nu > 0)", kappa)
+        density = _bounded(t, "density", *_DENSITY, "kg/m^3", what="a density")
         return Elastomer(t.string("name", "custom"), (float(c[0]), float(c[1]), float(c[2])), kappa, density)
     name = t.string("name", "ecoflex-00-30")
     if name not in ELASTOMERS:
@@ -274,25 +344,27 @@ def _parse_reinforcement(t: TableReader) -> Reinforcement:
     if fiber is not None and fiber not in FIBERS:
         raise t.error("fiber", "one of " + ", ".join(FIBERS), fiber)
     if t.has("fiber_modulus"):
-        modulus = t.number("fiber_modulus", positive=True, unit="Pa")
+        modulus = _bounded(t, "fiber_modulus", *_FIBER_MODULUS, "Pa", what="a fibre modulus")
     elif fiber is not None:
         modulus = FIBERS[fiber].youngs_modulus
     else:
         raise t.error("fiber", "a fibre name or a fiber_modulus [Pa]", "<missing key>")
-    helix_radius = t.number("helix_radius", positive=True, unit="m") if t.has("helix_radius") else None
+    helix_radius = _length(t, "helix_radius", what="a helix radius") if t.has("helix_radius") else None
     layout = t.string("layout", None) if t.has("layout") else None
     if layout is not None and layout not in _LAYOUTS:
         raise t.error("layout", "one of " + ", ".join(_LAYOUTS), layout)
     return Reinforcement(helices, math.radians(angle_deg), fiber,
-                         t.number("fiber_diameter", positive=True, unit="m"), modulus, helix_radius,
+                         _length(t, "fiber_diameter", what="a fibre diameter"), modulus, helix_radius,
                          layout)
 
 
 def _parse_stiffness(t: TableReader) -> Stiffness:
     t.check_keys(("EI", "GJ", "EI2"))
-    ei2 = t.number("EI2", positive=True, unit="N m^2") if t.has("EI2") else None
-    return Stiffness(t.number("EI", positive=True, unit="N m^2"), t.number("GJ", positive=True, unit="N m^2"),
-                     ei2, "override")
+    def stiffness(key: str) -> float:
+        return _bounded(t, key, *_SECTION_STIFFNESS, "N m^2", what="a section stiffness")
+
+    ei2 = stiffness("EI2") if t.has("EI2") else None
+    return Stiffness(stiffness("EI"), stiffness("GJ"), ei2, "override")
 
 
 def _unit(v: np.ndarray, t: TableReader, key: str) -> np.ndarray:
@@ -302,6 +374,118 @@ def _unit(v: np.ndarray, t: TableReader, key: str) -> np.ndarray:
     if not np.all(np.isfinite(out)):
         raise t.error(key, "a direction vector with a finite, non-zero length", list(v))
     return out
+
+
+def elastic_stretches(design: Design) -> list[tuple[float, float, int]]:
+    """(start, end, segment index) [m] of every stretch with no magnet in it, clamp outwards.
+
+    The tentacle is cut at segment boundaries and magnet faces; a stretch shorter than `FLUSH`
+    is no stretch (the faces touch).
+    """
+    cuts = sorted({0.0, design.total_length, *[s.end for s in design.segments],
+                   *[m.start for m in design.magnets], *[m.end for m in design.magnets]})
+    out = []
+    for a, b in zip(cuts, cuts[1:]):
+        if b - a < FLUSH:
+            continue
+        mid = 0.5 * (a + b)
+        if any(m.start <= mid <= m.end for m in design.magnets):
+            continue
+        out.append((a, b, design.segment_at(mid).index))
+    return out
+
+
+def _elements(length: float, link_length: float) -> int:
+    """Elastic elements a stretch of `length` is cut into (see `tentacle_sim.builder`)."""
+    return max(1, round(length / link_length))
+
+
+def body_count(design: Design, link_length: float | None = None) -> int:
+    """Movable rigid bodies `tentacle_sim.builder.chain_layout` makes: one per elastic element.
+
+    Args:
+        design: The design.
+        link_length: A link length overriding the design's [m] (a scenario's), or None.
+    """
+    h = design.link_length if link_length is None else link_length
+    return sum(_elements(b - a, h) for a, b, _ in elastic_stretches(design))
+
+
+def _body_count_error(design: Design, source: str, link_length: float | None = None,
+                      key: str = "tentacle.link_length") -> InputError | None:
+    """An `InputError` when `design` (at `link_length`) makes more than `MAX_BODIES` bodies."""
+    h = design.link_length if link_length is None else link_length
+    n = body_count(design, h)
+    if n <= MAX_BODIES:
+        return None
+    cost = (f"at most {MAX_BODIES} bodies: a 1 ms step costs ~70 ms at 400 bodies and grows as "
+            "bodies^3, and MuJoCo refuses chains deeper than ~1,020 bodies")
+    stretches = elastic_stretches(design)
+    if len(stretches) > MAX_BODIES:  # no link length helps: the magnets and segments cut it too finely
+        key = "magnet" if len(design.magnets) >= len(design.segments) else "segment"
+        return InputError(source, key, f"{cost}; {len(design.segments)} segments and {len(design.magnets)} "
+                          f"magnets cut the tentacle into {len(stretches)} elastic stretches of >= 1 body "
+                          "each", f"<{len(stretches)} stretches>")
+    # the smallest link length that fits, by bisection (the count never grows with the link length;
+    # at the tentacle's length every stretch is one body)
+    lo, hi = h, max(design.total_length, h)
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        if sum(_elements(b - a, mid) for a, b, _ in stretches) <= MAX_BODIES:
+            hi = mid
+        else:
+            lo = mid
+    digits = 10 ** (math.floor(math.log10(hi)) - 2)  # hi rounded up to 3 significant digits
+    return InputError(source, key,
+                      f"a link length >= {math.ceil(hi / digits) * digits:.3g} m ({cost}; this one makes {n})", h)
+
+
+def check_body_count(design: Design, link_length: float | None = None, source: str | None = None,
+                     key: str = "tentacle.link_length") -> None:
+    """Raise `InputError` when `design` at `link_length` (default: its own) makes more than
+    `MAX_BODIES` bodies.
+
+    Args:
+        design: The design.
+        link_length: A link length overriding the design's [m] (a scenario's), or None.
+        source: The file that sets the link length, for the message (default: the design's).
+        key: Its dotted key there (a scenario's is ``"simulation.link_length"``).
+    """
+    error = _body_count_error(design, design.source if source is None else source, link_length, key)
+    if error is not None:
+        raise error
+
+
+def _check_name(mt: TableReader, name: str) -> None:
+    if not isinstance(name, str) or len(name) > _MAX_NAME or not MAGNET_NAME.match(name):
+        raise mt.error("name", f"a name of at most {_MAX_NAME} characters: a letter, then letters, digits "
+                       "or underscores ([A-Za-z][A-Za-z0-9_]*)", _short(name))
+    if name in RESERVED_NAMES or name.startswith(_RESERVED_PREFIXES):
+        raise mt.error("name", "a name the model and recordings do not use themselves (not "
+                       + ", ".join(sorted(RESERVED_NAMES)) + ", nor link_* or obstacle_*)", name)
+
+
+def _check_stretches(design: Design, source: str, order: list[int]) -> None:
+    """Every elastic stretch is at least `MIN_LENGTH`, and there is one."""
+    stretches = elastic_stretches(design)
+    if not stretches:
+        k = max(range(len(design.magnets)), key=lambda i: design.magnets[i].length)
+        raise InputError(source, f"magnet[{order[k]}].length",
+                         f"magnets that leave some of the {design.total_length:g} m tentacle elastic (they "
+                         "cover all of it: nothing could bend)", design.magnets[k].length)
+    for a, b, _ in stretches:
+        if b - a >= MIN_LENGTH * (1 - 1e-9):
+            continue
+        # a short stretch has a magnet face at one end (segments are >= MIN_LENGTH)
+        k = next((i for i, m in enumerate(design.magnets) if min(abs(m.start - b), abs(m.end - a)) < FLUSH),
+                 None)
+        if k is None:
+            continue
+        m = design.magnets[k]
+        raise InputError(source, f"magnet[{order[k]}].position",
+                         f"a magnet flush with (0 m) or at least {MIN_LENGTH:g} m from the clamp, the tip, "
+                         f"segment boundaries and other magnets ({m.name} leaves an elastic stretch of "
+                         f"{b - a:.3g} m at [{a:.9g}, {b:.9g}] m)", m.position)
 
 
 def parse_design(table: dict, source: str) -> Design:
@@ -315,21 +499,27 @@ def parse_design(table: dict, source: str) -> Design:
     tent = root.sub("tentacle", {})
     tent.check_keys(_TENTACLE_KEYS)
     name = tent.string("name", Path(source).stem)
-    link_length = tent.number("link_length", 1e-3, positive=True, unit="m")
+    link_length = _length(tent, "link_length", 1e-3, what="a link length")
     base_position = tent.vector("base_position", 3, [0.0, 0.0, 0.0], unit="m")
+    if np.abs(base_position).max() > _MAX_BASE_OFFSET:
+        raise tent.error("base_position", f"a clamp position within {_MAX_BASE_OFFSET:g} m of the origin "
+                         "on every axis [m]", [float(x) for x in base_position])
     base_euler = tent.vector("base_euler_deg", 3, [180.0, 0.0, 0.0], unit="deg")
-    damping_time = tent.number("damping_time", 0.02, positive=True, unit="s")
+    damping_time = _bounded(tent, "damping_time", 0.0, _MAX_DAMPING_TIME, "s", 0.02, what="a damping time")
     default_elastomer = _parse_elastomer(root.sub("elastomer", {}))
 
     seg_tables = root.tables("segment")
     if not seg_tables:
         raise root.error("segment", "at least one [[segment]] table", "<missing key>")
+    if len(seg_tables) > MAX_BODIES:
+        raise root.error("segment", f"at most {MAX_BODIES} segments (each makes at least one body; "
+                         f"at most {MAX_BODIES} bodies)", f"<{len(seg_tables)} segments>")
     segments = []
     start = 0.0
     for i, st in enumerate(seg_tables):
         st.check_keys(_SEGMENT_KEYS)
-        length = st.number("length", positive=True, unit="m")
-        diameter = st.number("diameter", positive=True, unit="m")
+        length = _length(st, "length", what="a segment length")
+        diameter = _length(st, "diameter", what="a segment diameter")
         elastomer = _parse_elastomer(st.sub("elastomer")) if st.has("elastomer") else default_elastomer
         stiffness = _parse_stiffness(st.sub("stiffness")) if st.has("stiffness") else None
         reinforcement = _parse_reinforcement(st.sub("reinforcement")) if st.has("reinforcement") else None
@@ -339,32 +529,37 @@ def parse_design(table: dict, source: str) -> Design:
         if st.has("magnetization"):
             mt = st.sub("magnetization")
             mt.check_keys(("remanence", "direction"))
-            magnetization = Magnetization(mt.number("remanence", positive=True, unit="T"),
+            magnetization = Magnetization(_bounded(mt, "remanence", 0.0, MAX_REMANENCE, "T", what="a remanence"),
                                           _unit(mt.vector("direction", 3, nonzero=True), mt, "direction"))
         segments.append(SegmentSpec(i, start, length, diameter, elastomer, stiffness, reinforcement,
                                     magnetization))
         start += length
     total = start
-    if total / link_length > MAX_LINKS:
-        raise tent.error("link_length", f"a link length >= {total / MAX_LINKS:g} m (at most {MAX_LINKS} "
-                         "links: the chain's cost grows as the cube of its length in links)", link_length)
+    if total > MAX_LENGTH:
+        raise root.error("segment", f"segments adding up to at most {MAX_LENGTH:g} m", total)
 
+    mag_tables = root.tables("magnet")
+    if len(mag_tables) > MAX_BODIES:
+        raise root.error("magnet", f"at most {MAX_BODIES} magnets", f"<{len(mag_tables)} magnets>")
     magnets = []
-    for i, mt in enumerate(root.tables("magnet")):
+    for i, mt in enumerate(mag_tables):
         mt.check_keys(_MAGNET_KEYS)
+        if mt.has("name"):
+            _check_name(mt, mt.raw("name"))
         position = mt.number("position", nonnegative=True, unit="m")
-        diameter = mt.number("diameter", 3.2e-3, positive=True, unit="m")
-        length = mt.number("length", 3.2e-3, positive=True, unit="m")
+        diameter = _length(mt, "diameter", 3.2e-3, what="a magnet diameter")
+        length = _length(mt, "length", 3.2e-3, what="a magnet length")
         if mt.has("remanence") and mt.has("grade"):
             raise mt.error("remanence", "either grade or remanence, not both", "<both given>")
         if mt.has("remanence"):
-            remanence = mt.number("remanence", positive=True, unit="T")
+            remanence = _bounded(mt, "remanence", 0.0, MAX_REMANENCE, "T", what="a remanence",
+                                 why="the best NdFeB reaches about 1.5 T")
         else:
             grade = mt.string("grade", "N52")
             if grade not in MAGNET_GRADES:
-                raise mt.error("grade", "one of " + ", ".join(MAGNET_GRADES), grade)
+                raise mt.error("grade", "one of " + ", ".join(MAGNET_GRADES), _short(grade))
             remanence = MAGNET_GRADES[grade]
-        if position - length / 2 < 0 or position + length / 2 > total + 1e-12:
+        if position - length / 2 < -FLUSH or position + length / 2 > total + FLUSH:
             raise mt.error("position", f"a magnet centre in [{length / 2:g}, {total - length / 2:g}] m "
                            f"so the {length:g} m magnet lies inside the {total:g} m tentacle", position)
         around = [s for s in segments if s.start < position + length / 2 and s.end > position - length / 2]
@@ -372,9 +567,10 @@ def parse_design(table: dict, source: str) -> Design:
         if diameter >= thinnest:
             raise mt.error("diameter", f"a magnet thinner than every segment it lies in ({thinnest:g} m)",
                            diameter)
-        magnets.append(MagnetSpec(mt.string("name", ""), position, _unit(mt.vector("direction", 3, nonzero=True), mt, "direction"),
-                                  diameter, length, remanence,
-                                  mt.number("density", NDFEB_DENSITY, positive=True, unit="kg/m^3")))
+        direction = _unit(mt.vector("direction", 3, nonzero=True), mt, "direction")
+        density = _bounded(mt, "density", *_DENSITY, "kg/m^3", NDFEB_DENSITY, what="a density")
+        magnets.append(MagnetSpec(mt.string("name", ""), position, direction, diameter, length, remanence,
+                                  density))
     order = sorted(range(len(magnets)), key=lambda k: magnets[k].position)
     ordered = []
     for rank, k in enumerate(order):
@@ -382,12 +578,21 @@ def parse_design(table: dict, source: str) -> Design:
         ordered.append(MagnetSpec(m.name or f"magnet_{rank + 1}", m.position, m.direction, m.diameter,
                                   m.length, m.remanence, m.density))
     for a, b in zip(ordered, ordered[1:]):
-        if b.start < a.end - 1e-12:
+        if b.start < a.end - FLUSH:
             k = order[ordered.index(b)]
             raise InputError(source, f"magnet[{k}].position",
                              f"a magnet that does not overlap {a.name} (which ends at {a.end:g} m)", b.position)
-    names = [m.name for m in ordered]
-    if len(set(names)) != len(names):
-        raise InputError(source, "magnet.name", "unique magnet names", names)
-    return Design(name, str(source), link_length, tuple(segments), tuple(ordered), base_position,
-                  euler_xyz_to_quat(np.radians(base_euler)), damping_time)
+    seen: dict[str, int] = {}
+    for rank, m in enumerate(ordered):
+        if m.name in seen:  # name the later of the two in the file that the user named
+            k = max(i for i in (order[rank], order[seen[m.name]]) if magnets[i].name)
+            raise InputError(source, f"magnet[{k}].name",
+                             "unique magnet names (a magnet without a name is magnet_<n>, n = 1 nearest "
+                             "the clamp)", m.name)
+        seen[m.name] = rank
+    design = Design(name, str(source), link_length, tuple(segments), tuple(ordered), base_position,
+                    euler_xyz_to_quat(np.radians(base_euler)), damping_time)
+    if ordered:
+        _check_stretches(design, source, order)
+    check_body_count(design, source=source)
+    return design

@@ -55,6 +55,51 @@ def _free_mask(state: ChainState, free: np.ndarray | None) -> np.ndarray:
     return np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
 
 
+def _newton_direction(h: np.ndarray, g: np.ndarray, small: bool):
+    """(direction, smallest-curvature estimate, final status or None) of one saddle-free Newton step.
+
+    Positive definite `h`: the plain Newton step. Otherwise the step uses |curvature| (it descends
+    even at a saddle); at a point whose residual is already `small`, a saddle is left along its most
+    negative curvature and anything else ends the solve.
+    """
+    try:  # positive definite: a plain Newton step (cheap)
+        chol = np.linalg.cholesky(h)
+        lam_min = float(np.min(np.diag(chol)) ** 2)  # a positive stand-in; the exact value comes at the end
+        if small:
+            return None, lam_min, Status.CONVERGED
+        return -np.linalg.solve(chol.T, np.linalg.solve(chol, g)), lam_min, None
+    except np.linalg.LinAlgError:
+        lam, vec = np.linalg.eigh(h)
+        lam_min = float(lam[0])
+        scale = float(np.abs(lam).max())
+        if small:
+            if lam_min > 1e-9 * scale:
+                return None, lam_min, Status.CONVERGED
+            if lam_min >= 0:
+                return None, lam_min, Status.CONVERGED if lam_min > 0 else Status.UNSTABLE
+            return vec[:, 0], lam_min, None  # at a saddle: leave along the most negative curvature
+        return -vec @ ((vec.T @ g) / np.maximum(np.abs(lam), 1e-8 * scale)), lam_min, None
+
+
+def _line_search(state: ChainState, q, u, step, b, slope: float, mask, residual: float):
+    """Backtracking (Armijo) along `step`; (q, U) accepted, or None when no descent is possible."""
+    alpha = 1.0
+    noise = 1e-12 * max(abs(u), 1e-30)  # energy differences below this are round-off
+    for _ in range(40):
+        trial = q + alpha * step
+        u_trial = energy(state, trial, b)
+        if not np.isfinite(u_trial):
+            raise SimulationDiverged(f"energy became non-finite at field {b} T")
+        if u_trial <= u + 1e-4 * alpha * slope:
+            return trial, u_trial
+        if u_trial <= u + noise:
+            # near the minimum the energy is flat to round-off: judge by the residual instead
+            if np.abs(gradient(state, trial, b)[mask]).max() < 0.9 * residual:
+                return trial, u_trial
+        alpha *= 0.5
+    return None
+
+
 def solve_equilibrium(
     state: ChainState,
     b: np.ndarray,
@@ -91,35 +136,14 @@ def solve_equilibrium(
     tol = tolerance * float(k.max())
     u = energy(state, q, b)
     status = Status.MAX_ITERATIONS
-    lam_min = np.nan
     for it in range(1, max_iterations + 1):
         g_full = gradient(state, q, b)
         g = g_full[mask]
-        h = hessian(state, q, b)[np.ix_(mask, mask)]
         residual = float(np.abs(g).max())
-        try:  # positive definite: a plain Newton step (cheap)
-            chol = np.linalg.cholesky(h)
-            lam_min = float(np.min(np.diag(chol)) ** 2)  # a positive stand-in; exact value at the end
-            if residual < tol:
-                status = Status.CONVERGED
-                break
-            direction = -np.linalg.solve(chol.T, np.linalg.solve(chol, g))
-            scale = lam_min
-        except np.linalg.LinAlgError:
-            lam, vec = np.linalg.eigh(h)
-            lam_min = float(lam[0])
-            scale = float(np.abs(lam).max())
-            if residual < tol:
-                if lam_min > 1e-9 * scale:
-                    status = Status.CONVERGED
-                    break
-                if lam_min >= 0:
-                    status = Status.CONVERGED if lam_min > 0 else Status.UNSTABLE
-                    break
-                direction = vec[:, 0]  # at a saddle: leave along the most negative curvature
-            else:
-                # Newton step with the absolute value of the curvature (descends even at saddles)
-                direction = -vec @ ((vec.T @ g) / np.maximum(np.abs(lam), 1e-8 * scale))
+        direction, lam_min, done = _newton_direction(hessian(state, q, b)[np.ix_(mask, mask)], g, residual < tol)
+        if done is not None:
+            status = done
+            break
         step = np.zeros_like(q)
         step[mask] = direction
         biggest = np.abs(step).max()
@@ -129,27 +153,12 @@ def solve_equilibrium(
             step *= 1e-2 / max(np.abs(step).max(), 1e-300)
             if energy(state, q - step, b) < energy(state, q + step, b):
                 step = -step
-        alpha, accepted = 1.0, False
-        slope = float(np.dot(g_full, step))
-        noise = 1e-12 * max(abs(u), 1e-30)  # energy differences below this are round-off
-        for _ in range(40):
-            trial = q + alpha * step
-            u_trial = energy(state, trial, b)
-            if not np.isfinite(u_trial):
-                raise SimulationDiverged(f"energy became non-finite at field {b} T")
-            if u_trial <= u + 1e-4 * alpha * slope:
-                accepted = True
-            elif u_trial <= u + noise:
-                # near the minimum the energy is flat to round-off: judge by the residual instead
-                accepted = np.abs(gradient(state, trial, b)[mask]).max() < 0.9 * residual
-            if accepted:
-                break
-            alpha *= 0.5
-        if not accepted:
+        trial = _line_search(state, q, u, step, b, float(np.dot(g_full, step)), mask, residual)
+        if trial is None:
             # no descent possible at machine precision: we are at the bottom
             status = Status.CONVERGED if lam_min > 0 else Status.UNSTABLE
             break
-        q, u = trial, u_trial
+        q, u = trial
     if not np.all(np.isfinite(q)):
         raise SimulationDiverged(f"hinge angles became non-finite at field {b} T")
     g = gradient(state, q, b)[mask]

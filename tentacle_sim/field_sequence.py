@@ -8,8 +8,8 @@ Interpolation of keyframes (`KeyframeField`), with keyframe times t_0 < t_1 < ..
 
 - ``"step"``: B(t) = B_k for t_k <= t < t_{k+1} (right-continuous, zero-order hold).
 - ``"linear"``: piecewise linear between keyframes.
-- ``"cubic"``: piecewise cubic Hermite with PCHIP slopes (Fritsch-Carlson, the algorithm of
-  ``scipy.interpolate.PchipInterpolator``), per component. It passes through every keyframe, is
+- ``"cubic"``: ``scipy.interpolate.PchipInterpolator`` (piecewise cubic Hermite with
+  Fritsch-Carlson slopes), per component. It passes through every keyframe, is
   C1 inside [t_0, t_{n-1}], never overshoots: each component stays between its neighbouring
   keyframe values, and a component that is equal at two keyframes stays flat between them.
   With two keyframes it is linear.
@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
+from scipy.spatial.transform import Rotation
 
 from tentacle_sim.fields import NO_GRADIENT
 
@@ -32,8 +34,6 @@ __all__ = [
     "RotatingField",
     "SumField",
     "sample_field",
-    "pchip_slopes",
-    "rotate_about_axis",
 ]
 
 INTERPOLATIONS = ("step", "linear", "cubic")
@@ -60,44 +60,6 @@ def sample_field(source, ts) -> np.ndarray:
     if many is not None:
         return np.asarray(many(ts), dtype=float).reshape(len(ts), 3)
     return np.array([np.asarray(source.field(float(t)), dtype=float).reshape(3) for t in ts]).reshape(-1, 3)
-
-
-def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """PCHIP (Fritsch-Carlson) slopes at the knots, as ``scipy.interpolate.PchipInterpolator``.
-
-    Args:
-        x: Strictly increasing knots, shape (n,), n >= 2.
-        y: Values, shape (n, m).
-
-    Returns:
-        dy/dx at each knot, shape (n, m).
-    """
-    h = np.diff(x)[:, None]
-    delta = np.diff(y, axis=0) / h
-    n = len(x)
-    d = np.zeros_like(y)
-    if n == 2:
-        d[:] = delta[0]
-        return d
-    # Interior: weighted harmonic mean where the secants agree in sign, else 0.
-    w1 = 2.0 * h[1:] + h[:-1]
-    w2 = h[1:] + 2.0 * h[:-1]
-    d0, d1 = delta[:-1], delta[1:]
-    same = (np.sign(d0) * np.sign(d1)) > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        harmonic = (w1 + w2) / (w1 / d0 + w2 / d1)
-    d[1:-1] = np.where(same, harmonic, 0.0)
-    # Ends: one-sided three-point estimate, limited to keep the shape.
-    d[0] = _pchip_end(h[0], h[1], delta[0], delta[1])
-    d[-1] = _pchip_end(h[-1], h[-2], delta[-1], delta[-2])
-    return d
-
-
-def _pchip_end(h0, h1, m0, m1):
-    d = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-    d = np.where(np.sign(d) != np.sign(m0), 0.0, d)
-    limit = (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0))
-    return np.where(limit, 3.0 * m0, d)
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,8 +94,9 @@ class KeyframeField:
             raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}")
         object.__setattr__(self, "times", _readonly(times))
         object.__setattr__(self, "values", _readonly(values))
-        slopes = pchip_slopes(times, values) if self.interpolation == "cubic" and len(times) > 1 else None
-        object.__setattr__(self, "_slopes", slopes)
+        pchip = (PchipInterpolator(times, values, axis=0, extrapolate=False)
+                 if self.interpolation == "cubic" and len(times) > 1 else None)
+        object.__setattr__(self, "_pchip", pchip)
 
     def field_many(self, ts) -> np.ndarray:
         """B at each of `ts` [s], shape (n,) -> (n, 3) [T]."""
@@ -147,14 +110,10 @@ class KeyframeField:
         if self.interpolation == "step":
             k_step = np.searchsorted(x, tc, side="right") - 1
             return y[k_step].copy()
-        h = (x[k + 1] - x[k])[:, None]
+        if self.interpolation == "cubic":
+            return self._pchip(tc)
         s = ((tc - x[k]) / (x[k + 1] - x[k]))[:, None]
-        if self.interpolation == "linear":
-            return y[k] + s * (y[k + 1] - y[k])
-        d = self._slopes
-        s2, s3 = s * s, s * s * s
-        return ((2 * s3 - 3 * s2 + 1) * y[k] + (s3 - 2 * s2 + s) * h * d[k]
-                + (-2 * s3 + 3 * s2) * y[k + 1] + (s3 - s2) * h * d[k + 1])
+        return y[k] + s * (y[k + 1] - y[k])
 
     def field(self, t: float) -> np.ndarray:
         """B(t) [T], shape (3,)."""
@@ -173,22 +132,6 @@ class KeyframeField:
     def gradient(self, t: float) -> np.ndarray:
         """Zero [T/m], shape (3, 3): the field is homogeneous."""
         return NO_GRADIENT
-
-
-def rotate_about_axis(v: np.ndarray, axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rotate `v` about the unit `axis` by each of `angles` (right hand, Rodrigues).
-
-    Args:
-        v: Vector, shape (3,).
-        axis: Unit axis, shape (3,).
-        angles: Angles [rad], shape (n,).
-
-    Returns:
-        Rotated vectors, shape (n, 3).
-    """
-    angles = np.asarray(angles, dtype=float).reshape(-1, 1)
-    c, s = np.cos(angles), np.sin(angles)
-    return v * c + np.cross(axis, v) * s + axis * np.dot(axis, v) * (1.0 - c)
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,7 +182,8 @@ class RotatingField:
 
     def field_many(self, ts) -> np.ndarray:
         """B at each of `ts` [s], shape (n,) -> (n, 3) [T]."""
-        return self.magnitude * rotate_about_axis(self.initial, self.axis, self.angle(ts))
+        rotations = Rotation.from_rotvec(np.outer(self.angle(ts), self.axis))
+        return self.magnitude * rotations.apply(np.array(self.initial))  # (a writable copy: scipy wants one)
 
     def field(self, t: float) -> np.ndarray:
         """B(t) [T], shape (3,)."""

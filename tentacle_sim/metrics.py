@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import Chain
+from tentacle_sim.builder import CLAMP, Chain
+from tentacle_sim.constants import MU0
 
 __all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "centreline_at", "tip_position",
            "quat_of_matrix"]
@@ -49,7 +50,7 @@ class MagnetPose:
         bend: theta [rad].
         twist: psi [rad].
         position: Centre, world frame [m], shape (3,).
-        moment: Dipole moment, world frame [A m^2], shape (3,).
+        moment: The magnet's own dipole moment (Br/mu0 V n), world frame [A m^2], shape (3,).
     """
 
     name: str
@@ -66,16 +67,24 @@ def _rest_rotation(chain: Chain) -> np.ndarray:
 
 
 def magnet_poses(chain: Chain, data: mujoco.MjData) -> list[MagnetPose]:
-    """Bend, twist, position and moment of each magnet (kinematics must be current)."""
+    """Bend, twist, position and moment of each magnet (kinematics must be current).
+
+    A magnet flush with the clamp is part of it (see `tentacle_sim.builder.CLAMP`): bend and twist
+    0, position the clamp's (or the insertion carriage's) frame plus its offset along the axis.
+    """
     r0 = _rest_rotation(chain)
     out = []
     offsets = chain.magnet_offsets()
+    body_ids = chain.magnet_body_ids
     for i, m in enumerate(chain.design.magnets):
-        bid = chain.magnet_body_ids[i]
+        bid = body_ids[i]
         rot = data.xmat[bid].reshape(3, 3)
-        theta, psi = swing_twist(quat_of_matrix(r0.T @ rot))
+        if chain.layout.magnet_bodies[i] == CLAMP:  # the clamp's frame is the rest frame
+            theta, psi = 0.0, 0.0
+        else:
+            theta, psi = swing_twist(quat_of_matrix(r0.T @ rot))
         position = data.xpos[bid] + rot @ offsets[i]
-        moment = rot @ chain.moments_local[chain.layout.magnet_bodies[i]]
+        moment = rot @ (m.remanence / MU0 * m.volume * np.asarray(m.direction, dtype=float))
         out.append(MagnetPose(m.name, theta, psi, position.copy(), moment))
     return out
 

@@ -8,7 +8,6 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 MODELS_DIR = REPO_ROOT / "models"
 DESIGNS_DIR = MODELS_DIR / "designs"
 SCENARIOS_DIR = MODELS_DIR / "scenarios"
-STIFFNESS_DIR = MODELS_DIR / "stiffness"
 LOGS_DIR = REPO_ROOT / "logs"
 
 DEFAULT_DESIGN = DESIGNS_DIR / "two_segment_unreinforced.toml"

@@ -177,10 +177,6 @@ class InsertionSchedule:
         """Exposed length at time `t` [s], in [m]."""
         return float(np.interp(t, self.times, self.lengths))
 
-    def exposed_length_many(self, ts) -> np.ndarray:
-        """Exposed length at each of `ts` [s], shape (n,) -> (n,) [m]."""
-        return np.interp(np.asarray(ts, dtype=float), self.times, self.lengths)
-
     def rate(self, t: float) -> float:
         """ds/dt at time `t` [s], in [m/s]; negative while retracting.
 
@@ -381,12 +377,11 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
         base_quaternion = euler_xyz_to_quat(np.radians(t.vector("base_euler_deg", 3, unit="deg")))
     else:
         base_quaternion = design.base_quaternion
-    from tentacle_sim.design import MAX_LINKS
-
     link_length = t.number("link_length", positive=True, unit="m") if t.has("link_length") else None
-    if link_length is not None and design.total_length / link_length > MAX_LINKS:
-        raise t.error("link_length", f"a link length >= {design.total_length / MAX_LINKS:g} m "
-                      f"(at most {MAX_LINKS} links)", link_length)
+    if link_length is not None:
+        from tentacle_sim.design import check_body_count
+
+        check_body_count(design, link_length, t.source, t.key("link_length"))
     if link_length is not None and link_length > design.total_length:
         raise t.error("link_length", f"a link length <= the tentacle's length ({design.total_length:g} m)",
                       link_length)

@@ -209,3 +209,85 @@ def test_mjcf_written_out_compiles_to_the_same_model(tmp_path):
     assert (model.nbody, model.nv) == (reference.nbody, reference.nv)
     assert np.allclose(model.jnt_stiffness, reference.jnt_stiffness)
     assert np.allclose(model.body_mass, reference.body_mass)
+
+
+def _two_segment_with_first_magnet_at(position, **tentacle):
+    import copy
+    import tomllib
+
+    from helpers import DESIGNS
+    from tentacle_sim.design import parse_design
+
+    table = tomllib.loads((DESIGNS / "two_segment_unreinforced.toml").read_text())
+    table = copy.deepcopy(table)
+    table["magnet"][0]["position"] = position
+    table["tentacle"].update(tentacle)
+    return parse_design(table, "two_segment_clamp_magnet.toml")
+
+
+def _axis_point(design, arc):
+    import mujoco
+
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, design.base_quaternion)
+    return design.base_position + arc * rot.reshape(3, 3)[:, 2]
+
+
+TILTED_BASE = {"base_euler_deg": [170.0, 10.0, 30.0], "base_position": [0.01, 0.02, 0.03]}
+
+
+@pytest.mark.parametrize("field", [[0.01, 0.005, -0.004], [0.02, 0.0, 0.0], [0.0, 0.015, 0.0]])
+def test_a_magnet_flush_with_the_clamp_is_part_of_the_clamp(field):
+    from tentacle_sim.builder import CLAMP
+
+    half = 0.0016  # the magnet is 3.2 mm long: centred at 1.6 mm it starts at the clamp
+    flush = _two_segment_with_first_magnet_at(half, **TILTED_BASE)
+    chain = build_chain(flush)
+    assert chain.layout.magnet_bodies[0] == CLAMP and chain.layout.magnet_bodies[1] >= 0
+    assert chain.magnet_body_ids[0] == chain.model.body("clamp").id
+    assert chain.model.site_bodyid[chain.model.site("magnet_1").id] == chain.model.body("clamp").id
+    result = static_equilibrium(chain, np.array(field))
+    clamp_magnet = result.magnets[0]
+    assert (clamp_magnet.name, clamp_magnet.bend, clamp_magnet.twist) == ("magnet_1", 0.0, 0.0)
+    assert np.allclose(clamp_magnet.position, _axis_point(flush, half), atol=1e-12)
+    # the other magnet's numbers are the limit of the same design with the first magnet just inside
+    inside = [static_equilibrium(_two_segment_with_first_magnet_at(half + gap, **TILTED_BASE), np.array(field))
+              for gap in (1e-6, 1e-5)]
+    assert all(r.equilibrium.stable for r in (result, *inside))
+    near, far = (r.magnets[1] for r in inside)
+    other = result.magnets[1]
+    assert abs(other.bend) > math.radians(5.0)  # it does bend: the comparison means something
+    assert other.bend == pytest.approx(near.bend, abs=math.radians(0.01))
+    assert other.twist == pytest.approx(near.twist, abs=math.radians(0.01))
+    assert np.linalg.norm(other.position - near.position) < 5e-6
+    assert abs(other.bend - near.bend) < 0.2 * abs(other.bend - far.bend)  # converges as the gap closes
+    assert np.allclose(other.moment, near.moment, rtol=0, atol=1e-3 * np.linalg.norm(near.moment))
+
+
+def test_a_clamp_magnet_adds_no_torque_and_rides_on_the_insertion_carriage():
+    import mujoco
+
+    from tentacle_sim.fields import ConstantField
+    from tentacle_sim.magnetics import MagneticWrench
+    from tentacle_sim.metrics import magnet_poses
+    from tentacle_sim.simulator import Simulator
+
+    design = _two_segment_with_first_magnet_at(0.0016)
+    chain = build_chain(design, insertion=True, timestep=2e-3)
+    root = chain.model.body("carriage").id
+    assert chain.root_body_id == root and chain.magnet_body_ids[0] == root
+    wrench = MagneticWrench(chain, ConstantField([0.02, 0.0, 0.0]))
+    assert root not in wrench.body_ids and len(wrench.body_ids) == 1  # only magnet_2's body has a moment
+    assert np.allclose(chain.moments_local.sum(axis=0),
+                       design.magnets[1].remanence / (4e-7 * math.pi) * design.magnets[1].volume
+                       * design.magnets[1].direction)
+    sim = Simulator(chain, [wrench])
+    pushed = design.base_position + np.array([0.0, 0.0, -0.005])
+    sim.data.mocap_pos[chain.carriage_mocap] = pushed
+    sim.run_until(0.1)
+    mujoco.mj_kinematics(chain.model, sim.data)
+    pose = magnet_poses(chain, sim.data)[0]
+    assert (pose.bend, pose.twist) == (0.0, 0.0)
+    assert np.allclose(pose.position, pushed + _axis_point(design, 0.0016) - design.base_position, atol=1e-12)
+    assert np.allclose(pose.position, sim.data.site("magnet_1").xpos, atol=1e-12)
+    assert np.allclose(chain.magnet_offsets()[0], [0.0, 0.0, 0.0016])

@@ -11,8 +11,6 @@ from tentacle_sim.field_sequence import (
     KeyframeField,
     RotatingField,
     SumField,
-    pchip_slopes,
-    rotate_about_axis,
     sample_field,
 )
 from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
@@ -62,7 +60,8 @@ def test_cubic_is_c1_at_interior_keyframes():
 
 
 def test_cubic_matches_scipy_pchip_and_does_not_overshoot():
-    interpolate = pytest.importorskip("scipy.interpolate")
+    from scipy import interpolate
+
     f = KeyframeField(TIMES, VALUES, "cubic")
     ts = np.linspace(TIMES[0], TIMES[-1], 2001)
     reference = interpolate.PchipInterpolator(TIMES, VALUES)(ts)
@@ -80,12 +79,6 @@ def test_cubic_matches_scipy_pchip_and_does_not_overshoot():
 def test_cubic_with_two_keyframes_is_linear():
     f = KeyframeField([0.0, 2.0], [[0.0, 0.0, 0.0], [0.02, -0.02, 0.01]], "cubic")
     np.testing.assert_allclose(f.field(0.5), [0.005, -0.005, 0.0025], atol=1e-15)
-
-
-def test_pchip_slopes_of_a_straight_line_are_its_slope():
-    x = np.array([0.0, 0.3, 1.0, 2.5])
-    y = (2.0 * x - 1.0)[:, None]
-    np.testing.assert_allclose(pchip_slopes(x, y), 2.0, atol=1e-12)
 
 
 def test_single_keyframe_is_constant():
@@ -150,13 +143,6 @@ def test_rotating_field_off_axis_sweeps_a_cone():
     np.testing.assert_allclose(np.linalg.norm(b, axis=1), 0.02, rtol=1e-14)
     np.testing.assert_allclose(b[:, 2], 0.02 / math.sqrt(2), rtol=1e-14)
     np.testing.assert_allclose(f.field(1.0), [-0.02 / math.sqrt(2), 0, 0.02 / math.sqrt(2)], atol=1e-17)
-
-
-def test_rotate_about_axis_matches_the_rotation_matrix():
-    angle = 0.7
-    rz = np.array([[math.cos(angle), -math.sin(angle), 0], [math.sin(angle), math.cos(angle), 0], [0, 0, 1]])
-    v = np.array([0.3, -0.2, 0.5])
-    np.testing.assert_allclose(rotate_about_axis(v, np.array([0.0, 0, 1]), [angle])[0], rz @ v)
 
 
 @pytest.mark.parametrize("kwargs", [

@@ -28,12 +28,17 @@ E_SIL = 9 * KAPPA * MU / (3 * KAPPA + MU)
 R_SEC = 3e-3
 
 
+# The coarse cell reproduces the closed forms to 2e-5 (EI), 5e-5 (EA), 1e-4 (GJ): the polygonal
+# approximation of the circular section; tested at 2e-4.
+CLOSED_FORM_REL = 2e-4
+
+
 def test_unreinforced_matches_closed_form():
     res = homogenize(ECO, helices=0, mesh="coarse")
-    assert res.EI1 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=1e-2)
-    assert res.EI2 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=1e-2)
-    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-2)
-    assert res.EA == pytest.approx(E_SIL * math.pi * R_SEC**2, rel=1e-2)
+    assert res.EI1 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=CLOSED_FORM_REL)
+    assert res.EI2 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=CLOSED_FORM_REL)
+    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=CLOSED_FORM_REL)
+    assert res.EA == pytest.approx(E_SIL * math.pi * R_SEC**2, rel=CLOSED_FORM_REL)
     assert res.EI0 == pytest.approx(E_SIL * math.pi * R_SEC**4 / 4, rel=1e-12)
     assert res.GJ0 == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-12)
 
@@ -58,7 +63,7 @@ def test_rings_leave_torsion_unchanged():
     while bending stiffens (the rings resist the Poisson contraction)."""
     res = homogenize(ECO, helices=2, angle=math.pi / 2, fiber_diameter=4e-4, fiber="PLA",
                      mesh="coarse")
-    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=2e-3)
+    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=CLOSED_FORM_REL)
     assert res.EI1 > 1.01 * res.EI0
 
 
@@ -73,6 +78,7 @@ def test_fe_below_voigt_bound_and_above_unreinforced():
         assert base < fe_val < v_val
 
 
+@pytest.mark.slow
 def test_balanced_helices_have_no_extension_twist_coupling():
     # hands on one cylinder are mirror images: no extension-twist coupling (nested hands at
     # different radii do couple, a little, as a real build does)
@@ -108,7 +114,7 @@ def test_cache_round_trip(tmp_path):
 
 def test_section_stiffness_for_design_table(tmp_path):
     res = section_stiffness_for(ECO, {"helices": 0}, cache_dir=tmp_path, mesh="coarse")
-    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-2)
+    assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=CLOSED_FORM_REL)
     with pytest.raises(InputError) as err:
         section_stiffness_for(ECO, {"helices": 3, "angle_deg": 85, "fiber": "PLA",
                                     "fiber_diameter": 4e-4}, source="tentacle.toml",
@@ -163,7 +169,7 @@ def test_cli_table_json_and_errors(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     for k in ("EI", "GJ", "EA", "EI0", "GJ0"):
         assert k in data
-    assert data["GJ"] == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=1e-2)
+    assert data["GJ"] == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=CLOSED_FORM_REL)
     assert main(["homogenize", "--helices", "3", "--angle-deg", "85", "--fiber", "PLA",
                  "--fiber-diameter", "4e-4"]) == 2
     err = capsys.readouterr().err
@@ -173,6 +179,7 @@ def test_cli_table_json_and_errors(tmp_path, capsys):
     assert "--angle-deg" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_mesh_convergence_of_reinforced_section():
     """Prototype (PLA 400 um, 85 deg, N = 2, nested hands) at three mesh levels (4, 7, 10 radial
     elements; 10 = default): refinement lowers every stiffness (a conforming displacement FE is
@@ -195,6 +202,7 @@ def test_mesh_convergence_of_reinforced_section():
     assert res[-1].mesh["n_slip_nodes"] == 0
 
 
+@pytest.mark.slow
 def test_fibres_at_the_neutral_angle_add_no_axial_or_bending_stiffness(tmp_path):
     # A fibre at angle theta to the axis of a rod stretched by eps (lateral strain -nu eps) is
     # stretched by eps (cos^2 theta - nu sin^2 theta): zero at tan^2 theta = 1/nu (56.2 deg for

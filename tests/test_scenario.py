@@ -12,11 +12,7 @@ import pytest
 from tentacle_sim.errors import InputError
 from tentacle_sim.field_sequence import KeyframeField, RotatingField, SumField
 from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
-
-# Every scenario names a design; skip (rather than fail) while tentacle_sim.design is not built.
-pytest.importorskip("tentacle_sim.design")
-
-from tentacle_sim.scenario import InsertionSchedule, load_scenario  # noqa: E402
+from tentacle_sim.scenario import InsertionSchedule, load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES = REPO / "tests" / "data" / "scenarios"
@@ -25,16 +21,10 @@ TWO_SEGMENT = DESIGNS / "two_segment_unreinforced.toml"
 SINGLE = DESIGNS / "single_segment_20mm.toml"
 
 
-def _needs(path: Path):
-    if not path.is_file():
-        pytest.skip(f"shipped design {path.name} not there yet")
-
-
 # ----------------------------------------------------------------------------- round trips
 
 
 def test_full_fixture_round_trip():
-    _needs(TWO_SEGMENT)
     path = FIXTURES / "full.toml"
     s = load_scenario(path)
     assert s.name == "full_example"
@@ -114,7 +104,6 @@ def test_inline_design_fixture():
 
 
 def test_rotating_only_fixture():
-    _needs(SINGLE)
     s = load_scenario(FIXTURES / "rotating_only.toml")
     assert s.keyframes is None and s.field is s.rotating and s.rotating.stop == math.inf
     np.testing.assert_allclose(s.field.field(2.0), [0.0, 0.02, 0.0], atol=1e-17)  # 45 deg/s * 2 s
@@ -248,7 +237,6 @@ BAD = [
 
 @pytest.mark.parametrize("text, key, fragment", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
 def test_bad_input_names_file_and_key(tmp_path, text, key, fragment):
-    _needs(TWO_SEGMENT)
     path = _write(tmp_path, text)
     with pytest.raises(InputError) as info:
         load_scenario(path)
@@ -278,7 +266,6 @@ def test_design_file_errors_name_the_design_file(tmp_path):
 
 
 def test_design_path_is_relative_to_the_scenario_file(tmp_path):
-    _needs(TWO_SEGMENT)
     (tmp_path / "designs").mkdir()
     (tmp_path / "designs" / "d.toml").write_bytes(TWO_SEGMENT.read_bytes())
     (tmp_path / "scenarios").mkdir()
@@ -297,7 +284,6 @@ def test_missing_scenario_file(tmp_path):
 
 
 def test_check_command_valid(capsys):
-    _needs(TWO_SEGMENT)
     from tentacle_sim.cli import main
 
     assert main(["check", str(FIXTURES / "full.toml")]) == 0
@@ -316,7 +302,6 @@ def test_check_command_valid(capsys):
 
 
 def test_check_command_invalid(tmp_path, capsys):
-    _needs(TWO_SEGMENT)
     from tentacle_sim.cli import main
 
     path = _write(tmp_path, BASE.replace("duration = 2.0", "duration = -2.0"))

@@ -66,7 +66,8 @@ def magnetization_groups(design: Design) -> list[MagnetizationGroup]:
         kind, i = key
         current = design.magnets[i].direction if kind == "magnet" else design.segments[i].magnetization.direction
         name = design.magnets[i].name if kind == "magnet" else f"segment[{i}]"
-        groups.append(MagnetizationGroup(name, kind, i, np.asarray(current, float), strength))
+        if strength.any():  # a magnet held by the clamp moves nothing: its direction is no parameter
+            groups.append(MagnetizationGroup(name, kind, i, np.asarray(current, float), strength))
     return groups
 
 

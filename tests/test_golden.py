@@ -1,0 +1,52 @@
+"""Regression ("golden") values of the README's headline results.
+
+These numbers are the code's own output at the time they were recorded, kept so that a change to
+them is noticed: they are NOT independent references (the physics tests are). Regenerate them
+with `python scripts/paper_two_segment.py` (twist, bend, critical field) and
+`tentacle-sim homogenize --helices 2 --angle-deg 85 --fiber PLA --fiber-diameter 400e-6` (GJ/GJ0)
+and update this file and the README together.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tentacle_sim.analysis import critical_field, static_equilibrium
+from tentacle_sim.design import load_design
+from tentacle_sim.fields import FieldError
+from tentacle_sim.materials import section_torsional_stiffness
+from tentacle_sim.section import segment_stiffness
+
+DESIGNS = Path(__file__).resolve().parents[1] / "models" / "designs"
+FIELD = np.array([0.02, 0.0, 0.0])
+
+GOLDEN = {  # lower magnet at 20 mT, 2 % field error seed 1: twist [deg], bend [deg]; critical |B| [T]
+    "two_segment_unreinforced": (133.8410401243208, 20.69896886929707, 0.006559047698974609),
+    "two_segment_reinforced": (102.6276052313483, 24.01330585188173, 0.012141170501708987),
+}
+GJ_RATIO_REINFORCED = 7.233702177128154e-06 / section_torsional_stiffness(34e3, 0.006)  # 1.672
+
+
+@pytest.mark.parametrize("name", sorted(GOLDEN))
+def test_two_segment_headline_numbers(name):
+    design = load_design(DESIGNS / f"{name}.toml")
+    twist, bend, critical = GOLDEN[name]
+    result = static_equilibrium(design, FIELD, error=FieldError(0.02, seed=1))
+    lower = result.magnets[-1]
+    assert result.equilibrium.stable
+    # the Newton solve converges to 1e-10 of the joint stiffness: angles to ~1e-8 rad
+    assert math.degrees(lower.twist) == pytest.approx(twist, abs=1e-5)
+    assert math.degrees(lower.bend) == pytest.approx(bend, abs=1e-5)
+    found, _ = critical_field(design, FIELD, 0.05)
+    assert found == pytest.approx(critical, abs=1e-7)  # bisection to 1e-6 of 50 mT
+
+
+def test_reinforced_torsional_stiffness_ratio():
+    design = load_design(DESIGNS / "two_segment_reinforced.toml")
+    s = segment_stiffness(design.segments[0], design.source)
+    assert s.GJ / section_torsional_stiffness(34e3, 0.006) == pytest.approx(GJ_RATIO_REINFORCED, rel=1e-12)
+    assert round(GJ_RATIO_REINFORCED, 2) == 1.67  # the README's figure
