@@ -11,12 +11,18 @@ from tentacle_sim.builder import Chain, build_chain
 from tentacle_sim.design import Design
 from tentacle_sim.energy import ChainState, gradient, hessian, set_hinges
 from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium, sweep
-from tentacle_sim.errors import InputError
 from tentacle_sim.fields import FieldError
 from tentacle_sim.metrics import MagnetPose, centreline, magnet_poses, tip_position
 from tentacle_sim.threads import single_threaded_blas
 
-__all__ = ["StaticResult", "static_equilibrium", "field_sweep", "planar_mask", "critical_field"]
+__all__ = ["OutOfPlaneField", "StaticResult", "static_equilibrium", "field_sweep", "planar_mask", "critical_field"]
+
+
+class OutOfPlaneField(ValueError):
+    """The loads push the tentacle out of its rest bending plane: no untwisted branch exists.
+
+    The message says what field would do (the caller names its own argument).
+    """
 
 
 @dataclass(frozen=True)
@@ -79,7 +85,7 @@ def field_sweep(design: Design | Chain, direction: np.ndarray, magnitudes: np.nd
     direction = np.asarray(direction, dtype=float)
     norm = np.linalg.norm(direction)
     if not np.isfinite(norm) or norm == 0:
-        raise InputError("--direction", "direction", "a non-zero finite vector", direction.tolist())
+        raise ValueError(f"direction must be a non-zero finite vector, got {direction.tolist()}")
     direction = direction / norm
     chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
     state = ChainState.create(chain)
@@ -128,10 +134,9 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
         off_plane = float(np.abs(gradient(state, eq.q, b * direction)).max())
         if off_plane > 1e-6 * float(chain.stiffness.max()):
             # the loads push out of the rest plane: there is no untwisted in-plane branch to follow
-            raise InputError("--field", "direction",
-                             "a field whose untwisted equilibrium stays in the rest bending plane "
-                             f"(bending about local axis {'xyz'[normal_local]}) for the critical-field search",
-                             direction.tolist())
+            raise OutOfPlaneField(
+                "a field whose untwisted equilibrium stays in the rest bending plane "
+                f"(bending about local axis {'xyz'[normal_local]}) for the critical-field search")
         value = lam(eq.q, b * direction)
         table.append((float(b), value))
         if value <= 0 and prev is not None:

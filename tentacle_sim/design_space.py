@@ -20,11 +20,14 @@ from tentacle_sim.design import Design, Stiffness, load_design
 from tentacle_sim.paths import DESIGNS_DIR
 
 __all__ = ["DesignPoint", "SweepPoint", "default_grid", "sample_response", "evaluate_designs",
-           "unit_gradient", "pareto_front", "dominance"]
+           "unit_gradient", "pareto_front", "dominance", "sweep_findings", "PARAMETER"]
 
 BEND_FIELD = np.array([0.0, 0.0, -0.010])  # [T] paper: B along -z bends the sample
 TWIST_FIELD = np.array([0.0, 0.010, 0.0])  # [T] paper: B along +y twists it
 VARIABLES = ("angle", "helices", "modulus", "diameter")
+PARAMETER = {"angle": "angle_deg", "helices": "angle_deg", "modulus": "fiber_modulus",
+             "diameter": "fiber_diameter"}
+"""The design parameter each sweep varies (a `SweepPoint.as_row` key)."""
 
 
 @dataclass(frozen=True)
@@ -210,3 +213,31 @@ def dominance(points: Sequence[SweepPoint]) -> dict[int, float]:
         if diffs:
             out[n] = float(np.mean(diffs))
     return out
+
+
+def sweep_findings(points: Sequence[SweepPoint], vary: str) -> dict:
+    """What a design sweep over `vary` shows: the strongest twist suppression, unit-gradient
+    points, the Pareto front per N (helices sweep) and the trade-off gradient per segment."""
+    findings: dict = {}
+    helix = [p for p in points if p.design.angle < math.pi / 2 - 1e-9]
+    best = min(helix, key=lambda p: p.twist_ratio)
+    findings["most_twist_suppression"] = {"angle_deg": math.degrees(best.design.angle),
+                                          "helices": best.design.helices, "fiber_EA": best.design.fiber_axial_stiffness,
+                                          "twist_ratio": best.twist_ratio, "bend_ratio": best.bend_ratio}
+    if vary == "angle":
+        findings["unit_gradient_angle_deg"] = unit_gradient(helix, "angle_deg")
+        cheapest = max(helix, key=lambda p: p.bend_ratio)
+        findings["least_bend_cost_angle_deg"] = math.degrees(cheapest.design.angle)
+    elif vary == "helices":
+        front = pareto_front(points)
+        findings["pareto_front_designs_per_N"] = {str(n): sum(p.design.helices == n for p in front)
+                                                  for n in sorted({p.design.helices for p in points})}
+        findings["bend_advantage_of_N2_at_equal_twist"] = {str(k): v for k, v in dominance(points).items()}
+    else:
+        findings["unit_gradient_fiber_EA"] = unit_gradient(points, "fiber_EA")
+        findings[f"unit_gradient_{PARAMETER[vary]}"] = unit_gradient(points, PARAMETER[vary])
+    if vary != "helices":
+        mids, slope = trade_gradients(helix if vary == "angle" else points, PARAMETER[vary])
+        findings["gradient_by_segment"] = [[float(f"{m:.4g}"), None if not np.isfinite(g) else round(float(g), 3)]
+                                           for m, g in zip(mids, slope)]
+    return findings

@@ -10,10 +10,6 @@ import time
 from tentacle_sim.commands.common import print_table
 from tentacle_sim.paths import LOGS_DIR
 
-PARAMETER = {"angle": "angle_deg", "helices": "angle_deg", "modulus": "fiber_modulus",
-             "diameter": "fiber_diameter"}
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "design-sweep", help="paper Fig. 4: bend vs twist of reinforced designs",
@@ -33,10 +29,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from tentacle_sim.commands.sweep import write_csv
-    import numpy as np
 
-    from tentacle_sim.design_space import (default_grid, dominance, evaluate_designs, pareto_front,
-                                           trade_gradients, unit_gradient)
+    from tentacle_sim.design_space import default_grid, evaluate_designs, sweep_findings
     from tentacle_sim.commands.common import check_outputs
     from tentacle_sim.errors import InputError
 
@@ -53,29 +47,7 @@ def run(args) -> int:
     rows = [p.as_row() for p in points]
     write_csv(csv_path, rows)
     plot(png_path, points, args.vary)
-    findings: dict = {}
-    helix = [p for p in points if p.design.angle < math.pi / 2 - 1e-9]
-    best = min(helix, key=lambda p: p.twist_ratio)
-    findings["most_twist_suppression"] = {"angle_deg": math.degrees(best.design.angle),
-                                          "helices": best.design.helices, "fiber_EA": best.design.fiber_axial_stiffness,
-                                          "twist_ratio": best.twist_ratio, "bend_ratio": best.bend_ratio}
-    if args.vary == "angle":
-        findings["unit_gradient_angle_deg"] = unit_gradient(helix, "angle_deg")
-        cheapest = max(helix, key=lambda p: p.bend_ratio)
-        findings["least_bend_cost_angle_deg"] = math.degrees(cheapest.design.angle)
-    elif args.vary == "helices":
-        front = pareto_front(points)
-        findings["pareto_front_designs_per_N"] = {str(n): sum(p.design.helices == n for p in front)
-                                                  for n in sorted({p.design.helices for p in points})}
-        findings["bend_advantage_of_N2_at_equal_twist"] = {str(k): v for k, v in dominance(points).items()}
-    else:
-        findings["unit_gradient_fiber_EA"] = unit_gradient(points, "fiber_EA")
-        findings[f"unit_gradient_{PARAMETER[args.vary]}"] = unit_gradient(points, PARAMETER[args.vary])
-    curve = helix if args.vary == "angle" else points
-    if args.vary != "helices":
-        mids, slope = trade_gradients(curve, PARAMETER[args.vary])
-        findings["gradient_by_segment"] = [[float(f"{m:.4g}"), None if not np.isfinite(g) else round(float(g), 3)]
-                                           for m, g in zip(mids, slope)]
+    findings = sweep_findings(points, args.vary)
     out = {"vary": args.vary, "seconds": elapsed, "designs": len(points), "findings": findings,
            "csv": csv_path, "plot": png_path, "points": rows}
     if args.json:

@@ -7,6 +7,7 @@ import json
 from tentacle_sim.commands.common import (add_field_error_args, check_field_magnitude, check_outputs,
                                           field_error_from_args,
                                           finite_vector, json_safe, print_table)
+from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN
 
 
@@ -48,7 +49,12 @@ def run(args) -> int:
     out = result.as_dict()
     out["design"] = design.name
     if args.critical and np.any(field):
-        bc, _ = critical_field(chain, field, 2.0 * float(np.linalg.norm(field)))
+        from tentacle_sim.analysis import OutOfPlaneField
+
+        try:
+            bc, _ = critical_field(chain, field, 2.0 * float(np.linalg.norm(field)))
+        except OutOfPlaneField as exc:
+            raise InputError("command line", "--field", str(exc), field.tolist()) from None
         out["critical_field"] = bc
     if args.json:
         print(json.dumps(json_safe(out), indent=2))
