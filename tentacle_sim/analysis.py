@@ -135,7 +135,7 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
         if off_plane > 1e-6 * float(chain.stiffness.max()):
             # the loads push out of the rest plane: there is no untwisted in-plane branch to follow
             raise OutOfPlaneField(
-                "a field whose untwisted equilibrium stays in the rest bending plane "
+                "a field direction whose untwisted equilibrium stays in the rest bending plane "
                 f"(bending about local axis {'xyz'[normal_local]}) for the critical-field search")
         value = lam(eq.q, b * direction)
         table.append((float(b), value))

@@ -28,20 +28,20 @@ def segment_stiffness(segment: SegmentSpec, source: str = "") -> Stiffness:
     if segment.reinforcement is None:
         return elastomer_stiffness(segment)
     try:
-        from tentacle_sim.homogenization import section_stiffness_for
+        from tentacle_sim.homogenization import cached_homogenize
     except ImportError:
         raise NotAvailableError(
             f"{source}: segment[{segment.index}].reinforcement: helix homogenization is not available "
             "in this build; give stiffness = {{ EI = ..., GJ = ... }} instead") from None
     r = segment.reinforcement
-    table = {"helices": r.helices, "angle": r.angle, "fiber_diameter": r.fiber_diameter,
-             "fiber_modulus": r.fiber_modulus}
-    if r.fiber is not None:
-        table["fiber"] = r.fiber
-    if r.helix_radius is not None:
-        table["helix_radius"] = r.helix_radius
-    if r.layout is not None:
-        table["layout"] = r.layout
-    result = section_stiffness_for(segment.elastomer, table, diameter=segment.diameter, source=source,
-                                   prefix=f"segment[{segment.index}].reinforcement")
+    prefix = f"segment[{segment.index}].reinforcement"
+    keys = {name: f"{prefix}.{name}" for name in ("helices", "fiber", "fiber_diameter", "fiber_modulus",
+                                                   "helix_radius", "layout")}
+    keys.update(angle=f"{prefix}.angle_deg", diameter=f"segment[{segment.index}].diameter")
+    # the parsed, typed values straight to the solver's validation: no table round trip
+    optional = {"helix_radius": r.helix_radius, "layout": r.layout}
+    result = cached_homogenize(segment.elastomer, source=source, keys=keys, diameter=segment.diameter,
+                               helices=r.helices, angle=r.angle, fiber=r.fiber, fiber_diameter=r.fiber_diameter,
+                               fiber_modulus=r.fiber_modulus,
+                               **{k: v for k, v in optional.items() if v is not None})
     return Stiffness(result.EI1, result.GJ, result.EI2, "homogenization")

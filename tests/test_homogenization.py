@@ -271,3 +271,16 @@ def test_inner_hand_overlap_and_axis_are_refused():
     # no hands: the layout is still validated
     with pytest.raises(InputError):
         make_design(ECO, helices=0, layout="braided")
+
+
+def test_cache_key_is_physical_and_canonical():
+    """A named fibre and its modulus are one entry; so are two spellings of one diameter."""
+    from tentacle_sim.homogenization.cache import cache_key
+
+    named = make_design(ECO, helices=2, angle=math.radians(85), fiber="PLA", fiber_diameter=750e-6 / 2)
+    bare = make_design(ECO, helices=2, angle=math.radians(85), fiber_modulus=2.4e9,
+                       fiber_diameter=0.0007500000000000001 / 2)
+    assert named.fiber != bare.fiber and named.fiber_diameter != bare.fiber_diameter
+    assert cache_key(named) == cache_key(bare)
+    other = make_design(ECO, helices=2, angle=math.radians(85), fiber_modulus=2.5e9, fiber_diameter=375e-6)
+    assert cache_key(other) != cache_key(named)

@@ -1,8 +1,10 @@
 """JSON cache of homogenization results under ``models/stiffness/``.
 
-A result is stored in ``<cache_dir>/<key>.json`` where the key is a SHA-256 of every input (the
-validated ``HelixDesign``, the mesh level) and ``METHOD_VERSION``; the file holds the inputs and
-the result, so a known design is never recomputed and a file says what it is.
+A result is stored in ``<cache_dir>/<key>.json`` where the key is a SHA-256 of the physical inputs
+(the validated ``HelixDesign`` without its labels, every number rounded to 12 significant digits),
+the mesh level and ``METHOD_VERSION``; the file holds the inputs and the result, so a known design
+is never recomputed and a file says what it is. ``fiber = "PLA"`` and ``fiber_modulus = 2.4e9``
+are one entry; so are ``750e-6`` and ``0.0007500000000000001``.
 """
 
 from __future__ import annotations
@@ -38,11 +40,20 @@ def _cache_dir(cache_dir) -> Path:
     return Path(env) if env else DEFAULT_CACHE_DIR
 
 
+LABELS = ("elastomer", "fiber")
+"""``HelixDesign`` fields that name things and change no number: not part of the key."""
+
+
+def _canonical(value):
+    """A number as 12 significant digits (float noise from unit conversions is not a new input)."""
+    if isinstance(value, float):
+        return f"{value:.12g}"
+    return value
+
+
 def _key_payload(design: HelixDesign, mesh) -> dict:
-    inputs = design.to_dict()
-    return {"inputs": {k: (float(v).hex() if isinstance(v, float) else v)
-                       for k, v in sorted(inputs.items())},
-            "mesh": mesh, "method_version": METHOD_VERSION}
+    inputs = {k: _canonical(v) for k, v in sorted(design.to_dict().items()) if k not in LABELS}
+    return {"inputs": inputs, "mesh": mesh, "method_version": METHOD_VERSION}
 
 
 def cache_key(design: HelixDesign, mesh="default") -> str:
