@@ -23,8 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
-from scipy.spatial.transform import Rotation
 
 from tentacle_sim.fields import NO_GRADIENT
 
@@ -94,8 +92,11 @@ class KeyframeField:
             raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}")
         object.__setattr__(self, "times", _readonly(times))
         object.__setattr__(self, "values", _readonly(values))
-        pchip = (PchipInterpolator(times, values, axis=0, extrapolate=False)
-                 if self.interpolation == "cubic" and len(times) > 1 else None)
+        pchip = None
+        if self.interpolation == "cubic" and len(times) > 1:
+            from scipy.interpolate import PchipInterpolator  # here: scipy costs ~0.5 s to import
+
+            pchip = PchipInterpolator(times, values, axis=0, extrapolate=False)
         object.__setattr__(self, "_pchip", pchip)
 
     def field_many(self, ts) -> np.ndarray:
@@ -182,6 +183,8 @@ class RotatingField:
 
     def field_many(self, ts) -> np.ndarray:
         """B at each of `ts` [s], shape (n,) -> (n, 3) [T]."""
+        from scipy.spatial.transform import Rotation  # here: scipy costs ~0.5 s to import
+
         rotations = Rotation.from_rotvec(np.outer(self.angle(ts), self.axis))
         return self.magnitude * rotations.apply(np.array(self.initial))  # (a writable copy: scipy wants one)
 

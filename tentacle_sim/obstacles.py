@@ -1,16 +1,40 @@
-"""Static obstacles as MuJoCo geoms that only the tentacle touches."""
+"""Static obstacles: the `Obstacle` description and its MuJoCo geoms, which only the tentacle touches.
+
+`Obstacle` is plain data (scenarios, the physics and the recorders all use it); `mujoco` and the
+builder are imported only when geoms are added, so that parsing a scenario stays light.
+"""
 
 from __future__ import annotations
 
-from typing import Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Iterable
 
-import mujoco
 import numpy as np
 
-from tentacle_sim.builder import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
-from tentacle_sim.recorders.base import Obstacle
+if TYPE_CHECKING:
+    import mujoco
 
-__all__ = ["add_obstacles", "obstacle_geom_name"]
+__all__ = ["Obstacle", "add_obstacles", "obstacle_geom_name"]
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle, world frame.
+
+    Attributes:
+        kind: ``"box"``, ``"capsule"`` or ``"plane"``.
+        position: Centre [m], shape (3,).
+        quaternion: Orientation (w, x, y, z) [-], shape (4,).
+        size: ``box``: half extents (3,) [m]; ``capsule``: (radius, half_length) [m], axis along
+            local z; ``plane``: (half_x, half_y) [m] of the drawn patch, normal along local z.
+        name: Label.
+    """
+
+    kind: str
+    position: np.ndarray
+    quaternion: np.ndarray
+    size: np.ndarray
+    name: str = ""
 
 
 def obstacle_geom_name(obstacle: Obstacle, index: int) -> str:
@@ -19,6 +43,10 @@ def obstacle_geom_name(obstacle: Obstacle, index: int) -> str:
 
 def add_obstacles(spec: mujoco.MjSpec, obstacles: Iterable[Obstacle]) -> None:
     """Add each obstacle to the world body (friction 0.1: a wet lumen is slippery)."""
+    import mujoco
+
+    from tentacle_sim.builder import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
+
     for i, ob in enumerate(obstacles):
         size = np.asarray(ob.size, dtype=float)
         if ob.kind == "box":

@@ -5,20 +5,22 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Iterable, Iterator, Sequence
 
 import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain, build_chain
 from tentacle_sim.energy import ChainState, hessian
-from tentacle_sim.errors import SimulationDiverged
+from tentacle_sim.errors import InputError, SimulationDiverged
 from tentacle_sim.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
 from tentacle_sim.desired_path import DesiredPath
 from tentacle_sim.metrics import centreline, centreline_at, magnet_poses
-from tentacle_sim.recorders.base import Frame, MagnetInfo, Obstacle, Recorder, RecordingInfo
+from tentacle_sim.obstacles import Obstacle
+from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
+from tentacle_sim.recorders.interrupts import deferred, signal_of, stop_on
 from tentacle_sim.simulator import Simulator
 from tentacle_sim.threads import single_threaded_blas
 
@@ -37,7 +39,8 @@ class ReplayResult:
         wall_seconds: Wall-clock time of the simulation loop [s].
         sim_seconds: Simulated time reached [s].
         diverged: The divergence message, or None.
-        interrupted: True when stopped by Ctrl-C.
+        interrupted: True when stopped by Ctrl-C or another stop signal.
+        stop_signal: The signal that stopped the run (``signal.SIGINT`` for Ctrl-C), or None.
     """
 
     name: str
@@ -48,6 +51,7 @@ class ReplayResult:
     sim_seconds: float
     diverged: str | None = None
     interrupted: bool = False
+    stop_signal: int | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -65,8 +69,11 @@ def build_scenario_chain(scenario) -> Chain:
     design = dataclasses.replace(scenario.design, base_position=np.asarray(sim.base_position, float),
                                  base_quaternion=np.asarray(sim.base_quaternion, float),
                                  link_length=sim.link_length or scenario.design.link_length)
-    return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
-                       insertion=scenario.insertion is not None, obstacles=scenario.obstacles)
+    try:
+        return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
+                           insertion=scenario.insertion is not None, obstacles=scenario.obstacles)
+    except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
+        raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
 
 
 def path_distance(point: np.ndarray, path: np.ndarray) -> float:
@@ -193,21 +200,53 @@ class _Metrics:
         return float(np.linalg.eigvalsh(h)[0] > 0)
 
 
+def frame_steps(total_steps: int, steps_per_frame: int) -> Iterator[int]:
+    """Step indices of the recorded frames: every `steps_per_frame`-th step and always the last.
+
+    A generator, so a long run holds no schedule in memory.
+    """
+    yield from range(0, total_steps + 1, steps_per_frame)
+    if total_steps % steps_per_frame:
+        yield total_steps  # always record the end of the run
+
+
+def _close_all(recorders: Iterable[Recorder]) -> int | None:
+    """Close every recorder with stop signals held back; the signal that arrived meanwhile, or None."""
+    try:
+        with deferred():
+            for rec in recorders:
+                rec.close()
+    except KeyboardInterrupt as exc:
+        return signal_of(exc)
+    return None
+
+
 @single_threaded_blas
 def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
                progress: Callable[[float], None] | None = None,
-               stability_interval: float = 0.1) -> ReplayResult:
+               stability_interval: float = 0.1, stop_signals: Iterable[int] = ()) -> ReplayResult:
     """Replay `scenario`, writing every recorded frame to each recorder.
 
-    Recorders are opened here and closed in every exit path (end, divergence, Ctrl-C). A
-    divergence ends the run early and is reported in the result, not raised.
+    Recorders are opened here and closed in every exit path (end, divergence, Ctrl-C, the
+    `stop_signals`). A divergence or a stop signal ends the run early and is reported in the
+    result, not raised. Memory: the time and the metric row of every frame are kept (the
+    expectations and the result need them), so they grow with the run; the frame schedule is a
+    generator and the recorders stream to disk.
 
     Args:
         scenario: A `tentacle_sim.scenario.Scenario`.
         recorders: Sinks for the frames.
         progress: Called with the simulation time [s] after each recorded frame.
         stability_interval: Time between stability checks (Hessian eigenvalue) [s].
+        stop_signals: Signals that stop the run like Ctrl-C, for example ``(signal.SIGTERM,)``;
+            their handlers are replaced for the run only (main thread), and restored after. By
+            default no process-wide handler changes.
     """
+    with stop_on(stop_signals):
+        return _run(scenario, recorders, progress, stability_interval)
+
+
+def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float) -> ReplayResult:
     chain = build_scenario_chain(scenario)
     field = scenario.applied_field
     wrench = MagneticWrench(chain, field)
@@ -220,25 +259,24 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
     settings = scenario.simulation
     steps_per_frame = max(1, int(round(settings.record_interval / settings.timestep)))
     total_steps = int(round(settings.duration / settings.timestep))
-    frame_steps = list(range(0, total_steps + 1, steps_per_frame))
-    if frame_steps[-1] != total_steps:
-        frame_steps.append(total_steps)  # always record the end of the run
     times, rows = [], []
-    diverged, interrupted = None, False
+    diverged, stopped_by = None, None
     info = recording_info(scenario, chain)
     opened = []
     try:
         for rec in recorders:
+            opened.append(rec)  # closed even if open() stops half-way (an interrupt)
             rec.open(info)
-            opened.append(rec)
         t_start = time.perf_counter()  # the loop's cost; opening (imports) is not per-step work
-        for k, step in enumerate(frame_steps):
-            if k > 0:
+        previous = 0
+        for step in frame_steps(total_steps, steps_per_frame):
+            if step > previous:
                 try:
-                    sim.step(step - frame_steps[k - 1])
+                    sim.step(step - previous)
                 except SimulationDiverged as exc:
                     diverged = str(exc)
                     break
+                previous = step
             t = round(step * settings.timestep, 9)  # no drift from summed steps
             mujoco.mj_kinematics(chain.model, sim.data)
             b = np.asarray(field.field(t), dtype=float)
@@ -261,19 +299,21 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
                     metrics=values,
                     wall_time=time.perf_counter() - t_start,
                 )
-                for rec in opened:
-                    rec.write(frame)
+                with deferred():  # a frame reaches every recorder or none
+                    for rec in opened:
+                        rec.write(frame)
             if progress is not None:
                 progress(t)
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as exc:
+        stopped_by = signal_of(exc)
     finally:
-        for rec in opened:
-            rec.close()
+        late = _close_all(opened)  # a signal while closing still ends the run as an interrupt
+        stopped_by = stopped_by if stopped_by is not None else late
         wall = time.perf_counter() - t_start if "t_start" in locals() else 0.0
     times_arr = np.array(times)
     values = np.array(rows).reshape(len(rows), len(metrics.names))
     series = {n: values[:, i] for i, n in enumerate(metrics.names)}
     results = evaluate_all(scenario.expectations, times_arr, series) if len(times_arr) else ()
     return ReplayResult(scenario.name, times_arr, series, tuple(results), wall,
-                        float(times_arr[-1]) if len(times_arr) else 0.0, diverged, interrupted)
+                        float(times_arr[-1]) if len(times_arr) else 0.0, diverged, stopped_by is not None,
+                        stopped_by)

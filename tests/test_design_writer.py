@@ -63,7 +63,7 @@ def custom_design():
     )
     magnets = (
         MagnetSpec("upper", f(0.012), np.array([0.0, 0.0, 1.0]), f(3.2e-3), f(3.2e-3), MAGNET_GRADES["N42"]),
-        MagnetSpec("tip", f(0.035), np.array([0.48, -0.6, 0.64]), f(2e-3), f(4e-3), f(1.234), f(7600.0)),
+        MagnetSpec("distal", f(0.035), np.array([0.48, -0.6, 0.64]), f(2e-3), f(4e-3), f(1.234), f(7600.0)),
     )
     return Design("custom", "code", f(1.5e-3), segments, magnets, np.array([0.01, -0.02, 0.3]),
                   euler_xyz_to_quat(np.radians([10.0, 20.0, 30.0])), f(0.035))

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from tentacle_sim import __version__
-from tentacle_sim.recorders.base import Frame, MagnetInfo, Obstacle, RecordingInfo
+from tentacle_sim.obstacles import Obstacle
+from tentacle_sim.recorders.base import Frame, MagnetInfo, RecordingInfo
 
 NBODY = 8
 BODY_LENGTH = 0.005  # [m]
@@ -247,6 +248,7 @@ _CHILD = textwrap.dedent(
     sys.path.insert(0, {tests!r})
     from test_recorders import make_frame, make_info
     from tentacle_sim.recorders import McapRecorder
+    {setup}
 
     recorder = McapRecorder({path!r}, chunk_size=2048)
     written = 0
@@ -274,20 +276,34 @@ def _child_env():
     return env
 
 
-def test_mcap_readable_after_sigint(tmp_path):
-    from tentacle_sim.recorders import read_mcap
+def _child_code(path, *, tail="pass", close="recorder.close()", setup="") -> str:
+    return _CHILD.format(tests=str(Path(__file__).parent), path=str(path), tail=tail, close=close, setup=setup)
 
-    path = tmp_path / "sigint.mcap"
-    # No pause between frames: the interrupt usually lands inside write(), the worst case.
-    code = _CHILD.format(tests=str(Path(__file__).parent), path=str(path), tail="pass", close="recorder.close()")
+
+def _interrupt_child(code: str, signum: int) -> str:
+    """Run `code`, send `signum` once it prints "ready", return the rest of its stdout."""
     child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=_child_env())
     try:
         assert child.stdout.readline().strip() == "ready"
-        child.send_signal(signal.SIGINT)
+        child.send_signal(signum)
         out, _ = child.communicate(timeout=20)
     finally:
         if child.poll() is None:
             child.kill()
+    return out
+
+
+@pytest.mark.parametrize("signum,setup", [
+    (signal.SIGINT, ""),
+    (signal.SIGTERM, "import signal; from tentacle_sim.recorders.interrupts import stop_on; "
+                     "routed = stop_on([signal.SIGTERM]); routed.__enter__()"),
+], ids=["SIGINT", "SIGTERM"])
+def test_mcap_readable_after_sigint(tmp_path, signum, setup):
+    from tentacle_sim.recorders import read_mcap
+
+    path = tmp_path / "sigint.mcap"
+    # No pause between frames: the interrupt usually lands inside write(), the worst case.
+    out = _interrupt_child(_child_code(path, setup=setup), signum)
     written = int(out.split()[-1])
     assert written >= 40
     contents = read_mcap(path)
@@ -299,9 +315,7 @@ def test_mcap_closed_at_exit_when_caller_forgets(tmp_path):
     from tentacle_sim.recorders import read_mcap
 
     path = tmp_path / "atexit.mcap"
-    code = _CHILD.format(
-        tests=str(Path(__file__).parent), path=str(path), tail="if written == 60: break", close="pass"
-    )
+    code = _child_code(path, tail="if written == 60: break", close="pass")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=20, env=_child_env())
     assert len(read_mcap(path).topics["/scene"]) == 60
 
@@ -430,3 +444,209 @@ def test_rrd_closed_at_exit_when_caller_forgets(tmp_path):
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=30, env=_child_env())
     assert read_rrd(path).entity_rows["/world/tentacle/centreline"] == 15
+
+
+# ------------------------------------------------------------------ partial files, signals, threads
+
+
+def _recorders(tmp_path, **rerun_kw):
+    from tentacle_sim.recorders import McapRecorder, RerunRecorder
+
+    return [McapRecorder(tmp_path / "run.mcap", chunk_size=2048), RerunRecorder(tmp_path / "run.rrd", **rerun_kw)]
+
+
+def _wait_for(condition, timeout: float = 20.0):
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+def test_recording_replaces_the_earlier_one_only_when_closed(tmp_path):
+    from tentacle_sim.recorders import mcap_log_times, partial_path, read_mcap, read_rrd
+
+    for recorder in _recorders(tmp_path):
+        recorder.path.write_bytes(b"earlier recording")
+        recorder.open(make_info())
+        for k in range(30):
+            recorder.write(make_frame(k, 30))
+        assert recorder.path.read_bytes() == b"earlier recording"
+        assert partial_path(recorder.path).exists()
+        recorder.close()
+        assert not partial_path(recorder.path).exists()
+    assert len(read_mcap(tmp_path / "run.mcap").topics["/metrics"]) == 30
+    assert len(mcap_log_times(tmp_path / "run.mcap")["/metrics"]) == 30
+    assert read_rrd(tmp_path / "run.rrd").entity_rows["/world/field"] == 30
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap", "run.rrd"]
+
+
+def test_refused_open_creates_no_file(tmp_path):
+    from tentacle_sim.recorders import partial_path
+
+    bad = RecordingInfo(**{**make_info().__dict__, "obstacles": (
+        Obstacle("cone", np.zeros(3), np.array([1.0, 0, 0, 0]), np.ones(3), "bad"),)})
+    for recorder in _recorders(tmp_path):
+        with pytest.raises(ValueError, match="kind"):
+            recorder.open(bad)
+        recorder.close()
+        assert not recorder.path.exists() and not partial_path(recorder.path).exists()
+
+
+def test_rrd_is_streamed_in_batches(tmp_path):
+    from tentacle_sim.recorders import RerunRecorder, partial_path, read_rrd
+
+    recorder = RerunRecorder(tmp_path / "run.rrd", batch_frames=10, batch_seconds=1e6)
+    recorder.open(make_info())
+    for k in range(25):
+        recorder.write(make_frame(k, 25))
+
+    def rows():
+        try:
+            return read_rrd(partial_path(recorder.path)).entity_rows.get("/metrics/bend_magnet_1", 0)
+        except Exception:  # noqa: BLE001  (the file may be mid-write)
+            return -1
+
+    with pytest.warns(Warning, match="footer"):
+        _wait_for(lambda: rows() == 20)  # two batches on disk, the third still buffered
+    recorder.close()
+    assert read_rrd(recorder.path).entity_rows["/metrics/bend_magnet_1"] == 25
+    with pytest.raises(ValueError, match="batch_frames"):
+        RerunRecorder(tmp_path / "x.rrd", batch_frames=0)
+
+
+def test_rrd_batches_do_not_change_the_values(tmp_path):
+    import dataclasses
+
+    from tentacle_sim.recorders import RerunRecorder, read_rrd
+
+    frames = [dataclasses.replace(make_frame(k, 40), wall_time=0.003 * k + 0.0001 * k * k) for k in range(40)]
+    contents = []
+    for name, batch in (("one.rrd", 1000), ("many.rrd", 3)):
+        recorder = RerunRecorder(tmp_path / name, batch_frames=batch)
+        recorder.open(make_info())
+        for f in frames:
+            recorder.write(f)
+        recorder.close()
+        contents.append(read_rrd(tmp_path / name))
+    one, many = contents
+    assert one.entity_rows == many.entity_rows
+    assert one.scalars.keys() == many.scalars.keys()
+    for entity, values in one.scalars.items():
+        np.testing.assert_allclose(many.scalars[entity], values, rtol=1e-12, err_msg=entity)
+    assert len(one.scalars["/perf/real_time_factor"]) == 40
+
+
+_KILLED_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from test_recorders import make_frame, make_info
+    from tentacle_sim.recorders import McapRecorder, RerunRecorder
+
+    recorders = [McapRecorder({mcap!r}, chunk_size=2048), RerunRecorder({rrd!r}, batch_frames=20, batch_seconds=1e6)]
+    for r in recorders:
+        r.open(make_info())
+    for k in range(60):
+        for r in recorders:
+            r.write(make_frame(k, 1000))
+    print("ready", flush=True)
+    time.sleep(60)
+    """
+)
+
+
+def test_hard_kill_keeps_the_earlier_recording_and_a_readable_partial_file(tmp_path):
+    from tentacle_sim.recorders import mcap_log_times, partial_path, read_rrd
+
+    mcap, rrd = tmp_path / "run.mcap", tmp_path / "run.rrd"
+    mcap.write_bytes(b"earlier mcap")
+    rrd.write_bytes(b"earlier rrd")
+    code = _KILLED_CHILD.format(tests=str(Path(__file__).parent), mcap=str(mcap), rrd=str(rrd))
+    child = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=_child_env())
+    try:
+        assert child.stdout.readline().strip() == "ready"
+
+        def rrd_rows():
+            try:
+                return read_rrd(partial_path(rrd)).entity_rows.get("/world/field", 0)
+            except Exception:  # noqa: BLE001  (mid-write)
+                return -1
+
+        with pytest.warns(Warning, match="footer"):
+            _wait_for(lambda: rrd_rows() == 60)  # three batches flushed
+        child.kill()  # SIGKILL: no handler, no close
+        child.wait(timeout=20)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == -signal.SIGKILL
+    assert mcap.read_bytes() == b"earlier mcap" and rrd.read_bytes() == b"earlier rrd"
+    times = mcap_log_times(partial_path(mcap))["/metrics"]
+    assert 0 < len(times) < 60 and times == [int(round(k * 0.01 * 1e9)) for k in range(len(times))]
+    with pytest.warns(Warning, match="footer"):
+        assert read_rrd(partial_path(rrd)).entity_rows["/world/field"] == 60
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    if rerun_cli.exists():
+        result = subprocess.run([str(rerun_cli), "rrd", "verify", "--check-footers", "false", str(partial_path(rrd))],
+                                capture_output=True, text=True, timeout=30)
+        assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_stop_on_routes_sigterm_and_deferred_holds_it_back():
+    from tentacle_sim.recorders.interrupts import SignalInterrupt, deferred, signal_of, stop_on
+
+    before = signal.getsignal(signal.SIGTERM)
+    done = []
+    with pytest.raises(SignalInterrupt) as caught:
+        with stop_on([signal.SIGTERM]):
+            assert signal.getsignal(signal.SIGTERM) is not before
+            with deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                done.append("block finished")
+    assert done == ["block finished"] and signal_of(caught.value) == signal.SIGTERM
+    assert isinstance(caught.value, KeyboardInterrupt)
+    assert signal.getsignal(signal.SIGTERM) is before
+    with deferred():  # SIGTERM not routed: left alone
+        assert signal.getsignal(signal.SIGTERM) is before
+
+
+def _os_threads() -> int:
+    with open("/proc/self/status") as status:
+        return next(int(line.split()[1]) for line in status if line.startswith("Threads:"))
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc")
+def test_rerun_recorder_releases_its_threads(tmp_path):
+    import threading
+
+    from tentacle_sim.recorders import RerunRecorder
+
+    import rerun as rr
+
+    user = rr.RecordingStream("someone_else")  # a caller's global recording survives the clean-up
+    previous = rr.set_global_data_recording(user)
+    try:
+        _record(RerunRecorder(tmp_path / "warm.rrd"), 3)  # the SDK's own pool starts once per process
+        start_os, start_py = _os_threads(), threading.active_count()
+        for i in range(10):
+            _record(RerunRecorder(tmp_path / f"{i}.rrd"), 5)
+        assert _os_threads() <= start_os + 2
+        assert threading.active_count() <= start_py + 2
+        assert rr.get_global_data_recording().get_recording_id() == user.get_recording_id()
+    finally:
+        rr.set_global_data_recording(previous)
+
+
+def test_parsing_and_replay_import_no_recorder_library():
+    code = ("import sys, tentacle_sim.scenario, tentacle_sim.replay; "
+            "print([m for m in ('mcap', 'rerun', 'google.protobuf') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=_child_env(),
+                         check=True).stdout
+    assert out.strip() == "[]"
+    import tentacle_sim.recorders as recorders
+
+    assert {"McapRecorder", "RerunRecorder", "read_mcap", "read_rrd"} <= set(dir(recorders))
+    with pytest.raises(AttributeError):
+        recorders.Obstacle  # noqa: B018  (lives in tentacle_sim.obstacles)

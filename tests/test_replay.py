@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tentacle_sim.recorders import McapRecorder, RerunRecorder
-from tentacle_sim.recorders.readback import read_mcap, read_rrd
+from tentacle_sim.recorders import McapRecorder, RerunRecorder, partial_path
+from tentacle_sim.recorders.readback import mcap_log_times, read_mcap, read_rrd
 from tentacle_sim.replay import run_replay
 from tentacle_sim.scenario import load_scenario
 
@@ -118,27 +118,79 @@ def test_cli_bad_scenario_exits_2(tmp_path, edit, key):
         assert "Traceback" not in proc.stderr and key in proc.stderr
 
 
-def test_sigint_mid_replay_leaves_a_readable_mcap(tmp_path):
-    # a long run (400 s simulated, several wall seconds) interrupted about a second in
+def _replay_long_run_and_send(tmp_path, signum: int, after: float = 1.0):
+    """Start a long replay (400 s simulated, several wall seconds) writing interrupted.mcap and
+    interrupted.rrd, send `signum` `after` seconds after its recordings appear; (process, stderr)."""
     long_run = tmp_path / "long.toml"
     long_run.write_text(shipped_text("fig9_twist_vs_field", ("duration = 20.0", "duration = 400.0")))
-    mcap = tmp_path / "interrupted.mcap"
+    mcap, rrd = tmp_path / "interrupted.mcap", tmp_path / "interrupted.rrd"
     proc = subprocess.Popen([sys.executable, "-m", "tentacle_sim.cli", "replay", str(long_run), "--quiet",
-                             "--mcap", str(mcap), "--no-rrd"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                             "--mcap", str(mcap), "--rrd", str(rrd)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
-    while time.time() < deadline and not mcap.exists():
+    while time.time() < deadline and not (partial_path(mcap).exists() and partial_path(rrd).exists()):
         time.sleep(0.01)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
+    time.sleep(after)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    return proc, err
+
+
+@pytest.mark.parametrize("signum,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_sigint_mid_replay_leaves_a_readable_mcap(tmp_path, signum, code):
+    proc, err = _replay_long_run_and_send(tmp_path, signum)
+    assert proc.returncode == code, err
     assert b"Traceback" not in err
+    assert f"interrupted ({signal.Signals(signum).name}); recordings were closed".encode() in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["interrupted.mcap", "interrupted.rrd", "long.toml"]
+    mcap = tmp_path / "interrupted.mcap"
     content = read_mcap(mcap)
     n = len(content.topics["/metrics"])
     assert 0 < n < 4001  # stopped before the end (4001 frames in the whole run)
     assert len(content.topics["/scene"]) == n and len(content.topics["/tf"]) == n
     times = [t for t, _ in content.topics["/metrics"]]
     assert times == sorted(times) and times[-1] == round((n - 1) * 0.1 * 1e9)
+    assert read_rrd(tmp_path / "interrupted.rrd").entity_rows["/world/field"] == n  # every frame, footer
+
+
+def test_sigkill_mid_replay_keeps_the_earlier_recordings(tmp_path):
+    mcap, rrd = tmp_path / "interrupted.mcap", tmp_path / "interrupted.rrd"
+    mcap.write_bytes(b"an earlier mcap")
+    rrd.write_bytes(b"an earlier rrd")
+    proc, _ = _replay_long_run_and_send(tmp_path, signal.SIGKILL, after=1.5)
+    assert proc.returncode == -signal.SIGKILL
+    assert mcap.read_bytes() == b"an earlier mcap" and rrd.read_bytes() == b"an earlier rrd"
+    times = mcap_log_times(partial_path(mcap))  # what reached the disk, up to the last full chunk
+    assert times["/metrics"] == [round(k * 0.1 * 1e9) for k in range(len(times["/metrics"]))]
+    with pytest.warns(Warning, match="footer"):
+        partial = read_rrd(partial_path(rrd))
+    assert "/world" in partial.static_entities  # written at open, before the first batch
+    assert partial.blueprint_count == 1 and partial.application_id == "tentacle_sim"
+
+
+def test_run_replay_changes_signal_handlers_only_when_asked(tmp_path):
+    scenario = load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")  # 3 s, 76 frames
+    before = signal.getsignal(signal.SIGTERM)
+    seen = []
+    result = run_replay(scenario, progress=lambda t: seen.append(signal.getsignal(signal.SIGTERM)))
+    assert set(seen) == {before} and not result.interrupted and result.stop_signal is None
+
+    def stop_at(t):
+        if t >= 0.2:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    mcap = tmp_path / "stopped.mcap"
+    result = run_replay(scenario, [McapRecorder(str(mcap))], progress=stop_at, stop_signals=(signal.SIGTERM,))
+    assert result.interrupted and result.stop_signal == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert len(read_mcap(mcap).topics["/metrics"]) == len(result.times) == 6  # t = 0 ... 0.2 s
+
+
+def test_frame_schedule_is_lazy():
+    from tentacle_sim.replay import frame_steps
+
+    assert list(frame_steps(10, 3)) == [0, 3, 6, 9, 10] and list(frame_steps(9, 3)) == [0, 3, 6, 9]
+    steps = frame_steps(10**15, 1)  # a list of this would not fit in memory
+    assert iter(steps) is steps and next(steps) == 0 and next(steps) == 1
 
 
 def test_last_frame_is_the_end_of_the_run_even_off_the_record_grid(tmp_path):
@@ -175,10 +227,13 @@ def test_scenario_name_cannot_steer_the_default_output_out_of_logs(tmp_path, mon
     monkeypatch.setattr(replay_command, "LOGS_DIR", tmp_path / "logs")
     from tentacle_sim.cli import main
 
+    assert main(["replay", str(path), "--quiet", "--no-rrd"]) == 2  # a name with slashes is refused
+    assert not (tmp_path / "logs").exists() or not list((tmp_path / "logs").iterdir())
+    assert not (tmp_path.parent / "escaped.mcap").exists()
+    path.write_text(shipped_text("fig7_unreinforced", ('name = "fig7_unreinforced"', 'name = "a b:c*"')))
     assert main(["replay", str(path), "--quiet", "--no-rrd"]) == 0
     written = list((tmp_path / "logs").iterdir())
     assert len(written) == 1 and re.fullmatch(r"[A-Za-z0-9_.-]+\.mcap", written[0].name)
-    assert not (tmp_path.parent / "escaped.mcap").exists()
 
 
 @pytest.mark.parametrize("old,new,key", [

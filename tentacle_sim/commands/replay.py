@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
+import re
+import signal
 import sys
 from pathlib import Path
 
-import re
-
-from tentacle_sim.commands.common import check_output_path, json_safe, print_table
+from tentacle_sim.commands.common import check_outputs, json_safe, print_table
 from tentacle_sim.paths import LOGS_DIR, SCENARIOS_DIR
 
 DEFAULT_SCENARIO = SCENARIOS_DIR / "fig7_unreinforced.toml"
@@ -19,7 +19,8 @@ def register(subparsers) -> None:
                               description="Replay a scenario's field sequence (and insertion), faster than "
                               "real time, writing logs/<scenario>.mcap (Foxglove) and logs/<scenario>.rrd "
                               "(Rerun). Exit 0 when every expectation holds, 1 when one fails, 2 for bad "
-                              "input, 3 when the simulation diverged.")
+                              "input, 3 when the simulation diverged, 130 on Ctrl-C (SIGINT) and 143 on "
+                              "SIGTERM (the recordings are closed and readable either way).")
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
                    help=f"scenario file (default: {DEFAULT_SCENARIO.name})")
     p.add_argument("--mcap", metavar="PATH", help="MCAP output (default: logs/<scenario>.mcap)")
@@ -62,35 +63,31 @@ def summary(result, scenario, outputs: dict[str, str]) -> dict:
 def run(args) -> int:
     from tentacle_sim.commands.common import progress_bar
     from tentacle_sim.recorders import McapRecorder, RerunRecorder
+    from tentacle_sim.recorders.interrupts import signal_of
     from tentacle_sim.replay import run_replay
     from tentacle_sim.scenario import load_scenario
 
-    from tentacle_sim.errors import InputError
 
     scenario = load_scenario(args.scenario)
     # default file names from the scenario name, kept inside logs/
     stem = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario.name).strip(".") or Path(args.scenario).stem
-    inputs = {Path(args.scenario).resolve()}
+    inputs = {args.scenario: "the scenario file"}
     if scenario.design_path is not None:
-        inputs.add(Path(scenario.design_path).resolve())
-    recorders, outputs, taken = [], {}, {}
+        inputs[str(scenario.design_path)] = "the design file"
+    recorders, outputs, paths = [], {}, {}
     for enabled, given, ext, cls in ((not args.no_mcap, args.mcap, "mcap", McapRecorder),
                                      (not args.no_rrd, args.rrd, "rrd", RerunRecorder)):
         if not enabled:
             continue
         option = f"--{ext}"
-        path = Path(given) if given else LOGS_DIR / f"{stem}.{ext}"
-        if not given:
+        path = Path(given) if given is not None else LOGS_DIR / f"{stem}.{ext}"
+        if given is None:
             path.parent.mkdir(parents=True, exist_ok=True)
-        check_output_path(str(path), option)
-        resolved = path.resolve()
-        if resolved in inputs:
-            raise InputError("command line", option, "an output path that is not an input file", str(path))
-        if resolved in taken:
-            raise InputError("command line", option, f"a path other than {taken[resolved]}'s", str(path))
-        taken[resolved] = option
-        recorders.append(cls(str(path)))
-        outputs[ext] = str(path)
+        paths[option] = given if given is not None else str(path)
+        outputs[ext] = (cls, str(path))
+    check_outputs(paths, inputs)  # before anything is opened: writable, never an input (hard links too)
+    recorders = [cls(path) for cls, path in outputs.values()]
+    outputs = {ext: path for ext, (_, path) in outputs.items()}
     duration = scenario.simulation.duration
     bar = progress_bar(1000, f"replay {scenario.name}") if not args.quiet else None
     state = {"done": 0}
@@ -102,7 +99,11 @@ def run(args) -> int:
             state["done"] = n
 
     try:
-        result = run_replay(scenario, recorders, progress=progress)
+        result = run_replay(scenario, recorders, progress=progress, stop_signals=(signal.SIGTERM,))
+    except KeyboardInterrupt as exc:  # while the chain was built: no recording was started
+        print(f"tentacle-sim: interrupted ({signal.Signals(signal_of(exc)).name}) before recording",
+              file=sys.stderr)
+        return 128 + signal_of(exc)
     finally:
         if bar is not None:
             bar.close()
@@ -112,8 +113,9 @@ def run(args) -> int:
     elif not args.quiet:
         print_summary(out)
     if result.interrupted:
-        print("tentacle-sim: interrupted; recordings were closed and are readable", file=sys.stderr)
-        return 130
+        name = signal.Signals(result.stop_signal).name
+        print(f"tentacle-sim: interrupted ({name}); recordings were closed and are readable", file=sys.stderr)
+        return 128 + result.stop_signal
     if result.diverged:
         print(f"tentacle-sim: simulation diverged: {result.diverged} (recordings kept up to there)",
               file=sys.stderr)

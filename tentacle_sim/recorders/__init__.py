@@ -1,23 +1,40 @@
 """Recorders: write a run to MCAP (Foxglove) or Rerun (.rrd), and read recordings back.
 
-``rerun`` is imported only when a `RerunRecorder` is opened or an .rrd is read.
+The names below are imported on first use (module ``__getattr__``), so importing a module that
+only needs `tentacle_sim.recorders.base` (a scenario, a replay) loads neither mcap, protobuf nor
+rerun. ``rerun`` itself is imported only when a `RerunRecorder` is opened or an .rrd is read.
 """
 
-from .base import Frame, MagnetInfo, Obstacle, Recorder, RecordingInfo
-from .mcap_recorder import McapRecorder
-from .readback import McapContents, RrdContents, read_mcap, read_rrd
-from .rerun_recorder import RerunRecorder
+from __future__ import annotations
 
-__all__ = [
-    "Frame",
-    "MagnetInfo",
-    "Obstacle",
-    "Recorder",
-    "RecordingInfo",
-    "McapRecorder",
-    "RerunRecorder",
-    "McapContents",
-    "RrdContents",
-    "read_mcap",
-    "read_rrd",
-]
+import importlib
+
+_SOURCES = {
+    "Frame": "base",
+    "MagnetInfo": "base",
+    "Recorder": "base",
+    "RecordingInfo": "base",
+    "partial_path": "base",
+    "McapRecorder": "mcap_recorder",
+    "RerunRecorder": "rerun_recorder",
+    "McapContents": "readback",
+    "RrdContents": "readback",
+    "read_mcap": "readback",
+    "mcap_log_times": "readback",
+    "read_rrd": "readback",
+}
+
+__all__ = list(_SOURCES)
+
+
+def __getattr__(name: str):
+    """Import the submodule that defines `name` on first access and cache the name here."""
+    if name not in _SOURCES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_SOURCES[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_SOURCES))

@@ -1,7 +1,10 @@
 """The recorder interface: what a replay hands to every recorder.
 
 A recorder is opened once with a `RecordingInfo` (what does not change during a run), receives one
-`Frame` per recorded instant, and is closed in every exit path (normal end, Ctrl-C, divergence).
+`Frame` per recorded instant, and is closed in every exit path (normal end, Ctrl-C, SIGTERM,
+divergence). It writes to `partial_path` of its target and renames that onto the target when it
+closes, so an earlier recording is replaced only by a finished one; after a hard kill (SIGKILL,
+out of memory) the partial file stays, readable up to its last flushed chunk.
 Recorders never import the physics; the physics never imports a recorder.
 """
 
@@ -9,30 +12,18 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-__all__ = ["Obstacle", "MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame"]
+if TYPE_CHECKING:
+    from tentacle_sim.obstacles import Obstacle
 
+__all__ = ["MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame", "partial_path", "PARTIAL_SUFFIX"]
 
-@dataclass(frozen=True)
-class Obstacle:
-    """A static obstacle, world frame.
-
-    Attributes:
-        kind: ``"box"``, ``"capsule"`` or ``"plane"``.
-        position: Centre [m], shape (3,).
-        quaternion: Orientation (w, x, y, z) [-], shape (4,).
-        size: ``box``: half extents (3,) [m]; ``capsule``: (radius, half_length) [m], axis along
-            local z; ``plane``: (half_x, half_y) [m] of the drawn patch, normal along local z.
-        name: Label.
-    """
-
-    kind: str
-    position: np.ndarray
-    quaternion: np.ndarray
-    size: np.ndarray
-    name: str = ""
+PARTIAL_SUFFIX = ".partial"
+"""Appended to a target's name while its recording is being written."""
 
 
 @dataclass(frozen=True)
@@ -41,7 +32,8 @@ class MagnetInfo:
 
     Attributes:
         name: Label (``"magnet_1"`` is nearest the clamp).
-        body_index: Index into `Frame.body_positions` of the body that carries it.
+        body_index: Index into `Frame.body_positions` of the body that carries it; -1 for a magnet
+            carried by the clamp (orientation `RecordingInfo.base_quaternion`).
         diameter: Magnet diameter [m].
         length: Magnet length [m].
         offset: Centre of the magnet in its body frame [m], shape (3,).
@@ -153,3 +145,9 @@ def check_frame(info: RecordingInfo, frame: Frame) -> None:
     cl = np.shape(frame.centreline)
     if len(cl) != 2 or cl[1] != 3:
         raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
+
+
+def partial_path(path: str | Path) -> Path:
+    """Where a recording for `path` is written until it is closed: ``<name>.partial`` beside it."""
+    path = Path(path)
+    return path.with_name(path.name + PARTIAL_SUFFIX)

@@ -22,10 +22,8 @@ the file depends on the wall clock: the same inputs give the same bytes.
 from __future__ import annotations
 
 import atexit
-import contextlib
 import json
-import signal
-import threading
+import os
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +49,8 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
 from .. import __version__
-from .base import Frame, Recorder, RecordingInfo, check_frame
+from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
+from .interrupts import deferred
 
 __all__ = ["McapRecorder"]
 
@@ -154,29 +153,6 @@ def _finite_or_none(value: float):
     return value if np.isfinite(value) else None
 
 
-@contextlib.contextmanager
-def _sigint_deferred():
-    """Hold back Ctrl-C while the MCAP writer's state changes, then raise it.
-
-    A KeyboardInterrupt raised half-way through the writer's bookkeeping would leave a chunk or
-    an index half-built; deferring it keeps every exit path able to finish a valid file. Only the
-    default handler in the main thread is swapped; anything else is left alone.
-    """
-    if threading.current_thread() is not threading.main_thread() or (
-        signal.getsignal(signal.SIGINT) is not signal.default_int_handler
-    ):
-        yield
-        return
-    received = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if received:
-        raise KeyboardInterrupt
-
-
 def _line_strip(points: list, thickness: float, color) -> LinePrimitive:
     """A world-frame line strip through `points` (Point3) of `thickness` [m]."""
     return LinePrimitive(type=LinePrimitive.LINE_STRIP, pose=_pose((0, 0, 0)), thickness=thickness,
@@ -187,7 +163,9 @@ class McapRecorder(Recorder):
     """Writes a run to an MCAP file for Foxglove (see the module docstring for the layout).
 
     Args:
-        path: Output file; parent folders are created.
+        path: Output file; parent folders are created. The file is written as `partial_path`
+            (``<name>.partial``) and renamed onto `path` by `close`; a hard kill leaves the
+            partial file and whatever was at `path` before.
         chunk_size: Uncompressed chunk size [bytes]; a chunk is compressed and written to disk
             when full, so a hard kill loses at most one chunk.
         compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
@@ -261,12 +239,14 @@ class McapRecorder(Recorder):
         self._thickness = 2.0 * float(np.mean(info.body_radii)) if nbody else 0.001
         self._body_names = list(info.body_names)
 
+        self._static_scene = self._static_entities(info).SerializeToString()  # checks, before any file
+
         self.path.parent.mkdir(parents=True, exist_ok=True)
         index_types = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
         if info.attachments:
             index_types |= IndexType.ATTACHMENT
-        with _sigint_deferred():
-            self._stream = open(self.path, "wb")
+        with deferred():
+            self._stream = open(partial_path(self.path), "wb")
             self._writer = McapWriter(
                 self._stream,
                 chunk_size=self._chunk_size,
@@ -294,7 +274,6 @@ class McapRecorder(Recorder):
                 TOPIC_SCENE: self._register_protobuf(TOPIC_SCENE, SceneUpdate),
                 TOPIC_METRICS: self._register_json_metrics(info.metric_names),
             }
-        self._static_scene = self._static_entities(info).SerializeToString()
 
     def write(self, frame: Frame) -> None:
         """Write one frame: one message on each of ``/tf``, ``/scene`` and ``/metrics``."""
@@ -320,7 +299,7 @@ class McapRecorder(Recorder):
         }
         metrics_bytes = json.dumps(metrics, separators=(",", ":"), allow_nan=False).encode()
         seq = self._frame_count
-        with _sigint_deferred():
+        with deferred():
             for topic, data in ((TOPIC_TF, tf), (TOPIC_SCENE, scene), (TOPIC_METRICS, metrics_bytes)):
                 self._writer.add_message(
                     channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns, sequence=seq
@@ -328,18 +307,24 @@ class McapRecorder(Recorder):
             self._frame_count += 1
 
     def close(self) -> None:
-        """Write the last chunk, the summary and the footer; safe to call twice, also after errors."""
+        """Write the last chunk, the summary and the footer, then rename the file onto `path`.
+
+        Safe to call twice, also after errors. When finishing the file fails, the partial file is
+        left and `path` is untouched.
+        """
         if self._closed:
             return
         self._closed = True
         atexit.unregister(self.close)
-        with _sigint_deferred():
+        with deferred():
             try:
                 if self._writer is not None:
                     self._writer.finish()
             finally:
                 if self._stream is not None:
                     self._stream.close()
+            if self._stream is not None:  # finished: the file may replace the target now
+                os.replace(partial_path(self.path), self.path)
 
     @property
     def frame_count(self) -> int:
@@ -479,7 +464,7 @@ class McapRecorder(Recorder):
                     id=magnet.name,
                     cylinders=[
                         CylinderPrimitive(
-                            pose=_pose(pos, quats[magnet.body_index]),
+                            pose=_pose(pos, quats[magnet.body_index] if magnet.body_index >= 0 else self._base_q),
                             size=Vector3(x=magnet.diameter, y=magnet.diameter, z=magnet.length),
                             color=_MAGNET_COLOR,
                         )

@@ -1,8 +1,9 @@
 """Read a recording back: for tests, and for users who want numbers out of a log.
 
 `read_mcap` decodes every message of an MCAP file (protobuf through mcap-protobuf-support's
-decoder, JSON through `json`); `read_rrd` summarizes an .rrd with Rerun's own loader
-(`rerun.chunk.RrdReader`). Both import their libraries only when called.
+decoder, JSON through `json`); `mcap_log_times` reads an MCAP front to back, also one that a hard
+kill cut short; `read_rrd` summarizes an .rrd with Rerun's own loader (`rerun.chunk.RrdReader`),
+with or without its footer. All import their libraries only when called.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["McapContents", "RrdContents", "read_mcap", "read_rrd"]
+__all__ = ["McapContents", "RrdContents", "read_mcap", "mcap_log_times", "read_rrd"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,41 @@ def read_mcap(path: str | Path, *, validate_crcs: bool = True) -> McapContents:
     return McapContents(dict(topics), schemas, attachments, metadata, library)
 
 
+def mcap_log_times(path: str | Path) -> dict[str, list[int]]:
+    """Log times [ns] of the messages on each topic, up to the last complete record of the file.
+
+    Reads records in file order without the summary, so a file that was never finished (a hard
+    kill left ``<name>.partial``) yields every message of the chunks that reached the disk.
+
+    Args:
+        path: The file.
+
+    Returns:
+        Topic -> log times [ns], in file order.
+
+    Raises:
+        mcap.exceptions.InvalidMagic: The file does not start like an MCAP.
+    """
+    from mcap.exceptions import InvalidMagic, McapError
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    topics: dict[int, str] = {}
+    times: dict[str, list[int]] = defaultdict(list)
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    times[topics[record.channel_id]].append(record.log_time)
+        except InvalidMagic:
+            raise
+        except McapError:  # cut short: the rest of the file never reached the disk
+            pass
+    return dict(times)
+
+
 @dataclass(frozen=True)
 class RrdContents:
     """A summary of an .rrd file's first recording.
@@ -120,6 +156,9 @@ class RrdContents:
 
 def read_rrd(path: str | Path) -> RrdContents:
     """Read an .rrd file with Rerun's loader and summarize its first recording.
+
+    A file without a footer (a hard kill left ``<name>.partial``) is read up to its last complete
+    message; Rerun warns about the missing footer.
 
     Args:
         path: The file.

@@ -1,8 +1,10 @@
-"""Rerun (.rrd) recorder, written headless, logged in bulk on close.
+"""Rerun (.rrd) recorder, written headless, logged in batches as the run goes.
 
-Frames are buffered in memory as arrays and sent with ``send_columns`` on `close` (1000 frames in
-about 0.1 s, against about 2 s with one ``log`` per frame). Timeline: ``sim_time`` (a duration,
-simulation time in [s]). Entities (world frame, metres, z up):
+Frames are buffered as arrays and sent with ``send_columns`` every `batch_frames` frames or
+`batch_seconds` of wall time, whichever comes first, and on `close` (1000 frames in about 0.1 s,
+against about 2 s with one ``log`` per frame). Memory stays bounded by one batch, and a hard kill
+leaves a file readable up to its last sent batch. Timeline: ``sim_time`` (a duration, simulation
+time in [s]). Entities (world frame, metres, z up):
 
 - ``world``: static view coordinates (right-handed, z up).
 - ``world/tentacle/bodies`` (Capsules3D): one capsule per body, from its frame origin along its
@@ -24,12 +26,16 @@ metric, one for the field). ``rerun`` is imported only when a recorder is opened
 from __future__ import annotations
 
 import atexit
+import os
 import re
+import time
 from pathlib import Path
 
 import numpy as np
 
-from .base import Frame, Recorder, RecordingInfo, check_frame
+from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
+from .interrupts import deferred
+from .rerun_stream import end_released_streams, open_file_stream
 
 __all__ = ["RerunRecorder", "metric_entity_path"]
 
@@ -37,6 +43,7 @@ APPLICATION_ID = "tentacle_sim"
 TIMELINE = "sim_time"
 _MAX_METRIC_VIEWS = 8
 _RTF_ENTITY = "perf/real_time_factor"
+_RTF_WINDOW = 10  # frames the real-time factor is averaged over
 
 _TENTACLE_COLOR = (217, 140, 89)
 _MAGNET_COLOR = (153, 153, 166)
@@ -60,7 +67,9 @@ class RerunRecorder(Recorder):
     """Writes a run to a Rerun .rrd file (see the module docstring for the entities).
 
     Args:
-        path: Output file; parent folders are created.
+        path: Output file; parent folders are created. The file is written as `partial_path`
+            (``<name>.partial``) and renamed onto `path` by `close`; a hard kill leaves the
+            partial file and whatever was at `path` before.
         recording_id: Rerun recording id; default a fresh random one (recordings sharing an id are
             merged by the viewer).
         moment_arrow_length: Drawn length of a magnet's moment arrow [m]; default a quarter of the
@@ -69,9 +78,13 @@ class RerunRecorder(Recorder):
             tentacle's length per 20 mT.
         field_anchor: Tail of the field arrow, world frame [m], shape (3,); default beside the
             base, offset by 0.4 tentacle lengths along world +x.
+        batch_frames: Frames per ``send_columns`` batch [-].
+        batch_seconds: Wall time since the last batch after which the next `write` sends the
+            buffered frames, however few [s].
 
     Raises:
-        ValueError: A frame's arrays do not match the `RecordingInfo`.
+        ValueError: A frame's arrays do not match the `RecordingInfo`, or a batch limit is not
+            positive.
         RuntimeError: `write` before `open` or after `close`, or `open` twice.
     """
 
@@ -83,8 +96,15 @@ class RerunRecorder(Recorder):
         moment_arrow_length: float | None = None,
         field_arrow_scale: float | None = None,
         field_anchor: np.ndarray | None = None,
+        batch_frames: int = 250,
+        batch_seconds: float = 1.0,
     ):
+        if not (int(batch_frames) >= 1 and float(batch_seconds) > 0):
+            raise ValueError(f"batch_frames must be >= 1 and batch_seconds > 0 [s], found {batch_frames!r}, "
+                             f"{batch_seconds!r}")
         self.path = Path(path)
+        self._batch_frames = int(batch_frames)
+        self._batch_seconds = float(batch_seconds)
         self._recording_id = recording_id
         self._moment_arrow_length = moment_arrow_length
         self._field_arrow_scale = field_arrow_scale
@@ -93,12 +113,15 @@ class RerunRecorder(Recorder):
         self._rec = None
         self._closed = False
         self._frames: list[tuple] = []
+        self._batch_started = 0.0
+        self._history = (np.zeros(0), np.zeros(0))  # (sim, wall) times [s] of the last sent frames
+        self._sent = 0  # frames sent so far
         self._frame_count = 0
 
     # -- Recorder interface ----------------------------------------------------------------------
 
     def open(self, info: RecordingInfo) -> None:
-        """Create the file, write the blueprint and the static entities."""
+        """Create the (partial) file, write the blueprint and the static entities."""
         import rerun as rr
 
         if self._rec is not None or self._closed:
@@ -118,27 +141,31 @@ class RerunRecorder(Recorder):
                 f"metric_names must map to distinct entity paths, found {list(info.metric_names)}"
             )
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        rec = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=self._recording_id)
-        rec.save(str(self.path), default_blueprint=self._blueprint())
-        self._rec = rec
-        atexit.register(self.close)
-        rec.send_recording_name(str(info.name))
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for i, ob in enumerate(info.obstacles):
-            self._log_obstacle(rr, ob, i)
+        # everything that can be refused is built before the file exists
+        static = [("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)]
+        static += [self._obstacle_entity(rr, ob, i) for i, ob in enumerate(info.obstacles)]
         if info.desired_path is not None:
             path = np.asarray(info.desired_path, dtype=float)
             if path.ndim != 2 or path.shape[1] != 3:
                 raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
-            rec.log(
-                "world/desired_path",
-                rr.LineStrips3D([path], radii=0.125 * self._thickness, colors=[_PATH_COLOR]),
-                static=True,
-            )
+            static.append(("world/desired_path",
+                           rr.LineStrips3D([path], radii=0.125 * self._thickness, colors=[_PATH_COLOR])))
+        blueprint = self._blueprint()
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with deferred():
+            rec = open_file_stream(partial_path(self.path), application_id=APPLICATION_ID,
+                                   recording_id=self._recording_id, blueprint=blueprint)
+            self._rec = rec
+            atexit.register(self.close)
+        rec.send_recording_name(str(info.name))
+        for entity, archetype in static:
+            rec.log(entity, archetype, static=True)
+        rec.flush(timeout_sec=0.0)  # start writing the static part; do not wait
+        self._batch_started = time.perf_counter()
 
     def write(self, frame: Frame) -> None:
-        """Buffer one frame (copies its arrays); nothing reaches the file before `close`."""
+        """Buffer one frame (copies its arrays); send the batch when it is full or old enough."""
         if self._rec is None or self._closed:
             raise RuntimeError(f"RerunRecorder({str(self.path)!r}): write() needs an open recorder")
         info = self._info
@@ -157,25 +184,40 @@ class RerunRecorder(Recorder):
             )
         )
         self._frame_count += 1
+        # a first batch of one frame would have no real-time factor: wait for a second
+        if len(self._frames) >= self._batch_frames or (
+            self._frame_count > 1 and time.perf_counter() - self._batch_started >= self._batch_seconds
+        ):
+            self._send_batch()
 
     def close(self) -> None:
-        """Send the buffered frames, then disconnect so the footer is written.
+        """Send the buffered frames, write the footer, rename the file onto `path`, end the threads.
 
-        Safe to call twice and after an exception (what was buffered is still written).
+        Safe to call twice and after an exception (what was buffered is still written). When
+        finishing the file fails, the partial file is left and `path` is untouched. Ending the
+        stream's threads flushes every other live Rerun stream of the process (see
+        `rerun_stream.end_released_streams`).
         """
         if self._closed:
             return
         self._closed = True
         atexit.unregister(self.close)
-        if self._rec is None:
+        rec = self._rec
+        if rec is None:
             return
         try:
-            if self._frames:
-                self._send_frames()
+            with deferred():
+                try:
+                    if self._frames:
+                        self._send_batch()
+                finally:
+                    self._frames = []
+                    rec.flush()
+                    rec.disconnect()  # drops the file sink: the footer is written
+                os.replace(partial_path(self.path), self.path)
         finally:
-            self._frames = []
-            self._rec.flush()
-            self._rec.disconnect()
+            self._rec = rec = None  # the last references: the stream can be swept
+            end_released_streams()
 
     @property
     def frame_count(self) -> int:
@@ -213,7 +255,8 @@ class RerunRecorder(Recorder):
             collapse_panels=True,
         )
 
-    def _log_obstacle(self, rr, ob, i: int) -> None:
+    def _obstacle_entity(self, rr, ob, i: int) -> tuple:
+        """(entity path, archetype) of one obstacle; ValueError for an unknown kind."""
         entity = f"world/obstacles/{re.sub(r'[^A-Za-z0-9_.-]', '_', ob.name) if ob.name else i}"
         q = _xyzw(ob.quaternion)
         size = np.asarray(ob.size, dtype=float)
@@ -242,13 +285,24 @@ class RerunRecorder(Recorder):
             )
         else:
             raise ValueError(f"obstacle {ob.name or i}: kind must be 'box', 'capsule' or 'plane', found {ob.kind!r}")
-        self._rec.log(entity, archetype, static=True)
+        return entity, archetype
 
-    def _send_frames(self) -> None:
+    def _send_batch(self) -> None:
+        """Send the buffered frames as one batch of columns and start writing them (no wait).
+
+        Stop signals are held back until the whole batch is sent, so the file never ends with
+        some entities of a batch and not the others.
+        """
+        with deferred():
+            frames, self._frames = self._frames, []
+            self._batch_started = time.perf_counter()
+            self._send_frames(self._rec, frames)
+            self._rec.flush(timeout_sec=0.0)
+
+    def _send_frames(self, rec, frames: list[tuple]) -> None:
         import rerun as rr
 
-        info, rec = self._info, self._rec
-        frames = self._frames
+        info = self._info
         n = len(frames)
         nbody, nmag = len(info.body_names), len(info.magnets)
         times = np.array([f[0] for f in frames])
@@ -278,6 +332,8 @@ class RerunRecorder(Recorder):
             mpos = np.concatenate([f[4] for f in frames])
             body_idx = np.array([m.body_index for m in info.magnets])
             mquat = _xyzw(np.concatenate([f[2][body_idx] for f in frames]))
+            # a magnet held by the clamp (body index -1) keeps the base's orientation
+            mquat[np.tile(body_idx < 0, n)] = _xyzw(np.asarray(info.base_quaternion, float)[None])[0]
             rec.send_columns(
                 "world/magnets",
                 indexes=index,
@@ -316,19 +372,33 @@ class RerunRecorder(Recorder):
         metrics = np.stack([f[7] for f in frames]) if info.metric_names else np.zeros((n, 0))
         for j, entity in enumerate(self._metric_paths):
             rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=metrics[:, j]))
-        wall = np.array([f[8] for f in frames])
-        if n > 1 and np.all(np.isfinite(wall)):
-            # simulated over wall seconds across a window of up to 10 frames
-            times = np.array([f[0] for f in frames])
-            lag = np.maximum(np.arange(n) - 10, 0)
-            lag[0] = 0
-            dt_wall = wall - wall[lag]
-            rtf = np.divide(times - times[lag], dt_wall, out=np.full(n, np.nan), where=dt_wall > 0)
-            rtf[0] = rtf[1]
+        rtf = self._real_time_factor(times, np.array([f[8] for f in frames]))
+        if rtf is not None:
             rec.send_columns(_RTF_ENTITY, indexes=index, columns=rr.Scalars.columns(scalars=rtf))
         magnitude = np.linalg.norm(fields, axis=1)
         for name, values in (("magnitude", magnitude), ("x", fields[:, 0]), ("y", fields[:, 1]), ("z", fields[:, 2])):
             rec.send_columns(f"field/{name}", indexes=index, columns=rr.Scalars.columns(scalars=values))
+
+    def _real_time_factor(self, times: np.ndarray, wall: np.ndarray) -> np.ndarray | None:
+        """Simulated over wall seconds across a window of up to `_RTF_WINDOW` frames, one per frame.
+
+        The window reaches back into earlier batches; the run's first frame takes the second's
+        value. None when a wall time of the batch is missing or the run has a single frame.
+        """
+        past_t, past_w = self._history
+        all_t, all_w = np.concatenate([past_t, times]), np.concatenate([past_w, wall])
+        self._history = (all_t[-_RTF_WINDOW:], all_w[-_RTF_WINDOW:])
+        n, first = len(times), self._sent  # run index of times[0]
+        self._sent += n
+        if first + n < 2 or not np.all(np.isfinite(wall)):
+            return None
+        here = np.arange(len(past_t), len(all_t))
+        back = here - np.minimum(first + np.arange(n), _RTF_WINDOW)
+        dt_wall = all_w[here] - all_w[back]
+        rtf = np.divide(all_t[here] - all_t[back], dt_wall, out=np.full(n, np.nan), where=dt_wall > 0)
+        if first == 0:
+            rtf[0] = rtf[1]
+        return rtf
 
 
 def _quat_rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
