@@ -46,7 +46,7 @@ def test_tip_magnet_bend_matches_closed_form(b, phi_deg):
     result = static_equilibrium(build_chain(design, gravity=False), field)
     expected = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, EI0)
     assert result.equilibrium.stable
-    assert result.magnets[0].bend == pytest.approx(expected, rel=5e-3)
+    assert result.magnets[0].bend == pytest.approx(expected, rel=5e-8)  # achieved: 5e-9 (solver tolerance)
     assert abs(result.magnets[0].twist) < 1e-6
 
 
@@ -60,7 +60,7 @@ def test_tip_magnet_twist_matches_closed_form(b, phi_deg):
     result = static_equilibrium(build_chain(design, gravity=False), field)
     expected = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, GJ0)
     assert result.equilibrium.stable
-    assert abs(result.magnets[0].twist) == pytest.approx(expected, rel=5e-3)
+    assert abs(result.magnets[0].twist) == pytest.approx(expected, rel=5e-8)  # achieved: 4e-9
     assert result.magnets[0].bend < 1e-6
 
 
@@ -104,7 +104,8 @@ def rod_tip_bend(lam, phi, link_length):
 def test_hard_magnetic_elastica_tip_angle(phi_deg, lam):
     phi = math.radians(phi_deg)
     reference = elastica_tip_angle(lam, phi)
-    assert rod_tip_bend(lam, phi, 0.5e-3) == pytest.approx(reference, rel=1e-2)
+    # achieved: 7e-5 at 0.5 mm links (second-order discretization error; solve_bvp to 1e-8)
+    assert rod_tip_bend(lam, phi, 0.5e-3) == pytest.approx(reference, rel=3e-4)
 
 
 def test_hard_magnetic_elastica_converges_with_link_length():
@@ -157,7 +158,7 @@ def test_anti_aligned_tip_magnet_loses_stability_at_the_closed_form_field():
     assert eq.energy < energy(state, q0, np.array([-1.2 * b_crit, 0, 0]))
     twist = eq.q[2::3].sum()
     closed = brentq(lambda t: t - n52_moment() * 1.2 * b_crit * math.sin(t) * ELASTIC_LENGTH / GJ0, 0.1, math.pi)
-    assert abs(twist) == pytest.approx(closed, rel=5e-3)
+    assert abs(twist) == pytest.approx(closed, rel=1e-10)  # achieved: 5e-13 (a series of twist hinges is exact)
 
 
 def test_dynamics_settle_to_the_static_equilibrium():
@@ -188,7 +189,7 @@ def test_critical_field_of_the_anti_aligned_tip_magnet_is_the_closed_form():
     b_crit = GJ0 / (n52_moment() * ELASTIC_LENGTH)
     found, table = critical_field(build_chain(tip_magnet_design(), gravity=False), [-1.0, 0.0, 0.0],
                                   2 * b_crit)
-    assert found == pytest.approx(b_crit, rel=1e-4)
+    assert found == pytest.approx(b_crit, rel=2e-6)  # bisection to 1e-6 of 2 b_crit: achieved 8e-7
     assert table[0][1] > 0  # stable at zero field
 
 
