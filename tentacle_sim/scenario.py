@@ -357,14 +357,14 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
     record_interval = t.number("record_interval", max(0.01, timestep), positive=True, unit="s")
     if record_interval < timestep:
         raise t.error("record_interval", f"a record interval >= timestep ({timestep:g} s)", record_interval)
+    steps = duration / timestep  # checked first: an overflowing count cannot be rounded
+    if not steps <= MAX_STEPS:
+        raise t.error("duration", f"at most {MAX_STEPS:.0e} steps of {timestep:g} s (this run: {steps:.3g} steps, "
+                      f"about {steps * 2e-4 / 3600:.3g} h at 0.2 ms a step)", duration)
     for key, value in (("record_interval", record_interval), ("duration", duration)):
         steps = value / timestep
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise t.error(key, f"a whole number of timesteps ({timestep:g} s each)", value)
-    steps = duration / timestep
-    if steps > MAX_STEPS:
-        raise t.error("duration", f"at most {MAX_STEPS:.0e} steps of {timestep:g} s (this run: {steps:.3g} steps, "
-                      f"about {steps * 2e-4 / 3600:.3g} h at 0.2 ms a step)", duration)
     if duration / record_interval > MAX_FRAMES:
         raise t.error("record_interval", f"at most {MAX_FRAMES:.0e} recorded frames over {duration:g} s "
                       f"(a record interval >= {duration / MAX_FRAMES:g} s)", record_interval)

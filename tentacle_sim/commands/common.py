@@ -80,6 +80,8 @@ def check_output_path(path: str, option: str) -> None:
         raise InputError("command line", option, "a file path, not a folder", str(path))
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
+    if p.exists() and not p.is_file() and not p.is_dir():
+        raise InputError("command line", option, "a regular file path (not a device, pipe or socket)", str(path))
     if p.is_dir():
         raise InputError("command line", option, "a file path, not a folder", str(path))
     if not parent.is_dir():
