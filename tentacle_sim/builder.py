@@ -17,10 +17,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np
 
+from tentacle_sim.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
 from tentacle_sim.constants import MU0
 from tentacle_sim.design import Design, check_body_count, elastic_stretches
 from tentacle_sim.errors import InputError
@@ -29,8 +31,6 @@ from tentacle_sim.section import segment_stiffness
 __all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
            "MIN_BODY_MASS"]
 
-TENTACLE_CONTYPE, TENTACLE_CONAFFINITY = 1, 2  # tentacle touches obstacles, never itself
-OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 2, 1
 
 CLAMP = -1
 """`ChainLayout.magnet_bodies` entry of a magnet carried by the clamp (or the insertion carriage)."""
@@ -312,14 +312,21 @@ def _add_magnet(body: mujoco.MjsBody, m, start: float) -> None:
 
 
 def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
-                insertion: bool = False, obstacles=()) -> Chain:
-    """Compile `design` (plus optional obstacles, see `tentacle_sim.obstacles`) into a `Chain`."""
+                insertion: bool = False, spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = ()) -> Chain:
+    """Compile `design` into a `Chain`.
+
+    Args:
+        design: The tentacle.
+        timestep: Integration step [s].
+        gravity: Whether gravity acts.
+        insertion: Hang the chain from an insertion carriage (see `build_spec`).
+        spec_edits: Callables that edit the spec before it is compiled, in order (the world
+            around the tentacle: `tentacle_sim.obstacles.ObstacleEdit`, for example).
+    """
     layout = chain_layout(design)
     spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion)
-    if obstacles:
-        from tentacle_sim.obstacles import add_obstacles
-
-        add_obstacles(spec, obstacles)
+    for edit in spec_edits:
+        edit(spec)
     model = spec.compile()
     body_ids = np.array([model.body(b.name).id for b in layout.bodies])
     dofs, qpos, dof_body, stiffness = [], [], [], []

@@ -1,7 +1,8 @@
 """Static obstacles: the `Obstacle` description and its MuJoCo geoms, which only the tentacle touches.
 
-`Obstacle` is plain data (scenarios, the physics and the recorders all use it); `mujoco` and the
-builder are imported only when geoms are added, so that parsing a scenario stays light.
+`Obstacle` is plain data (scenarios, the physics and the recorders all use it); `ObstacleEdit`
+adds their geoms to a chain's spec (`builder.build_chain(spec_edits=...)`); `mujoco` is imported
+only then, so that parsing a scenario stays light.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["Obstacle", "add_obstacles", "obstacle_geom_name"]
+__all__ = ["Obstacle", "ObstacleEdit", "add_obstacles", "obstacle_geom_name"]
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,7 @@ def add_obstacles(spec: mujoco.MjSpec, obstacles: Iterable[Obstacle]) -> None:
     """Add each obstacle to the world body (friction 0.1: a wet lumen is slippery)."""
     import mujoco
 
-    from tentacle_sim.builder import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
+    from tentacle_sim.collision import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
 
     for i, ob in enumerate(obstacles):
         size = np.asarray(ob.size, dtype=float)
@@ -61,3 +62,13 @@ def add_obstacles(spec: mujoco.MjSpec, obstacles: Iterable[Obstacle]) -> None:
                                 quat=ob.quaternion, contype=OBSTACLE_CONTYPE,
                                 conaffinity=OBSTACLE_CONAFFINITY, friction=[0.1, 0.005, 0.0001],
                                 rgba=[0.55, 0.55, 0.6, 0.5])
+
+
+@dataclass(frozen=True)
+class ObstacleEdit:
+    """A spec edit that adds `obstacles` to the world (see `builder.build_chain`)."""
+
+    obstacles: tuple[Obstacle, ...]
+
+    def __call__(self, spec: mujoco.MjSpec) -> None:
+        add_obstacles(spec, self.obstacles)

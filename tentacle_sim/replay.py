@@ -16,6 +16,7 @@ from tentacle_sim.errors import InputError, SimulationDiverged
 from tentacle_sim.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
+from tentacle_sim.obstacles import ObstacleEdit
 from tentacle_sim.desired_path import DesiredPath
 from tentacle_sim.metrics import centreline, centreline_at, magnet_poses
 from tentacle_sim.obstacles import Obstacle
@@ -71,7 +72,8 @@ def build_scenario_chain(scenario) -> Chain:
                                  link_length=sim.link_length or scenario.design.link_length)
     try:
         return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
-                           insertion=scenario.insertion is not None, obstacles=scenario.obstacles)
+                           insertion=scenario.insertion is not None,
+                           spec_edits=[ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else ())
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
         raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
 

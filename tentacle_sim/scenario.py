@@ -318,6 +318,7 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
 
 def _read_design(root: TableReader, head: TableReader, path: Path):
     from tentacle_sim.design import parse_design
+    from tentacle_sim.section import resolve_stiffness
 
     source = str(path)
     if head.has("design") and root.has("design"):
@@ -330,13 +331,13 @@ def _read_design(root: TableReader, head: TableReader, path: Path):
             raise head.error("design", "an existing design file (path relative to the scenario file)",
                              str(design_path))
         table, design_text = read_toml_file(design_path, "design file")
-        return parse_design(table, str(design_path)), design_path, design_text
+        return resolve_stiffness(parse_design(table, str(design_path))), design_path, design_text
     if root.has("design"):
         if not isinstance(root.raw("design"), dict):
             raise root.error("design", "an inline [design] table (a design file goes in scenario.design)",
                              root.raw("design"))
         try:
-            return parse_design(root.raw("design"), source), None, b""
+            return resolve_stiffness(parse_design(root.raw("design"), source)), None, b""
         except InputError as exc:
             if exc.source != source or exc.key.startswith("design"):
                 raise

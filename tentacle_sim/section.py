@@ -6,7 +6,7 @@ from tentacle_sim.design import SegmentSpec, Stiffness
 from tentacle_sim.errors import NotAvailableError
 from tentacle_sim.materials import section_bending_stiffness, section_torsional_stiffness
 
-__all__ = ["elastomer_stiffness", "segment_stiffness"]
+__all__ = ["elastomer_stiffness", "segment_stiffness", "resolve_stiffness"]
 
 
 def elastomer_stiffness(segment: SegmentSpec) -> Stiffness:
@@ -45,3 +45,17 @@ def segment_stiffness(segment: SegmentSpec, source: str = "") -> Stiffness:
                                fiber_modulus=r.fiber_modulus,
                                **{k: v for k, v in optional.items() if v is not None})
     return Stiffness(result.EI1, result.GJ, result.EI2, "homogenization")
+
+
+def resolve_stiffness(design):
+    """`design` with every segment's section stiffness computed and stored (`Stiffness.source`
+    says where it came from), so that building a chain never starts a homogenization solve.
+
+    Loading is where a design's cost belongs: a reinforcement not in the cache is solved here
+    (10-50 s at the default mesh), once, and a chain built from the result reads numbers only.
+    """
+    import dataclasses
+
+    segments = tuple(s if s.stiffness is not None else dataclasses.replace(s, stiffness=segment_stiffness(s, design.source))
+                     for s in design.segments)
+    return dataclasses.replace(design, segments=segments)

@@ -7,6 +7,8 @@ import tomllib
 import numpy as np
 import pytest
 
+from tentacle_sim.section import resolve_stiffness
+
 from helpers import DESIGNS
 from tentacle_sim.constants import MAGNET_GRADES
 from tentacle_sim.design import (Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness,
@@ -44,8 +46,8 @@ def reparse(design, **kw):
 
 @pytest.mark.parametrize("path", sorted(DESIGNS.glob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_designs_round_trip(path):
-    design = load_design(path)
-    assert_same(design, reparse(design))
+    design = load_design(path)  # loaded designs carry their resolved section stiffness
+    assert_same(design, resolve_stiffness(reparse(design)))
 
 
 def custom_design():
@@ -118,7 +120,7 @@ def test_write_design_reads_back(tmp_path):
     assert path.read_text(encoding="utf-8").startswith("# written by the planner\n")
     loaded = load_design(path)
     assert loaded.name == "saved"
-    assert_same(dataclasses.replace(design, name="saved"), loaded)
+    assert_same(resolve_stiffness(dataclasses.replace(design, name="saved")), loaded)
 
 
 def test_parsed_directions_and_angles_round_trip_exactly():
