@@ -207,23 +207,10 @@ class Design:
 
 
 def euler_xyz_to_quat(angles_rad: np.ndarray) -> np.ndarray:
-    """Quaternion (w, x, y, z) of intrinsic x-y-z Euler angles [rad]."""
-    q = np.array([1.0, 0.0, 0.0, 0.0])
-    for axis, angle in zip(np.eye(3), angles_rad):
-        r = np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
-        q = _quat_mul(q, r)
-    return q / np.linalg.norm(q)
+    """Quaternion (w, x, y, z) of intrinsic x-y-z Euler angles [rad] (`rotations.quat_from_euler_xyz`)."""
+    from tentacle_sim.rotations import quat_from_euler_xyz
 
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    return quat_from_euler_xyz(angles_rad)
 
 
 MAX_BODIES = 400

@@ -49,6 +49,7 @@ from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
 from .. import __version__
+from ..rotations import quat_conjugate, quat_from_x_to, quat_multiply, quat_to_matrix
 from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
 from .interrupts import deferred
 
@@ -90,52 +91,6 @@ def media_type_for(name: str) -> str:
 def time_to_ns(time: float) -> int:
     """Simulation time [s] to an MCAP log time [ns] (epoch 0), rounded to the nearest ns."""
     return int(round(float(time) * 1e9))
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    """Conjugate of (w, x, y, z) quaternions, shape (..., 4)."""
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a * b of (w, x, y, z) quaternions, broadcast over (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of one unit (w, x, y, z) quaternion, shape (3, 3)."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def quat_x_to(v: np.ndarray) -> np.ndarray:
-    """Unit (w, x, y, z) quaternions rotating +x onto the directions v, shape (n, 3) -> (n, 4).
-
-    A zero vector gives the identity.
-    """
-    v = np.asarray(v, dtype=float).reshape(-1, 3)
-    norm = np.linalg.norm(v, axis=1)
-    u = np.divide(v, norm[:, None], out=np.tile([1.0, 0.0, 0.0], (len(v), 1)), where=norm[:, None] > 0)
-    q = np.stack([1.0 + u[:, 0], np.zeros(len(u)), -u[:, 2], u[:, 1]], axis=1)
-    opposite = q[:, 0] < 1e-9
-    q[opposite] = [0.0, 0.0, 0.0, 1.0]
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def _pose(position, quaternion=(1.0, 0.0, 0.0, 0.0)) -> Pose:
@@ -226,7 +181,7 @@ class McapRecorder(Recorder):
         self._base_q = np.asarray(info.base_quaternion, dtype=float)
         self._base_p = np.asarray(info.base_position, dtype=float)
         self._base_R = quat_to_matrix(self._base_q)
-        self._base_q_conj = quat_conj(self._base_q / np.linalg.norm(self._base_q))
+        self._base_q_conj = quat_conjugate(self._base_q / np.linalg.norm(self._base_q))
         length = float(np.sum(info.body_lengths)) if nbody else 0.05
         length = length if length > 0 else 0.05
         self._moment_len = self._moment_arrow_length or 0.25 * length
@@ -384,7 +339,7 @@ class McapRecorder(Recorder):
             self._tf_list = list(self._tf_template.transforms)
         seconds, nanos = divmod(t_ns, 1_000_000_000)
         rel_p = (np.asarray(frame.body_positions, dtype=float) - self._base_p) @ self._base_R
-        rel_q = quat_mul(self._base_q_conj, np.asarray(frame.body_quaternions, dtype=float))
+        rel_q = quat_multiply(self._base_q_conj, np.asarray(frame.body_quaternions, dtype=float))
         transforms = self._tf_list
         stamp = transforms[0].timestamp
         stamp.seconds, stamp.nanos = seconds, nanos
@@ -453,7 +408,7 @@ class McapRecorder(Recorder):
         entities = [self._tentacle_entity(frame, t_ns)]
         moments = np.asarray(frame.magnet_moments, dtype=float)
         b = np.asarray(frame.field, dtype=float)
-        arrow_q = quat_x_to(np.vstack([moments.reshape(-1, 3), b]))  # moments..., field
+        arrow_q = quat_from_x_to(np.vstack([moments.reshape(-1, 3), b]))  # moments..., field
         quats = np.asarray(frame.body_quaternions, dtype=float)
         for k, magnet in enumerate(info.magnets):
             pos = np.asarray(frame.magnet_positions[k], dtype=float)

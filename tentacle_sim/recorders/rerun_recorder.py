@@ -35,6 +35,7 @@ import numpy as np
 
 from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
 from .interrupts import deferred
+from ..rotations import quat_rotate
 from .rerun_stream import end_released_streams, open_file_stream
 
 __all__ = ["RerunRecorder", "metric_entity_path"]
@@ -267,7 +268,7 @@ class RerunRecorder(Recorder):
         elif ob.kind == "capsule":
             r, h = float(size[0]), float(size[1])
             # Rerun's capsule runs from its origin along +z; shift by -h along the local axis.
-            axis = _quat_rotate(np.asarray(ob.quaternion, dtype=float), np.array([0.0, 0.0, 1.0]))
+            axis = quat_rotate(ob.quaternion, [0.0, 0.0, 1.0])
             archetype = rr.Capsules3D(
                 lengths=[2 * h],
                 radii=[r],
@@ -399,10 +400,3 @@ class RerunRecorder(Recorder):
         if first == 0:
             rtf[0] = rtf[1]
         return rtf
-
-
-def _quat_rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vector v (3,) by the unit quaternion (w, x, y, z)."""
-    w, x, y, z = q_wxyz / np.linalg.norm(q_wxyz)
-    u = np.array([x, y, z])
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
