@@ -1,7 +1,9 @@
-"""Quaternions in MuJoCo's (w, x, y, z) order, through `scipy.spatial.transform.Rotation`.
+"""Quaternions in MuJoCo's (w, x, y, z) order: scipy's `Rotation` and MuJoCo's `mju_*` functions.
 
-One place for the convention, so no module writes quaternion algebra by hand. scipy is imported
-on first use (it costs about half a second), not when this module is.
+One place for the convention, so no module writes quaternion algebra by hand. Everything the
+recorders call per frame uses MuJoCo's functions: scipy's `Rotation` costs ~70 us per small call
+(it doubled the MCAP recorder's cost per frame) and half a second to import; scipy serves the
+Euler-angle conversion only, imported on first use.
 """
 
 from __future__ import annotations
@@ -28,13 +30,17 @@ def quat_from_euler_xyz(angles_rad) -> np.ndarray:
 
 
 def quat_multiply(a, b) -> np.ndarray:
-    """Hamilton product a * b (apply b, then a), broadcast over (..., 4)."""
-    R = _rotation()
+    """Hamilton product a * b (apply b, then a), broadcast over (..., 4) (`mujoco.mju_mulQuat`)."""
+    import mujoco
+
     a, b = _wxyz(a), _wxyz(b)
     shape = np.broadcast_shapes(a.shape, b.shape)
-    ra = R.from_quat(np.broadcast_to(a, shape).reshape(-1, 4), scalar_first=True)
-    rb = R.from_quat(np.broadcast_to(b, shape).reshape(-1, 4), scalar_first=True)
-    return (ra * rb).as_quat(scalar_first=True).reshape(shape)
+    a = np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 4))
+    b = np.ascontiguousarray(np.broadcast_to(b, shape).reshape(-1, 4))
+    out = np.empty_like(a)
+    for qa, qb, qo in zip(a, b, out):
+        mujoco.mju_mulQuat(qo, qa, qb)
+    return out.reshape(shape)
 
 
 def quat_conjugate(q) -> np.ndarray:
@@ -43,25 +49,40 @@ def quat_conjugate(q) -> np.ndarray:
 
 
 def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of one quaternion (normalized first), shape (4,) -> (3, 3)."""
-    return _rotation().from_quat(_wxyz(q), scalar_first=True).as_matrix()
+    """Rotation matrix of one quaternion (normalized first), shape (4,) -> (3, 3) (`mju_quat2Mat`)."""
+    import mujoco
+
+    q = _wxyz(q)
+    out = np.empty(9)
+    mujoco.mju_quat2Mat(out, q / np.linalg.norm(q))
+    return out.reshape(3, 3)
 
 
 def quat_rotate(q, v) -> np.ndarray:
-    """`v` (3,) rotated by the quaternion `q` (4,)."""
-    return _rotation().from_quat(_wxyz(q), scalar_first=True).apply(np.asarray(v, dtype=float))
+    """`v` (3,) rotated by the quaternion `q` (4,), normalized first (`mju_rotVecQuat`)."""
+    import mujoco
+
+    q = _wxyz(q)
+    out = np.empty(3)
+    mujoco.mju_rotVecQuat(out, np.ascontiguousarray(v, dtype=float), q / np.linalg.norm(q))
+    return out
+
+
+_X_TO_Z = np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0])  # a quarter turn about -y: +x onto +z
 
 
 def quat_from_x_to(v) -> np.ndarray:
     """Unit quaternions turning +x onto each direction of `v`, shape (n, 3) -> (n, 4).
 
-    A zero vector gives the identity; -x gives a half turn about z.
+    A zero vector gives the identity. (MuJoCo's `mju_quatZ2Vec` after a quarter turn of x onto z.)
     """
+    import mujoco
+
     v = np.asarray(v, dtype=float).reshape(-1, 3)
-    norm = np.linalg.norm(v, axis=1)
-    u = np.divide(v, norm[:, None], out=np.tile([1.0, 0.0, 0.0], (len(v), 1)), where=norm[:, None] > 0)
-    axis = np.cross([1.0, 0.0, 0.0], u)
-    s = np.linalg.norm(axis, axis=1)
-    angle = np.arctan2(s, u[:, 0])
-    axis = np.divide(axis, s[:, None], out=np.tile([0.0, 0.0, 1.0], (len(v), 1)), where=s[:, None] > 1e-12)
-    return _rotation().from_rotvec(axis * angle[:, None]).as_quat(scalar_first=True)
+    out = np.tile([1.0, 0.0, 0.0, 0.0], (len(v), 1))
+    z_to = np.empty(4)
+    for k, vk in enumerate(v):
+        if np.any(vk):
+            mujoco.mju_quatZ2Vec(z_to, np.ascontiguousarray(vk))
+            mujoco.mju_mulQuat(out[k], z_to, _X_TO_Z)
+    return out
