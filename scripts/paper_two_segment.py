@@ -20,7 +20,7 @@ from tentacle_sim.builder import build_chain
 from tentacle_sim.design import load_design
 from tentacle_sim.fields import FieldError
 from tentacle_sim.paths import DESIGNS_DIR, SCENARIOS_DIR
-from tentacle_sim.section import segment_stiffness
+from tentacle_sim.stiffness import segment_stiffness
 
 PAPER = {  # lower magnet at 20 mT: (twist, bend) [deg]
     "two_segment_unreinforced": {"FE": (161, 10), "experiment": ("145 ± 12", "6 ± 5")},

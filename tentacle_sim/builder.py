@@ -26,7 +26,7 @@ from tentacle_sim.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
 from tentacle_sim.constants import MU0
 from tentacle_sim.design import Design, check_body_count, elastic_stretches
 from tentacle_sim.errors import InputError
-from tentacle_sim.section import segment_stiffness
+from tentacle_sim.stiffness import segment_stiffness
 
 __all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
            "MIN_BODY_MASS"]

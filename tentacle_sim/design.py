@@ -288,12 +288,12 @@ _LAYOUTS = ("nested", "coincident")
 
 def load_design(path: str | Path) -> Design:
     """Read and validate a design file, with every segment's section stiffness resolved
-    (`section.resolve_stiffness`: a reinforcement is homogenized here, not when a chain is built).
+    (`stiffness.resolve_stiffness`: a reinforcement is homogenized here, not when a chain is built).
 
     Raises:
         InputError: the file is missing, malformed, or inconsistent.
     """
-    from tentacle_sim.section import resolve_stiffness
+    from tentacle_sim.stiffness import resolve_stiffness
 
     return resolve_stiffness(parse_design(read_toml(path), str(path)))
 

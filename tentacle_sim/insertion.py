@@ -8,12 +8,70 @@ the wall keeps the section aligned, and a magnet inside cannot bend it.
 
 from __future__ import annotations
 
-import mujoco
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from tentacle_sim.builder import Chain
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
-__all__ = ["Introducer"]
+
+if TYPE_CHECKING:  # the schedule is plain data a scenario holds; mujoco comes with the Introducer
+    import mujoco
+
+    from tentacle_sim.builder import Chain
+
+__all__ = ["InsertionSchedule", "Introducer"]
+
+
+@dataclass(frozen=True, eq=False)
+class InsertionSchedule:
+    """Exposed length of the tentacle outside a rigid introducer at the base, s(t).
+
+    Linear between keyframes, held before the first and after the last.
+
+    Attributes:
+        times: Keyframe times [s], strictly increasing, shape (n,), n >= 1.
+        lengths: Exposed length at each keyframe [m] > 0, shape (n,).
+    """
+
+    times: np.ndarray
+    lengths: np.ndarray
+
+    def __post_init__(self):
+        times = np.array(self.times, dtype=float).reshape(-1)
+        lengths = np.array(self.lengths, dtype=float).reshape(-1)
+        if len(times) == 0 or len(times) != len(lengths):
+            raise ValueError(f"need n >= 1 times and n lengths, got {len(times)} and {len(lengths)}")
+        if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+            raise ValueError("insertion times must be finite and strictly increasing")
+        if not np.all(np.isfinite(lengths)) or np.any(lengths <= 0):
+            raise ValueError("insertion lengths must be finite and > 0")
+        object.__setattr__(self, "times", _readonly(times))
+        object.__setattr__(self, "lengths", _readonly(lengths))
+
+    @property
+    def max_length(self) -> float:
+        """Largest exposed length [m]."""
+        return float(self.lengths.max())
+
+    def exposed_length(self, t: float) -> float:
+        """Exposed length at time `t` [s], in [m]."""
+        return float(np.interp(t, self.times, self.lengths))
+
+    def rate(self, t: float) -> float:
+        """ds/dt at time `t` [s], in [m/s]; negative while retracting.
+
+        At a keyframe time the slope of the segment that starts there is returned; before the
+        first and from the last keyframe on the rate is 0.
+        """
+        x = self.times
+        if len(x) < 2 or t < x[0] or t >= x[-1]:
+            return 0.0
+        k = int(np.searchsorted(x, t, side="right")) - 1
+        return float((self.lengths[k + 1] - self.lengths[k]) / (x[k + 1] - x[k]))
 
 
 class Introducer:
@@ -37,9 +95,9 @@ class Introducer:
         self.arc = np.array([chain.layout.bodies[b].start for b in chain.dof_body])
         self.k = model.jnt_stiffness[self.jids].copy()
         self.c = model.dof_damping[chain.hinge_dofs].copy()
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
-        self.axis = rot.reshape(3, 3)[:, 2]
+        from tentacle_sim.rotations import quat_to_matrix
+
+        self.axis = quat_to_matrix(chain.design.base_quaternion)[:, 2]
         self.inside = np.zeros(self.arc.size, dtype=bool)
 
     def offset(self, t: float) -> float:

@@ -9,9 +9,11 @@ import numpy as np
 
 from tentacle_sim.builder import CLAMP, Chain
 from tentacle_sim.constants import MU0
+from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.energy import ChainState, hessian
 
 __all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "centreline_at", "tip_position",
-           "quat_of_matrix"]
+           "quat_of_matrix", "path_distance", "ftl_error", "contact_force", "FrameMetrics"]
 
 
 def quat_of_matrix(rot: np.ndarray) -> np.ndarray:
@@ -127,3 +129,99 @@ def centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray) -> np.nda
     local = arcs - np.where(index >= 0, starts[np.maximum(index, 0)], 0.0)
     rot_z = data.xmat[ids].reshape(-1, 3, 3)[:, :, 2]
     return data.xpos[ids] + local[:, None] * rot_z
+
+
+def path_distance(point: np.ndarray, path: np.ndarray) -> float:
+    """Distance from `point` to the polyline `path` [m], shape (n, 3)."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30), 0, 1)
+    closest = a + t[:, None] * ab
+    return float(np.min(np.linalg.norm(closest - point, axis=1)))
+
+
+def ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: float) -> float:
+    """Follow-the-leader error [m]: max over the exposed body of |body(sigma) - P(sigma)|.
+
+    sigma is the arc length from the introducer exit (body) and from the path's first point
+    (path), sampled every half link length on [0, exposed]; body points beyond the path's end
+    are compared with its end point. Kinematics must be current.
+    """
+    n = max(2, int(np.ceil(exposed / (0.5 * chain.design.link_length) - 1e-9)) + 1)
+    sigma = np.linspace(0.0, exposed, n)
+    body = centreline_at(chain, data, chain.design.total_length - exposed + sigma)
+    target = path.points(np.minimum(sigma, path.length))
+    return float(np.max(np.linalg.norm(body - target, axis=1)))
+
+
+def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Sum of the normal contact forces [N] (the tentacle only touches obstacles)."""
+    total = 0.0
+    wrench = np.zeros(6)
+    for i in range(data.ncon):
+        mujoco.mj_contactForce(model, data, i, wrench)
+        total += abs(wrench[0])
+    return total
+
+
+class FrameMetrics:
+    """Computes the metric vector of one frame (names from `expectations.metric_names`)."""
+
+    def __init__(self, scenario, chain: Chain, introducer, stability_interval: float):
+        self.names = tuple(scenario.metric_names)
+        self.index = {n: i for i, n in enumerate(self.names)}
+        self.chain = chain
+        self.path = scenario.desired_path
+        self.path_curve = DesiredPath.from_points(self.path) if self.path is not None else None
+        self.introducer = introducer
+        self.state = ChainState.create(chain)
+        self.stability_interval = stability_interval
+        self.last_check = -np.inf
+        self.stable = 1.0
+
+    def compute(self, data: mujoco.MjData, t: float, field: np.ndarray):
+        poses = magnet_poses(self.chain, data)
+        values = np.full(len(self.names), np.nan)
+        for p in poses:
+            values[self.index[f"{p.name}.bend_deg"]] = np.degrees(p.bend)
+            values[self.index[f"{p.name}.twist_deg"]] = np.degrees(p.twist)
+            values[self.index[f"{p.name}.abs_twist_deg"]] = abs(np.degrees(p.twist))
+        tip = data.site("tip").xpos
+        for axis, v in zip("xyz", tip):
+            values[self.index[f"tip.{axis}"]] = v
+        values[self.index["field.magnitude"]] = float(np.linalg.norm(field))
+        values[self.index["contact.force"]] = contact_force(self.chain.model, data)
+        if self.path is not None:
+            values[self.index["path.error"]] = path_distance(tip, self.path)
+            exposed = self._exposed(data)
+            values[self.index["ftl.error"]] = ftl_error(self.chain, data, self.path_curve, exposed)
+        if t - self.last_check >= self.stability_interval - 1e-12:
+            self.last_check = t
+            self.stable = self._stable(data, field)
+        values[self.index["stable"]] = self.stable
+        return poses, values
+
+    def _exposed(self, data: mujoco.MjData) -> float:
+        """Length outside the introducer [m], from where the carriage is now."""
+        c = self.chain
+        if c.carriage_mocap < 0:
+            return c.design.total_length
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, c.design.base_quaternion)
+        offset = float((data.mocap_pos[c.carriage_mocap] - c.design.base_position) @ rot.reshape(3, 3)[:, 2])
+        return float(np.clip(c.design.total_length + offset, 0.0, c.design.total_length))
+
+    def _stable(self, data: mujoco.MjData, field: np.ndarray) -> float:
+        """1.0 when the energy is locally convex in the free hinges here (stable), else 0.0."""
+        st = self.state
+        st.data.qpos[:] = data.qpos
+        st.data.mocap_pos[:] = data.mocap_pos
+        st.data.mocap_quat[:] = data.mocap_quat
+        q = data.qpos[self.chain.hinge_qpos]
+        h = hessian(st, q, field)
+        if self.introducer is not None:
+            free = self.introducer.free
+            h = h[np.ix_(free, free)]
+        if h.size == 0:
+            return 1.0
+        return float(np.linalg.eigvalsh(h)[0] > 0)

@@ -67,6 +67,7 @@ from tentacle_sim.errors import InputError
 from tentacle_sim.expectations import Expectation, metric_names
 from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
 from tentacle_sim.fields import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
+from tentacle_sim.insertion import InsertionSchedule
 from tentacle_sim.obstacles import Obstacle
 from tentacle_sim.tomlio import TableReader, check_number, read_toml_file
 
@@ -140,54 +141,6 @@ class SimulationSettings:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
     link_length: float | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class InsertionSchedule:
-    """Exposed length of the tentacle outside a rigid introducer at the base, s(t).
-
-    Linear between keyframes, held before the first and after the last.
-
-    Attributes:
-        times: Keyframe times [s], strictly increasing, shape (n,), n >= 1.
-        lengths: Exposed length at each keyframe [m] > 0, shape (n,).
-    """
-
-    times: np.ndarray
-    lengths: np.ndarray
-
-    def __post_init__(self):
-        times = np.array(self.times, dtype=float).reshape(-1)
-        lengths = np.array(self.lengths, dtype=float).reshape(-1)
-        if len(times) == 0 or len(times) != len(lengths):
-            raise ValueError(f"need n >= 1 times and n lengths, got {len(times)} and {len(lengths)}")
-        if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
-            raise ValueError("insertion times must be finite and strictly increasing")
-        if not np.all(np.isfinite(lengths)) or np.any(lengths <= 0):
-            raise ValueError("insertion lengths must be finite and > 0")
-        object.__setattr__(self, "times", _readonly(times))
-        object.__setattr__(self, "lengths", _readonly(lengths))
-
-    @property
-    def max_length(self) -> float:
-        """Largest exposed length [m]."""
-        return float(self.lengths.max())
-
-    def exposed_length(self, t: float) -> float:
-        """Exposed length at time `t` [s], in [m]."""
-        return float(np.interp(t, self.times, self.lengths))
-
-    def rate(self, t: float) -> float:
-        """ds/dt at time `t` [s], in [m/s]; negative while retracting.
-
-        At a keyframe time the slope of the segment that starts there is returned; before the
-        first and from the last keyframe on the rate is 0.
-        """
-        x = self.times
-        if len(x) < 2 or t < x[0] or t >= x[-1]:
-            return 0.0
-        k = int(np.searchsorted(x, t, side="right")) - 1
-        return float((self.lengths[k + 1] - self.lengths[k]) / (x[k + 1] - x[k]))
 
 
 @dataclass(frozen=True, eq=False)
@@ -318,7 +271,7 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
 
 def _read_design(root: TableReader, head: TableReader, path: Path):
     from tentacle_sim.design import parse_design
-    from tentacle_sim.section import resolve_stiffness
+    from tentacle_sim.stiffness import resolve_stiffness
 
     source = str(path)
     if head.has("design") and root.has("design"):

@@ -7,7 +7,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from tentacle_sim.section import resolve_stiffness
+from tentacle_sim.stiffness import resolve_stiffness
 
 from helpers import DESIGNS
 from tentacle_sim.constants import MAGNET_GRADES

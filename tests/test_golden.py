@@ -19,7 +19,7 @@ from tentacle_sim.analysis import critical_field, static_equilibrium
 from tentacle_sim.design import load_design
 from tentacle_sim.fields import FieldError
 from tentacle_sim.materials import section_torsional_stiffness
-from tentacle_sim.section import segment_stiffness
+from tentacle_sim.stiffness import segment_stiffness
 
 DESIGNS = Path(__file__).resolve().parents[1] / "models" / "designs"
 FIELD = np.array([0.02, 0.0, 0.0])

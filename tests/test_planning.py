@@ -32,7 +32,7 @@ from tentacle_sim.planning.scenario_writer import plan_scenario_table, schedule_
 from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, moment_coupling,
                                                point_jacobian)
 from tentacle_sim.planning.steps import step_result
-from tentacle_sim.replay import ftl_error
+from tentacle_sim.metrics import ftl_error
 from tentacle_sim.scenario import InsertionSchedule, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
