@@ -486,7 +486,19 @@ def parse_design(table: dict, source: str) -> Design:
     """
     root = TableReader(table, source)
     root.check_keys(_TOP_KEYS)
-    tent = root.sub("tentacle", {})
+    name, link_length, base_position, base_euler, damping_time = _parse_tentacle(root.sub("tentacle", {}), source)
+    segments = _parse_segments(root, _parse_elastomer(root.sub("elastomer", {})))
+    magnets, order = _parse_magnets(root, segments, source)
+    design = Design(name, str(source), link_length, segments, magnets, base_position,
+                    euler_xyz_to_quat(np.radians(base_euler)), damping_time)
+    if magnets:
+        _check_stretches(design, source, order)
+    check_body_count(design, source=source)
+    return design
+
+
+def _parse_tentacle(tent: TableReader, source: str):
+    """(name, link_length [m], base_position [m], base_euler_deg [deg], damping_time [s])."""
     tent.check_keys(_TENTACLE_KEYS)
     name = tent.string("name", Path(source).stem)
     link_length = _length(tent, "link_length", 1e-3, what="a link length")
@@ -496,8 +508,11 @@ def parse_design(table: dict, source: str) -> Design:
                          "on every axis [m]", [float(x) for x in base_position])
     base_euler = tent.vector("base_euler_deg", 3, [180.0, 0.0, 0.0], unit="deg")
     damping_time = _bounded(tent, "damping_time", 0.0, _MAX_DAMPING_TIME, "s", 0.02, what="a damping time")
-    default_elastomer = _parse_elastomer(root.sub("elastomer", {}))
+    return name, link_length, base_position, base_euler, damping_time
 
+
+def _parse_segments(root: TableReader, default_elastomer: Elastomer) -> tuple[SegmentSpec, ...]:
+    """The ``[[segment]]`` tables, clamp outwards, each starting where the last one ends."""
     seg_tables = root.tables("segment")
     if not seg_tables:
         raise root.error("segment", "at least one [[segment]] table", "<missing key>")
@@ -524,43 +539,49 @@ def parse_design(table: dict, source: str) -> Design:
         segments.append(SegmentSpec(i, start, length, diameter, elastomer, stiffness, reinforcement,
                                     magnetization))
         start += length
-    total = start
-    if total > MAX_LENGTH:
-        raise root.error("segment", f"segments adding up to at most {MAX_LENGTH:g} m", total)
+    if start > MAX_LENGTH:
+        raise root.error("segment", f"segments adding up to at most {MAX_LENGTH:g} m", start)
+    return tuple(segments)
 
+
+def _parse_magnet(mt: TableReader, segments: tuple[SegmentSpec, ...]) -> MagnetSpec:
+    """One ``[[magnet]]`` table (its name may still be empty: see `_order_magnets`)."""
+    total = segments[-1].end
+    mt.check_keys(_MAGNET_KEYS)
+    if mt.has("name"):
+        _check_name(mt, mt.raw("name"))
+    position = mt.number("position", nonnegative=True, unit="m")
+    diameter = _length(mt, "diameter", 3.2e-3, what="a magnet diameter")
+    length = _length(mt, "length", 3.2e-3, what="a magnet length")
+    if mt.has("remanence") and mt.has("grade"):
+        raise mt.error("remanence", "either grade or remanence, not both", "<both given>")
+    if mt.has("remanence"):
+        remanence = _bounded(mt, "remanence", 0.0, MAX_REMANENCE, "T", what="a remanence",
+                             why="the best NdFeB reaches about 1.5 T")
+    else:
+        grade = mt.string("grade", "N52")
+        if grade not in MAGNET_GRADES:
+            raise mt.error("grade", "one of " + ", ".join(MAGNET_GRADES), _short(grade))
+        remanence = MAGNET_GRADES[grade]
+    if position - length / 2 < -FLUSH or position + length / 2 > total + FLUSH:
+        raise mt.error("position", f"a magnet centre in [{length / 2:g}, {total - length / 2:g}] m "
+                       f"so the {length:g} m magnet lies inside the {total:g} m tentacle", position)
+    around = [s for s in segments if s.start < position + length / 2 and s.end > position - length / 2]
+    thinnest = min(s.diameter for s in around)
+    if diameter >= thinnest:
+        raise mt.error("diameter", f"a magnet thinner than every segment it lies in ({thinnest:g} m)",
+                       diameter)
+    direction = _unit(mt.vector("direction", 3, nonzero=True), mt, "direction")
+    density = _bounded(mt, "density", *_DENSITY, "kg/m^3", NDFEB_DENSITY, what="a density")
+    return MagnetSpec(mt.string("name", ""), position, direction, diameter, length, remanence, density)
+
+
+def _parse_magnets(root: TableReader, segments: tuple[SegmentSpec, ...], source: str):
+    """The magnets ordered clamp outwards and named, and `order` (file index of each)."""
     mag_tables = root.tables("magnet")
     if len(mag_tables) > MAX_BODIES:
         raise root.error("magnet", f"at most {MAX_BODIES} magnets", f"<{len(mag_tables)} magnets>")
-    magnets = []
-    for i, mt in enumerate(mag_tables):
-        mt.check_keys(_MAGNET_KEYS)
-        if mt.has("name"):
-            _check_name(mt, mt.raw("name"))
-        position = mt.number("position", nonnegative=True, unit="m")
-        diameter = _length(mt, "diameter", 3.2e-3, what="a magnet diameter")
-        length = _length(mt, "length", 3.2e-3, what="a magnet length")
-        if mt.has("remanence") and mt.has("grade"):
-            raise mt.error("remanence", "either grade or remanence, not both", "<both given>")
-        if mt.has("remanence"):
-            remanence = _bounded(mt, "remanence", 0.0, MAX_REMANENCE, "T", what="a remanence",
-                                 why="the best NdFeB reaches about 1.5 T")
-        else:
-            grade = mt.string("grade", "N52")
-            if grade not in MAGNET_GRADES:
-                raise mt.error("grade", "one of " + ", ".join(MAGNET_GRADES), _short(grade))
-            remanence = MAGNET_GRADES[grade]
-        if position - length / 2 < -FLUSH or position + length / 2 > total + FLUSH:
-            raise mt.error("position", f"a magnet centre in [{length / 2:g}, {total - length / 2:g}] m "
-                           f"so the {length:g} m magnet lies inside the {total:g} m tentacle", position)
-        around = [s for s in segments if s.start < position + length / 2 and s.end > position - length / 2]
-        thinnest = min(s.diameter for s in around)
-        if diameter >= thinnest:
-            raise mt.error("diameter", f"a magnet thinner than every segment it lies in ({thinnest:g} m)",
-                           diameter)
-        direction = _unit(mt.vector("direction", 3, nonzero=True), mt, "direction")
-        density = _bounded(mt, "density", *_DENSITY, "kg/m^3", NDFEB_DENSITY, what="a density")
-        magnets.append(MagnetSpec(mt.string("name", ""), position, direction, diameter, length, remanence,
-                                  density))
+    magnets = [_parse_magnet(mt, segments) for mt in mag_tables]
     order = sorted(range(len(magnets)), key=lambda k: magnets[k].position)
     ordered = []
     for rank, k in enumerate(order):
@@ -580,9 +601,4 @@ def parse_design(table: dict, source: str) -> Design:
                              "unique magnet names (a magnet without a name is magnet_<n>, n = 1 nearest "
                              "the clamp)", m.name)
         seen[m.name] = rank
-    design = Design(name, str(source), link_length, tuple(segments), tuple(ordered), base_position,
-                    euler_xyz_to_quat(np.radians(base_euler)), damping_time)
-    if ordered:
-        _check_stretches(design, source, order)
-    check_body_count(design, source=source)
-    return design
+    return tuple(ordered), order
