@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
-from tentacle_sim.constants import MU0
+from tentacle_sim.constants import MU0, STANDARD_GRAVITY
 from tentacle_sim.design import Design, check_body_count, elastic_stretches
 from tentacle_sim.errors import InputError
 from tentacle_sim.stiffness import segment_stiffness
@@ -248,7 +248,7 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
         design: The tentacle.
         layout: Its discretization (computed when None).
         timestep: Integration step [s].
-        gravity: Whether gravity (-9.81 m/s^2 along world z) acts.
+        gravity: Whether gravity (`constants.STANDARD_GRAVITY` along world -z) acts.
         insertion: Hang the chain from a kinematic carriage that slides along the clamp axis, so
             the tentacle can be pushed out of an introducer (see `tentacle_sim.insertion`).
     """
@@ -258,7 +258,7 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
     spec.option.timestep = timestep
-    spec.option.gravity = [0.0, 0.0, -9.81 if gravity else 0.0]
+    spec.option.gravity = [0.0, 0.0, -STANDARD_GRAVITY if gravity else 0.0]
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
     spec.stat.extent = max(design.total_length, 0.01)

@@ -127,11 +127,6 @@ class SegmentSpec:
     def end(self) -> float:
         return self.start + self.length
 
-    @property
-    def area(self) -> float:
-        """Cross-section area [m^2]."""
-        return math.pi * self.diameter**2 / 4.0
-
 
 @dataclass(frozen=True)
 class MagnetSpec:
