@@ -103,6 +103,40 @@ class CellSolution:
     ring_points: int = 0
 
 
+@dataclass(frozen=True)
+class _FiberCoupling:
+    """One fibre's part of the coupled system; its n nodes start n truss members (k -> k + 1).
+
+    Attributes:
+        Bw: ``(n, 3 N)`` sparse: member elongation [m] per unit solid fluctuation dof [m]
+            (``N`` scalar nodes of the solid, before the periodic reduction).
+        BE: ``(n, 4)``: member elongation [m] per unit generalized strain (macro field).
+        axial: ``(n,)`` member stiffnesses E_f A_f / l [N/m].
+        slip_entries: ``(member, slip, value)`` triplets, numbered within this fibre: member
+            elongation [m] per unit slip [m].
+        springs: ``(n_slip,)`` slip spring stiffnesses [N/m], three per slipping node (axial,
+            two normal directions).
+        ring_points: Points on each of this fibre's bond rings.
+    """
+
+    Bw: object
+    BE: np.ndarray
+    axial: np.ndarray
+    slip_entries: list
+    springs: np.ndarray
+    ring_points: int
+
+    @property
+    def n_members(self) -> int:
+        """Truss members (= nodes) of the fibre."""
+        return self.axial.size
+
+    @property
+    def n_slip(self) -> int:
+        """Slip unknowns of the fibre."""
+        return self.springs.size
+
+
 def _tangents(points: np.ndarray) -> np.ndarray:
     """Unit tangents at the n nodes of a periodic polyline with n + 1 points."""
     d = np.diff(points, axis=0)
@@ -149,28 +183,70 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     """
     import time
 
-    import scipy.sparse as sp
-    from skfem import Basis, ElementHex2, ElementVector
-
     timings = {}
     tic = time.perf_counter()
     note = progress or (lambda stage: None)
-    lam = kappa - 2.0 * mu / 3.0
-
-    mesh = cell.mesh
-    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=5)
-    K = assemble_elasticity(Basis(mesh, ElementHex2(), intorder=5), mu, lam)
-    ndof = basis.N
-    nnode = ndof // 3
-    locs = mesh.doflocs  # scalar dof positions (3, nnode)
-    G = macro_field(locs)  # (3, 4, nnode)
-    M = np.zeros((ndof, 4))
-    for c in range(3):
-        M[c::3, :] = G[c].T
+    basis, K, M = _assemble_solid(cell, mu, kappa)
     timings["assemble"] = time.perf_counter() - tic
     note("assembled solid")
 
-    # periodic identification of scalar nodes: z = L -> z = 0
+    P = _periodic_projection(cell, cell.mesh.doflocs, basis.N)
+    mapping = cell.mesh._mapping()
+    couplings = [_couple_fiber(fib, cell, basis, mapping, mu, kappa, ring_points, alpha)
+                 for fib in fibers]
+    timings["fibres"] = time.perf_counter() - tic - timings["assemble"]
+    note("coupled fibres")
+
+    A, C, KEE, n_truss, n_slip = _coupled_system(K, M, P, couplings)
+    t1 = time.perf_counter()
+    Y, solver = solve_spd(A, -np.asarray(C), solver)
+    timings["factorize_and_solve"] = time.perf_counter() - t1
+    note("solved")
+    Kbeam = _section_stiffness(KEE, C, Y, cell.length)
+    timings["total"] = time.perf_counter() - tic
+    most_ring_points = max([c.ring_points for c in couplings], default=0)
+    return CellSolution(Kbeam, int(A.shape[0]), cell.n_elements, int(n_truss), int(n_slip),
+                        timings, solver, most_ring_points)
+
+
+def _assemble_solid(cell: CellMesh, mu: float, kappa: float):
+    """Elastomer stiffness and the macro displacement at the solid's dofs.
+
+    Args:
+        cell: Meshed cell.
+        mu: Shear modulus [Pa].
+        kappa: Bulk modulus [Pa].
+
+    Returns:
+        ``(basis, K, M)``: the vector Hex2 basis (``basis.N`` = 3 N dofs, component c of scalar
+        node i at 3 i + c), the ``(3 N, 3 N)`` sparse stiffness K [N/m] and the ``(3 N, 4)``
+        macro field M [m per unit strain] (``macro_field`` at every dof).
+    """
+    from skfem import Basis, ElementHex2, ElementVector
+
+    lam = kappa - 2.0 * mu / 3.0
+    mesh = cell.mesh
+    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=5)
+    K = assemble_elasticity(Basis(mesh, ElementHex2(), intorder=5), mu, lam)
+    G = macro_field(mesh.doflocs)  # (3, 4, N)
+    M = np.zeros((basis.N, 4))
+    for c in range(3):
+        M[c::3, :] = G[c].T
+    return basis, K, M
+
+
+def _periodic_nodes(cell: CellMesh, locs: np.ndarray, nnode: int):
+    """Identify the scalar nodes on z = L with their images on z = 0.
+
+    Args:
+        cell: Meshed cell (radius and length set the matching tolerances).
+        locs: ``(3, N)`` scalar node positions [m].
+        nnode: N.
+
+    Returns:
+        ``(red, n_red, bottom)``: ``(N,)`` reduced node number of each node (a top node shares
+        its image's), the number of reduced nodes, and the ``(N,)`` mask of the z = 0 nodes.
+    """
     tol = 1e-9 * cell.radius
     L = cell.length
     key = np.round(locs[:2] / tol).astype(np.int64)
@@ -181,140 +257,353 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     for i in np.nonzero(top)[0]:
         master[i] = bkeys[tuple(key[:, i])]
     uniq, red = np.unique(master, return_inverse=True)
-    nred_node = uniq.size
-    # pin rigid modes of w: translation at the node nearest the axis, rotation about z at the
-    # bottom node farthest along +x
+    return red, uniq.size, bottom
+
+
+def _rigid_pins(locs: np.ndarray, bottom: np.ndarray, red: np.ndarray) -> set:
+    """Reduced dofs held at zero to remove the rigid modes of the fluctuation w.
+
+    Translation is pinned at the bottom node nearest the axis, rotation about z by the y dof of
+    the bottom node farthest along +x.
+
+    Args:
+        locs: ``(3, N)`` scalar node positions [m].
+        bottom: ``(N,)`` mask of the z = 0 nodes.
+        red: ``(N,)`` reduced node numbers (``_periodic_nodes``).
+
+    Returns:
+        The four pinned reduced dof numbers (3 * reduced node + component).
+    """
     cand = np.nonzero(bottom)[0]
     a_node = cand[np.argmin(np.hypot(locs[0, cand], locs[1, cand]))]
     b_node = cand[np.argmax(locs[0, cand] - np.abs(locs[1, cand]))]
-    pinned = {3 * red[a_node] + c for c in range(3)} | {3 * red[b_node] + 1}
+    return {3 * red[a_node] + c for c in range(3)} | {3 * red[b_node] + 1}
+
+
+def _periodic_projection(cell: CellMesh, locs: np.ndarray, ndof: int):
+    """Constraint matrix of the periodic, pinned fluctuation: w_full = P w.
+
+    Args:
+        cell: Meshed cell.
+        locs: ``(3, N)`` scalar node positions [m].
+        ndof: 3 N, the solid's vector dofs.
+
+    Returns:
+        ``(3 N, n_w)`` sparse 0/1 ``scipy.sparse.csr_matrix`` from the n_w free reduced dofs.
+    """
+    import scipy.sparse as sp
+
+    red, nred_node, bottom = _periodic_nodes(cell, locs, ndof // 3)
+    pinned = _rigid_pins(locs, bottom, red)
     free = np.array(sorted(set(range(3 * nred_node)) - pinned))
     col_of = -np.ones(3 * nred_node, dtype=int)
     col_of[free] = np.arange(free.size)
     rows = np.arange(ndof)
     cols = col_of[3 * red[rows // 3] + rows % 3]
     keep = cols >= 0
-    P = sp.csr_matrix((np.ones(keep.sum()), (rows[keep], cols[keep])), shape=(ndof, free.size))
-    nw = free.size
+    return sp.csr_matrix((np.ones(keep.sum()), (rows[keep], cols[keep])), shape=(ndof, free.size))
 
-    # fibres
+
+def _couple_fiber(fib: FiberPath, cell: CellMesh, basis, mapping, mu: float, kappa: float,
+                  ring_points: int, alpha: float) -> _FiberCoupling:
+    """Truss members of one fibre, tied to the solid by bond rings and near-field slips.
+
+    Args:
+        fib: The fibre (n + 1 points, n nodes).
+        cell: Meshed cell.
+        basis: Vector Hex2 basis of the solid.
+        mapping: The mesh's reference-to-physical mapping (``mesh._mapping()``).
+        mu: Elastomer shear modulus [Pa].
+        kappa: Elastomer bulk modulus [Pa].
+        ring_points: Fewest points on a bond ring.
+        alpha: Ring radius floor as a fraction of the local element size.
+
+    Returns:
+        The fibre's ``_FiberCoupling``.
+    """
+    pts = np.asarray(fib.points, dtype=float)
+    n = pts.shape[0] - 1
+    nodes = pts[:n]
+    tang = _tangents(pts)
+    n1, n2 = _normal_frame(nodes, tang)
+    h_loc = _normal_element_size(cell, mapping, nodes, n1, n2)
+    # the unresolved part of the elastomer annulus (a < r < alpha*h) as an analytic slip spring
+    rho_eff = np.maximum(fib.radius, alpha * h_loc)
+    n_ring = _ring_count(fib.radius, h_loc, ring_points)
+    ring = _bond_rings(nodes, n1, n2, fib.radius, n_ring)
+    Rw = _ring_average(cell, basis, ring)
+    Gm = _ring_macro_field(ring, pts[n] - pts[0])
+    te, length, Tm = _truss_members(pts)
+    entries, springs = _slip_springs(rho_eff, fib.radius, np.stack([tang, n1, n2], axis=1), te,
+                                     length, mu, kappa)
+    return _FiberCoupling(
+        Bw=Tm @ Rw, BE=np.einsum("ec,cje->ej", te, Gm[:, :, 1:] - Gm[:, :, :-1]),
+        axial=fib.axial_stiffness / length, slip_entries=entries, springs=springs,
+        ring_points=n_ring)
+
+
+def _wrap_z(points: np.ndarray, length: float) -> np.ndarray:
+    """``(3, npts)`` copy of ``(npts, 3)`` points [m] with z taken modulo the cell length [m]."""
+    wrapped = points.T.copy()
+    wrapped[2] = np.mod(wrapped[2], length)
+    return wrapped
+
+
+def _normal_element_size(cell: CellMesh, mapping, nodes: np.ndarray, n1: np.ndarray,
+                         n2: np.ndarray) -> np.ndarray:
+    """Local element size [m] in each fibre node's normal plane, from the mapping's Jacobian.
+
+    Args:
+        cell: Meshed cell.
+        mapping: The mesh's reference-to-physical mapping.
+        nodes: ``(n, 3)`` unwrapped node positions [m].
+        n1: ``(n, 3)`` first unit normal of each node.
+        n2: ``(n, 3)`` second unit normal of each node.
+
+    Returns:
+        ``(n,)`` geometric mean of the element's extents along n1 and n2 [m].
+    """
+    cells, X = cell.locate(_wrap_z(nodes, cell.length))
+    invDF = mapping.invDF(X[:, :, None], tind=cells)[:, :, :, 0]  # (3, 3, n)
+    h1 = 1.0 / np.linalg.norm(np.einsum("ijn,nj->ni", invDF, n1), axis=1)
+    h2 = 1.0 / np.linalg.norm(np.einsum("ijn,nj->ni", invDF, n2), axis=1)
+    return np.sqrt(h1 * h2)
+
+
+def _ring_count(radius: float, h_loc: np.ndarray, ring_points: int) -> int:
+    """Points on each bond ring of a fibre: no farther apart than a third of the smallest local
+    element (sparser points act as separate line loads, whose log-singular compliance grows
+    without bound under refinement), and at least ``ring_points``.
+
+    Args:
+        radius: Fibre radius a [m].
+        h_loc: ``(n,)`` local element sizes [m] (``_normal_element_size``).
+        ring_points: Fewest points.
+    """
+    return max(ring_points, int(math.ceil(2.0 * math.pi * radius / (h_loc.min() / 3.0))))
+
+
+def _bond_rings(nodes: np.ndarray, n1: np.ndarray, n2: np.ndarray, radius: float,
+                n_ring: int) -> np.ndarray:
+    """Bond ring points at the true fibre radius around every node, in its normal plane.
+
+    Args:
+        nodes: ``(n, 3)`` unwrapped node positions [m].
+        n1: ``(n, 3)`` first unit normal of each node.
+        n2: ``(n, 3)`` second unit normal of each node.
+        radius: Fibre radius a [m].
+        n_ring: Points per ring.
+
+    Returns:
+        ``(n, n_ring, 3)`` unwrapped ring point positions [m].
+    """
+    rho = np.full(nodes.shape[0], radius)
+    psi = 2.0 * math.pi * np.arange(n_ring) / n_ring
+    return (nodes[:, None, :] + rho[:, None, None] * (
+        np.cos(psi)[None, :, None] * n1[:, None, :] + np.sin(psi)[None, :, None] * n2[:, None, :]))
+
+
+def _ring_average(cell: CellMesh, basis, ring: np.ndarray):
+    """Operator of the ring average of the solid fluctuation at each fibre node.
+
+    Args:
+        cell: Meshed cell.
+        basis: Vector Hex2 basis of the solid (3 N dofs).
+        ring: ``(n, n_ring, 3)`` unwrapped ring points [m] (``_bond_rings``).
+
+    Returns:
+        ``(3 n, 3 N)`` sparse Rw: row 3 k + c is component c [m] of node k's ring average per
+        unit solid dof [m].
+    """
+    import scipy.sparse as sp
+    from skfem import ElementHex2
+
+    n, n_ring = ring.shape[:2]
     elem = ElementHex2()
-    T_rows, T_cols, T_vals = [], [], []  # truss strain operators
-    bw_blocks, be_rows, bs_entries, d_vals, spring = [], [], [], [], []
-    n_slip_total = 0
-    seg_offset = 0
-    most_ring_points = 0
-    mapping = mesh._mapping()
-    for fib in fibers:
-        pts = np.asarray(fib.points, dtype=float)
-        n = pts.shape[0] - 1
-        nodes = pts[:n]
-        tang = _tangents(pts)
-        n1, n2 = _normal_frame(nodes, tang)
-        # local element size in the normal plane, from the mapping's Jacobian
-        wrapped = nodes.copy()
-        wrapped[:, 2] = np.mod(wrapped[:, 2], L)
-        cells, X = cell.locate(wrapped.T)
-        invDF = mapping.invDF(X[:, :, None], tind=cells)[:, :, :, 0]  # (3, 3, n)
-        h1 = 1.0 / np.linalg.norm(np.einsum("ijn,nj->ni", invDF, n1), axis=1)
-        h2 = 1.0 / np.linalg.norm(np.einsum("ijn,nj->ni", invDF, n2), axis=1)
-        h_loc = np.sqrt(h1 * h2)
-        # bond ring at the true fibre radius; the unresolved part of the elastomer annulus
-        # (a < r < alpha*h) as an analytic shear-lag slip spring
-        rho_eff = np.maximum(fib.radius, alpha * h_loc)
-        rho = np.full(n, fib.radius)
-        # ring points around every node (n nodes + the unwrapped end node for the macro part)
-        # ring points no farther apart than a third of the local element: sparser points act as
-        # separate line loads, whose log-singular compliance grows without bound under refinement
-        n_ring = max(ring_points, int(math.ceil(2.0 * math.pi * fib.radius / (h_loc.min() / 3.0))))
-        most_ring_points = max(most_ring_points, n_ring)
-        psi = 2.0 * math.pi * np.arange(n_ring) / n_ring
-        ring = (nodes[:, None, :] + rho[:, None, None] * (
-            np.cos(psi)[None, :, None] * n1[:, None, :] + np.sin(psi)[None, :, None] * n2[:, None, :]))
-        ring_w = ring.reshape(-1, 3).T.copy()
-        ring_w[2] = np.mod(ring_w[2], L)
-        rc, rX = cell.locate(ring_w)
-        phi = np.array([elem.lbasis(rX, k)[0] for k in range(27)])  # (27, npts)
-        scalar_dofs = _scalar_element_dofs(basis, rc)  # (27, npts)
-        node_of_pt = np.repeat(np.arange(n), n_ring)
-        # Rw: (3n x ndof) ring-average of the solid fluctuation
-        r_rows = (3 * node_of_pt[None, :, None] + np.arange(3)[None, None, :])
-        r_rows = np.broadcast_to(r_rows, (27, node_of_pt.size, 3))
-        r_cols = 3 * scalar_dofs[:, :, None] + np.arange(3)[None, None, :]
-        r_vals = np.broadcast_to(phi[:, :, None] / n_ring, r_cols.shape)
-        Rw = sp.csr_matrix((r_vals.ravel(), (r_rows.ravel(), r_cols.ravel())), shape=(3 * n, ndof))
-        # macro part at unwrapped ring points, end node = image of node 0
-        ring_end = ring[0] + (pts[n] - pts[0])[None, :]
-        ring_all = np.concatenate([ring, ring_end[None]], axis=0)  # (n+1, rp, 3)
-        Gm = macro_field(ring_all.reshape(-1, 3).T).reshape(3, 4, n + 1, n_ring).mean(axis=3)
-        # truss members k -> k+1
-        chord = pts[1:] - pts[:-1]
-        length = np.linalg.norm(chord, axis=1)
-        te = chord / length[:, None]
-        k0 = np.arange(n)
-        k1 = (k0 + 1) % n
-        e_idx = np.arange(n)
-        rr = np.concatenate([np.repeat(e_idx, 3), np.repeat(e_idx, 3)])
-        cc = np.concatenate([(3 * k1[:, None] + np.arange(3)).ravel(),
-                             (3 * k0[:, None] + np.arange(3)).ravel()])
-        vv = np.concatenate([te.ravel(), -te.ravel()])
-        Tm = sp.csr_matrix((vv, (rr, cc)), shape=(n, 3 * n))
-        bw_blocks.append(Tm @ Rw)
-        be_rows.append(np.einsum("ec,cje->ej", te, Gm[:, :, 1:] - Gm[:, :, :-1]))
-        d_vals.append(fib.axial_stiffness / length)
-        # slips (axial along the node tangent, and in the two normal directions) where the
-        # bond ring is finer than the mesh: the elastomer annulus a < r < rho_eff as springs
-        has_slip = rho_eff > fib.radius * (1.0 + 1e-9)
-        slip_id = -np.ones(n, dtype=int)
-        slip_id[has_slip] = n_slip_total + 3 * np.arange(has_slip.sum())
-        trib = 0.5 * (length + np.roll(length, 1))
-        dirs = np.stack([tang, n1, n2], axis=1)  # (n, 3 slip dirs, 3)
-        for e in range(n):
-            for kk, sgn in ((k1[e], 1.0), (k0[e], -1.0)):
-                if slip_id[kk] >= 0:
-                    proj = dirs[kk] @ te[e]
-                    for q in range(3):
-                        bs_entries.append((seg_offset + e, slip_id[kk] + q, sgn * float(proj[q])))
-        logr = np.log(rho_eff[has_slip] / fib.radius)
-        nu = (3.0 * kappa - 2.0 * mu) / (2.0 * (3.0 * kappa + mu))
-        c_axial = logr / (2.0 * math.pi * mu)  # antiplane shear of the annulus
-        c_lateral = (3.0 - 4.0 * nu) * logr / (8.0 * math.pi * mu * (1.0 - nu))  # Kelvin, 2D
-        comp = np.stack([c_axial, c_lateral, c_lateral], axis=1)
-        spring.append((trib[has_slip][:, None] / comp).ravel())
-        n_slip_total += 3 * int(has_slip.sum())
-        seg_offset += n
-    timings["fibres"] = time.perf_counter() - tic - timings["assemble"]
-    note("coupled fibres")
+    rc, rX = cell.locate(_wrap_z(ring.reshape(-1, 3), cell.length))
+    phi = np.array([elem.lbasis(rX, k)[0] for k in range(27)])  # (27, npts)
+    scalar_dofs = _scalar_element_dofs(basis, rc)  # (27, npts)
+    node_of_pt = np.repeat(np.arange(n), n_ring)
+    r_rows = (3 * node_of_pt[None, :, None] + np.arange(3)[None, None, :])
+    r_rows = np.broadcast_to(r_rows, (27, node_of_pt.size, 3))
+    r_cols = 3 * scalar_dofs[:, :, None] + np.arange(3)[None, None, :]
+    r_vals = np.broadcast_to(phi[:, :, None] / n_ring, r_cols.shape)
+    return sp.csr_matrix((r_vals.ravel(), (r_rows.ravel(), r_cols.ravel())),
+                         shape=(3 * n, basis.N))
+
+
+def _ring_macro_field(ring: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """Ring average of the macro displacement at each node and at the end node (the periodic
+    image of node 0), from the unwrapped ring points.
+
+    Args:
+        ring: ``(n, n_ring, 3)`` unwrapped ring points [m].
+        period: ``(3,)`` offset [m] of the fibre's last point from its first.
+
+    Returns:
+        ``(3, 4, n + 1)`` displacement [m] per unit generalized strain.
+    """
+    n, n_ring = ring.shape[:2]
+    ring_end = ring[0] + period[None, :]
+    ring_all = np.concatenate([ring, ring_end[None]], axis=0)  # (n+1, rp, 3)
+    return macro_field(ring_all.reshape(-1, 3).T).reshape(3, 4, n + 1, n_ring).mean(axis=3)
+
+
+def _member_ends(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end node ``(n,)`` of each member k -> k + 1 of a closed chain of n nodes."""
+    k0 = np.arange(n)
+    return k0, (k0 + 1) % n
+
+
+def _truss_members(pts: np.ndarray):
+    """Truss members between consecutive fibre points.
+
+    Args:
+        pts: ``(n + 1, 3)`` unwrapped fibre points [m].
+
+    Returns:
+        ``(te, length, Tm)``: ``(n, 3)`` unit member directions, ``(n,)`` member lengths [m]
+        and the ``(n, 3 n)`` sparse elongation operator Tm (node displacements [m] to member
+        elongations [m]).
+    """
+    import scipy.sparse as sp
+
+    chord = pts[1:] - pts[:-1]
+    length = np.linalg.norm(chord, axis=1)
+    te = chord / length[:, None]
+    n = te.shape[0]
+    k0, k1 = _member_ends(n)
+    e_idx = np.arange(n)
+    rr = np.concatenate([np.repeat(e_idx, 3), np.repeat(e_idx, 3)])
+    cc = np.concatenate([(3 * k1[:, None] + np.arange(3)).ravel(),
+                         (3 * k0[:, None] + np.arange(3)).ravel()])
+    vv = np.concatenate([te.ravel(), -te.ravel()])
+    return te, length, sp.csr_matrix((vv, (rr, cc)), shape=(n, 3 * n))
+
+
+def _slip_springs(rho_eff: np.ndarray, radius: float, dirs: np.ndarray, te: np.ndarray,
+                  length: np.ndarray, mu: float, kappa: float) -> tuple[list, np.ndarray]:
+    """Near-field slips of a fibre's nodes where the bond ring is finer than the mesh.
+
+    A node slips (along its tangent and its two normals) where ``rho_eff`` exceeds the fibre
+    radius: the elastomer annulus a < r < rho_eff as springs in series with the ring tie.
+
+    Args:
+        rho_eff: ``(n,)`` resolved radius max(a, alpha*h) [m] at each node.
+        radius: Fibre radius a [m].
+        dirs: ``(n, 3, 3)`` slip directions of each node (tangent, n1, n2).
+        te: ``(n, 3)`` unit member directions.
+        length: ``(n,)`` member lengths [m].
+        mu: Elastomer shear modulus [Pa].
+        kappa: Elastomer bulk modulus [Pa].
+
+    Returns:
+        ``(entries, springs)``: ``(member, slip, value)`` triplets of the member elongation [m]
+        per unit slip [m], numbered within the fibre, and the ``(3 n_slip_nodes,)`` spring
+        stiffnesses [N/m].
+    """
+    n = te.shape[0]
+    k0, k1 = _member_ends(n)
+    has_slip = rho_eff > radius * (1.0 + 1e-9)
+    slip_id = -np.ones(n, dtype=int)
+    slip_id[has_slip] = 3 * np.arange(has_slip.sum())
+    entries = []
+    for e in range(n):
+        for kk, sgn in ((k1[e], 1.0), (k0[e], -1.0)):
+            if slip_id[kk] >= 0:
+                proj = dirs[kk] @ te[e]
+                for q in range(3):
+                    entries.append((e, slip_id[kk] + q, sgn * float(proj[q])))
+    trib = 0.5 * (length + np.roll(length, 1))
+    comp = _annulus_compliance(np.log(rho_eff[has_slip] / radius), mu, kappa)
+    return entries, (trib[has_slip][:, None] / comp).ravel()
+
+
+def _annulus_compliance(logr: np.ndarray, mu: float, kappa: float) -> np.ndarray:
+    """Compliance of the unresolved elastomer annulus per unit fibre length.
+
+    Args:
+        logr: ``(m,)`` ln(rho_eff / a) of the slipping nodes.
+        mu: Shear modulus [Pa].
+        kappa: Bulk modulus [Pa].
+
+    Returns:
+        ``(m, 3)`` compliances [m^2/N] (slip per line load): axial (antiplane shear of the
+        annulus, Cox 1952) and the two lateral ones (2D Kelvin).
+    """
+    nu = (3.0 * kappa - 2.0 * mu) / (2.0 * (3.0 * kappa + mu))
+    c_axial = logr / (2.0 * math.pi * mu)  # antiplane shear of the annulus
+    c_lateral = (3.0 - 4.0 * nu) * logr / (8.0 * math.pi * mu * (1.0 - nu))  # Kelvin, 2D
+    return np.stack([c_axial, c_lateral, c_lateral], axis=1)
+
+
+def _slip_matrix(couplings: list[_FiberCoupling], n_truss: int, n_slip: int):
+    """``(n_truss, n_slip)`` sparse Bs of all fibres: member elongation [m] per unit slip [m]."""
+    import scipy.sparse as sp
+
+    entries = []
+    seg_offset = slip_offset = 0
+    for c in couplings:
+        entries += [(seg_offset + e, slip_offset + s, v) for e, s, v in c.slip_entries]
+        seg_offset += c.n_members
+        slip_offset += c.n_slip
+    if not entries:
+        return sp.csr_matrix((n_truss, 0))
+    e_, s_, v_ = zip(*entries)
+    return sp.csr_matrix((v_, (e_, s_)), shape=(n_truss, n_slip))
+
+
+def _coupled_system(K, M, P, couplings: list[_FiberCoupling]):
+    """Linear system of the fluctuation (and slips) under unit generalized strains.
+
+    Args:
+        K: ``(3 N, 3 N)`` sparse solid stiffness [N/m].
+        M: ``(3 N, 4)`` macro field at the solid's dofs [m per unit strain].
+        P: ``(3 N, n_w)`` sparse periodic constraint matrix (``_periodic_projection``).
+        couplings: Every fibre's ``_FiberCoupling`` (may be empty).
+
+    Returns:
+        ``(A, C, KEE, n_truss, n_slip)``: the ``(n_u, n_u)`` sparse SPD matrix A of the
+        unknowns u = (w, slips), the ``(n_u, 4)`` load coupling C (the unknowns solve
+        A Y = -C), the ``(4, 4)`` energy KEE of the macro field alone, and the truss member
+        and slip counts. A, C and KEE are of the whole cell (not per unit length).
+    """
+    import scipy.sparse as sp
 
     Kw = (P.T @ K @ P).tocsc()
     Cw = P.T @ (K @ M)
     KEE = M.T @ (K @ M)
-    ns = n_slip_total
-    if fibers:
-        Bw = (sp.vstack(bw_blocks) @ P).tocsr()
-        BE = np.vstack(be_rows)
-        D = sp.diags(np.concatenate(d_vals))
-        if bs_entries:
-            e_, s_, v_ = zip(*bs_entries)
-            Bs = sp.csr_matrix((v_, (e_, s_)), shape=(seg_offset, ns))
-        else:
-            Bs = sp.csr_matrix((seg_offset, 0))
-        S = sp.diags(np.concatenate(spring)) if ns else sp.csr_matrix((0, 0))
-        A = sp.bmat([[Kw + Bw.T @ D @ Bw, Bw.T @ D @ Bs],
-                     [Bs.T @ D @ Bw, Bs.T @ D @ Bs + S]]).tocsc()
-        C = np.vstack([Cw + Bw.T @ (D @ BE), Bs.T @ (D @ BE)])
-        KEE = KEE + BE.T @ (D @ BE)
-    else:
-        A, C = Kw, Cw
-    t1 = time.perf_counter()
-    Y, solver = solve_spd(A, -np.asarray(C), solver)
-    timings["factorize_and_solve"] = time.perf_counter() - t1
-    note("solved")
-    Kbeam = (KEE + C.T @ Y) / L
-    Kbeam = 0.5 * (Kbeam + Kbeam.T)
-    timings["total"] = time.perf_counter() - tic
-    return CellSolution(Kbeam, int(A.shape[0]), cell.n_elements, int(seg_offset), int(ns),
-                        timings, solver, most_ring_points)
+    n_truss = sum(c.n_members for c in couplings)
+    ns = sum(c.n_slip for c in couplings)
+    if not couplings:
+        return Kw, Cw, KEE, n_truss, ns
+    Bw = (sp.vstack([c.Bw for c in couplings]) @ P).tocsr()
+    BE = np.vstack([c.BE for c in couplings])
+    D = sp.diags(np.concatenate([c.axial for c in couplings]))
+    Bs = _slip_matrix(couplings, n_truss, ns)
+    S = sp.diags(np.concatenate([c.springs for c in couplings])) if ns else sp.csr_matrix((0, 0))
+    A = sp.bmat([[Kw + Bw.T @ D @ Bw, Bw.T @ D @ Bs],
+                 [Bs.T @ D @ Bw, Bs.T @ D @ Bs + S]]).tocsc()
+    C = np.vstack([Cw + Bw.T @ (D @ BE), Bs.T @ (D @ BE)])
+    KEE = KEE + BE.T @ (D @ BE)
+    return A, C, KEE, n_truss, ns
+
+
+def _section_stiffness(KEE: np.ndarray, C: np.ndarray, Y: np.ndarray, length: float) -> np.ndarray:
+    """Section stiffness from the solved cell.
+
+    Args:
+        KEE: ``(4, 4)`` stiffness of the macro field alone over the whole cell (K times the
+            cell length) [N m, N m^2, N m^3].
+        C: ``(n_u, 4)`` load coupling of the unknowns.
+        Y: ``(n_u, 4)`` unknowns under each unit generalized strain (A Y = -C).
+        length: Cell length [m].
+
+    Returns:
+        ``(4, 4)`` symmetric K [N, N m, N m^2] per unit length, in the order of ``STRAIN_NAMES``.
+    """
+    Kbeam = (KEE + C.T @ Y) / length
+    return 0.5 * (Kbeam + Kbeam.T)
 
 
 def solve_spd(A, B: np.ndarray, method: str = "auto") -> tuple[np.ndarray, str]:

@@ -208,11 +208,49 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         InputError: naming the key, what was expected and what was found.
     """
     keys = {**_DEFAULT_KEYS, **(keys or {})}
+    mu, kappa = _matrix_moduli(elastomer, source, keys)
+    diameter = _finite_positive(diameter, "diameter", source, keys)
+    helices = _helix_count(helices, source, keys)
+    _check_layout(layout, source, keys)
+    if helices == 0:  # no hands to arrange: one normalized layout, one cache entry
+        return HelixDesign(mu, kappa, diameter, 0, 0.0, 0.0, 0.0, 0.0, ring_spacing,
+                           elastomer.name, "", DEFAULT_LAYOUT)
+    angle_v = _fiber_angle(angle, source, keys)
+    fiber_name, e_f = _fiber_material(fiber, fiber_modulus, source, keys)
+    d = _fiber_diameter(fiber_diameter, source, keys)
+    rh = _helix_radius(helix_radius, diameter, source, keys)
+    ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
+    if abs(angle_v - math.pi / 2) < 1e-12:
+        layout = "coincident"  # rings sit on the helix radius whatever the layout
+    design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
+                         elastomer.name, fiber_name, layout)
+    # a helix_radius given by the user is the likelier culprit than the fibre diameter
+    _check_radial_fit(design, "helix_radius" if helix_radius is not None else "fiber_diameter",
+                      source, keys)
+    _check_hand_spacing(design, source, keys)
+    return design
+
+
+def _matrix_moduli(elastomer, source, keys) -> tuple[float, float]:
+    """The matrix's shear and bulk moduli (mu, kappa) [Pa], each finite and > 0.
+
+    Raises:
+        InputError: under key "elastomer" when it is no ``Elastomer`` or a modulus is invalid.
+    """
     if not isinstance(elastomer, Elastomer):
         raise _bad(source, keys, "elastomer", "a materials.Elastomer", elastomer)
     mu = _finite_positive(elastomer.shear_modulus, "elastomer", source, keys)
     kappa = _finite_positive(elastomer.bulk_modulus, "elastomer", source, keys)
-    diameter = _finite_positive(diameter, "diameter", source, keys)
+    return mu, kappa
+
+
+def _helix_count(helices, source, keys) -> int:
+    """N [-] as an int: an even integer >= 0 (a float with an integral value is accepted).
+
+    Raises:
+        InputError: under key "helices" for a non-integer (bool included), a negative or an odd
+            count.
+    """
     if isinstance(helices, bool) or not isinstance(helices, (int, np.integer)):
         if isinstance(helices, float) and math.isfinite(helices) and helices == int(helices):
             helices = int(helices)
@@ -222,12 +260,21 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     if helices < 0 or helices % 2:
         raise _bad(source, keys, "helices",
                    "an even integer >= 0 (N/2 right- and N/2 left-handed helices)", helices)
-    r_section = diameter / 2.0
+    return helices
+
+
+def _check_layout(layout, source, keys) -> None:
+    """Raise ``InputError`` (key "layout") unless ``layout`` is a key of ``LAYOUTS``."""
     if not isinstance(layout, str) or layout not in LAYOUTS:
         raise _bad(source, keys, "layout", f"one of {sorted(LAYOUTS)}", layout)
-    if helices == 0:  # no hands to arrange: one normalized layout, one cache entry
-        return HelixDesign(mu, kappa, diameter, 0, 0.0, 0.0, 0.0, 0.0, ring_spacing,
-                           elastomer.name, "", DEFAULT_LAYOUT)
+
+
+def _fiber_angle(angle, source, keys) -> float:
+    """theta_H [rad] in (0, pi/2]; values up to 1e-12 rad above pi/2 are clamped to pi/2.
+
+    Raises:
+        InputError: under key "angle" when missing, not a number, non-finite or out of range.
+    """
     if angle is None:
         raise _bad(source, keys, "angle", "a fibre angle in (0, 90] deg", None)
     try:
@@ -238,7 +285,16 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         raise _bad(source, keys, "angle",
                    f"a fibre angle in (0, 90] deg, i.e. (0, {math.pi / 2:.6g}] rad",
                    f"{angle!r} rad ({math.degrees(angle_v) if math.isfinite(angle_v) else angle_v} deg)")
-    angle_v = min(angle_v, math.pi / 2)
+    return min(angle_v, math.pi / 2)
+
+
+def _fiber_material(fiber, fiber_modulus, source, keys) -> tuple[str, float]:
+    """Fibre name ("" for none) and E_f [Pa]; ``fiber_modulus`` overrides the named fibre's.
+
+    Raises:
+        InputError: under key "fiber" for an unknown name, "fiber_modulus" when neither is given
+            or the modulus is not finite and > 0.
+    """
     fiber_name = ""
     if fiber is not None:
         if fiber not in FIBERS:
@@ -251,24 +307,41 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
                    None)
     e_f = _finite_positive(fiber_modulus, "fiber_modulus", source, keys,
                            "a finite fibre modulus E_f > 0 [Pa]")
+    return fiber_name, e_f
+
+
+def _fiber_diameter(fiber_diameter, source, keys) -> float:
+    """d [m], finite and > 0.
+
+    Raises:
+        InputError: under key "fiber_diameter" when missing or invalid.
+    """
     if fiber_diameter is None:
         raise _bad(source, keys, "fiber_diameter", "a fibre diameter d > 0 [m]", None)
-    d = _finite_positive(fiber_diameter, "fiber_diameter", source, keys,
-                         "a finite fibre diameter d > 0 [m]")
-    radius_given = helix_radius is not None
+    return _finite_positive(fiber_diameter, "fiber_diameter", source, keys,
+                            "a finite fibre diameter d > 0 [m]")
+
+
+def _helix_radius(helix_radius, diameter: float, source, keys) -> float:
+    """R [m], finite and > 0; by default ``DEFAULT_HELIX_RADIUS`` scaled with the section
+    ``diameter`` [m].
+
+    Raises:
+        InputError: under key "helix_radius" when invalid.
+    """
     if helix_radius is None:
         helix_radius = DEFAULT_HELIX_RADIUS * diameter / DEFAULT_DIAMETER
-    rh = _finite_positive(helix_radius, "helix_radius", source, keys,
-                          "a finite helix radius > 0 [m]")
-    ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
-    if abs(angle_v - math.pi / 2) < 1e-12:
-        layout = "coincident"  # rings sit on the helix radius whatever the layout
-    design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
-                         elastomer.name, fiber_name, layout)
+    return _finite_positive(helix_radius, "helix_radius", source, keys,
+                            "a finite helix radius > 0 [m]")
+
+
+def _check_radial_fit(design: HelixDesign, fit_key: str, source, keys) -> None:
+    """Raise ``InputError`` (under ``fit_key``) unless every fibre lies inside the section and
+    clear of the axis, at the hands' centreline radii (``HelixDesign.hand_radii``)."""
+    r_section = design.diameter / 2.0
+    rh, d = design.helix_radius, design.fiber_diameter
     r_inner, r_outer = design.hand_radii()
-    # a helix_radius given by the user is the likelier culprit than the fibre diameter
-    fit_key = "helix_radius" if radius_given else "fiber_diameter"
-    where = f"{layout!r} layout: fibre centrelines at {r_inner:.6g} m and {r_outer:.6g} m"
+    where = f"{design.layout!r} layout: fibre centrelines at {r_inner:.6g} m and {r_outer:.6g} m"
     if r_outer + d / 2.0 > r_section * (1.0 + 1e-12):
         raise _bad(source, keys, fit_key,
                    f"every fibre inside the section (outer fibre surface <= {r_section:.6g} m)",
@@ -278,17 +351,21 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
         raise _bad(source, keys, fit_key,
                    "every fibre clear of the axis (inner fibre centreline > d/2)",
                    f"helix_radius {rh:.6g} m, d = {d:.6g} m ({where})")
-    # two helices of one hand must not overlap: their axial gap along the fibre normal, for the
-    # flatter (inner) hand
+
+
+def _check_hand_spacing(design: HelixDesign, source, keys) -> None:
+    """Raise ``InputError`` (key "helices") where two helices of one hand overlap: their gap
+    [m] along the fibre normal, for the flatter (inner) hand, must exceed d (rings: their axial
+    spacing)."""
+    d, helices = design.fiber_diameter, design.helices
     if not design.is_rings:
         gap = design.cell_length * math.sin(min(design.hand_angles()))
     else:
-        gap = ring_spacing / (helices // 2)
+        gap = design.ring_spacing / (helices // 2)
     if gap <= d:
         raise _bad(source, keys, "helices",
                    f"helices of one hand that do not overlap (gap {gap:.3g} m > d = {d:.3g} m)",
                    helices)
-    return design
 
 
 @dataclass(frozen=True)
