@@ -54,11 +54,12 @@ def main() -> None:
         codes[code] += 1
         if problem:
             kind_of = ("hang" if problem == "hang" else "overwritten" if "overwritten" in problem
-                       else "traceback")
+                       else "warning" if problem.startswith("RuntimeWarning") else "traceback")
             problems[kind_of] += 1
             print(f"{kind} case {i}: {problem}")
     print(f"{tried} inputs tried; exit codes {dict(sorted(codes.items(), key=str))}; "
-          f"tracebacks {problems['traceback']}, hangs {problems['hang']}, inputs overwritten {problems['overwritten']}")
+          f"tracebacks {problems['traceback']}, floating-point warnings {problems['warning']}, hangs {problems['hang']}, "
+          f"inputs overwritten {problems['overwritten']}")
 
 
 if __name__ == "__main__":

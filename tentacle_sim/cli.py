@@ -51,8 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        with _quiet_numpy():
-            return int(args.func(args) or 0)
+        return int(args.func(args) or 0)
     except BrokenPipeError:  # output piped into `head` and friends: end quietly
         _silence_stdout()
         return EXIT_OK
@@ -69,22 +68,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tentacle-sim: interrupted", file=sys.stderr)
         return 130
-
-
-class _quiet_numpy:
-    """Floating-point warnings off while a command runs: inputs that would overflow are refused
-    with a message, and results are checked for finiteness where they matter."""
-
-    def __enter__(self):
-        import numpy as np
-
-        self._old = np.seterr(all="ignore")
-
-    def __exit__(self, *exc):
-        import numpy as np
-
-        np.seterr(**self._old)
-        return False
 
 
 def _silence_stdout() -> None:

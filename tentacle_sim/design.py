@@ -233,7 +233,14 @@ _MIN_C1 = 1.0  # [Pa]: the softest gels are ~10 Pa
 _FIBER_MODULUS = (1.0, 1e13)  # [Pa]
 _SECTION_STIFFNESS = (1e-30, 1e12)  # EI, GJ [N m^2]
 _MAX_DAMPING_TIME = 1e3  # [s]
-_MAX_BASE_OFFSET = 1e3  # |base_position| per axis [m]
+MAX_POSITION = 10.0
+"""Largest distance of a clamp (or an obstacle) from the world origin [m]; scenarios use it too."""
+
+
+def within_reach(position: np.ndarray) -> bool:
+    """|position| <= MAX_POSITION, computed without overflow for any finite input."""
+    position = np.asarray(position, dtype=float)
+    return bool(np.abs(position).max() <= MAX_POSITION and np.linalg.norm(position) <= MAX_POSITION)
 
 MAGNET_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 """A magnet name: a letter, then letters, digits and underscores (recordings keep it as is)."""
@@ -498,9 +505,9 @@ def _parse_tentacle(tent: TableReader, source: str):
     name = tent.string("name", Path(source).stem)
     link_length = _length(tent, "link_length", 1e-3, what="a link length")
     base_position = tent.vector("base_position", 3, [0.0, 0.0, 0.0], unit="m")
-    if np.abs(base_position).max() > _MAX_BASE_OFFSET:
-        raise tent.error("base_position", f"a clamp position within {_MAX_BASE_OFFSET:g} m of the origin "
-                         "on every axis [m]", [float(x) for x in base_position])
+    if not within_reach(base_position):
+        raise tent.error("base_position", f"a clamp position within {MAX_POSITION:g} m of the origin [m]",
+                         [float(x) for x in base_position])
     base_euler = tent.vector("base_euler_deg", 3, [180.0, 0.0, 0.0], unit="deg")
     damping_time = _bounded(tent, "damping_time", 0.0, _MAX_DAMPING_TIME, "s", 0.02, what="a damping time")
     return name, link_length, base_position, base_euler, damping_time

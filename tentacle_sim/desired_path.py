@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from tentacle_sim.errors import InputError
+from tentacle_sim.rotations import quat_from_rotvec, quat_to_matrix
 from tentacle_sim.tomlio import TableReader, check_number, read_toml
 
 __all__ = ["Piece", "DesiredPath", "parse_path", "load_path", "check_path_for_insertion",
@@ -86,7 +86,7 @@ class Piece:
         if self.kind == "line":
             return self.frame.copy()
         b = np.cross(self.frame[:, 2], self.normal)
-        return Rotation.from_rotvec(b * (self.length / self.radius)).as_matrix() @ self.frame
+        return quat_to_matrix(quat_from_rotvec(b * (self.length / self.radius))) @ self.frame
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,7 +255,7 @@ def parse_path(table: dict, source: str, *, base_position, base_quaternion) -> D
     description = head.string("description", "")
     segments = root.tables("segment")
     start = np.asarray(base_position, dtype=float).reshape(3)
-    frame = Rotation.from_quat(np.asarray(base_quaternion, dtype=float), scalar_first=True).as_matrix()
+    frame = quat_to_matrix(base_quaternion)
     if head.has("points"):
         if segments:
             raise InputError(source, "path.points", "either points or [[segment]], not both",
@@ -290,7 +290,7 @@ def load_path(path: str | Path, *, base_position, base_quaternion) -> DesiredPat
 
 def check_path_for_insertion(path: DesiredPath, insertion: float, source: str, *, key: str = "path") -> None:
     """Refuse (`InputError` at `source`/`key`) a path shorter than the insertion `insertion` [m]."""
-    if insertion > path.length * (1.0 + 1e-9):
+    if insertion > path.length * (1.0 + _SIGMA_SLACK):  # the slack `points` accepts
         raise InputError(source, key, f"a desired path at least as long as the insertion "
                          f"{insertion * 1e3:.6g} mm", f"<{path.source}: {path.length * 1e3:.6g} mm long>")
 

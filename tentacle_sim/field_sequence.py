@@ -169,6 +169,7 @@ class RotatingField:
             raise ValueError("rate must be finite and magnitude finite and >= 0")
         if not (math.isfinite(self.start) and self.stop >= self.start) or math.isnan(self.stop):
             raise ValueError("need a finite start and stop >= start")
+        axis, initial = axis / np.abs(axis).max(), initial / np.abs(initial).max()  # no overflow at 1e308
         object.__setattr__(self, "axis", _readonly(axis / np.linalg.norm(axis)))
         object.__setattr__(self, "initial", _readonly(initial / np.linalg.norm(initial)))
         object.__setattr__(self, "rate", float(self.rate))

@@ -1,46 +1,57 @@
-"""Quaternions in MuJoCo's (w, x, y, z) order: scipy's `Rotation` and MuJoCo's `mju_*` functions.
+"""Quaternions in MuJoCo's (w, x, y, z) order, in one place.
 
-One place for the convention, so no module writes quaternion algebra by hand. Everything the
-recorders call per frame uses MuJoCo's functions: scipy's `Rotation` costs ~70 us per small call
-(it doubled the MCAP recorder's cost per frame) and half a second to import; scipy serves the
-Euler-angle conversion only, imported on first use.
+Single rotations go through MuJoCo's `mju_*` functions; the products the recorders take every
+frame for every body are vectorized numpy (scipy's `Rotation` costs ~70 us per small call and half
+a second to import; a Python loop of `mju_mulQuat` 8-10 times the numpy product).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["quat_from_euler_xyz", "quat_multiply", "quat_conjugate", "quat_to_matrix", "quat_rotate",
-           "quat_from_x_to"]
-
-
-def _rotation():
-    from scipy.spatial.transform import Rotation
-
-    return Rotation
+__all__ = ["quat_from_axis_angle", "quat_from_euler_xyz", "quat_from_rotvec", "quat_multiply", "quat_conjugate",
+           "quat_to_matrix", "quat_rotate", "quat_from_x_to"]
 
 
 def _wxyz(q) -> np.ndarray:
     return np.array(q, dtype=float)  # a writable copy: scipy refuses read-only buffers
 
 
+def quat_from_axis_angle(axis, angle: float) -> np.ndarray:
+    """(w, x, y, z) of a rotation by `angle` [rad] about the unit `axis` (3,)."""
+    half = 0.5 * float(angle)
+    return np.concatenate([[np.cos(half)], np.sin(half) * np.asarray(axis, dtype=float)])
+
+
 def quat_from_euler_xyz(angles_rad) -> np.ndarray:
-    """(w, x, y, z) of intrinsic x-y-z Euler angles [rad], shape (3,) -> (4,)."""
-    return _rotation().from_euler("XYZ", np.asarray(angles_rad, dtype=float)).as_quat(scalar_first=True)
+    """(w, x, y, z) of intrinsic x-y-z Euler angles [rad], shape (3,) -> (4,): Rx * Ry * Rz."""
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for axis, angle in zip(np.eye(3), np.asarray(angles_rad, dtype=float)):
+        q = quat_multiply(q, quat_from_axis_angle(axis, angle))
+    return q / np.linalg.norm(q)
+
+
+def quat_from_rotvec(rotvec) -> np.ndarray:
+    """(w, x, y, z) of the rotation vector `rotvec` (3,) [rad] (axis times angle)."""
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = float(np.linalg.norm(rotvec))
+    if angle == 0.0:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return quat_from_axis_angle(rotvec / angle, angle)
 
 
 def quat_multiply(a, b) -> np.ndarray:
-    """Hamilton product a * b (apply b, then a), broadcast over (..., 4) (`mujoco.mju_mulQuat`)."""
-    import mujoco
+    """Hamilton product a * b (apply b, then a), broadcast over (..., 4).
 
-    a, b = _wxyz(a), _wxyz(b)
-    shape = np.broadcast_shapes(a.shape, b.shape)
-    a = np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 4))
-    b = np.ascontiguousarray(np.broadcast_to(b, shape).reshape(-1, 4))
-    out = np.empty_like(a)
-    for qa, qb, qo in zip(a, b, out):
-        mujoco.mju_mulQuat(qo, qa, qb)
-    return out.reshape(shape)
+    Vectorized numpy: the recorders call it every frame for every body (a loop of `mju_mulQuat`
+    or scipy's `Rotation` costs 8-10 times as much there).
+    """
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
 def quat_conjugate(q) -> np.ndarray:
@@ -68,21 +79,15 @@ def quat_rotate(q, v) -> np.ndarray:
     return out
 
 
-_X_TO_Z = np.array([np.sqrt(0.5), 0.0, -np.sqrt(0.5), 0.0])  # a quarter turn about -y: +x onto +z
-
-
 def quat_from_x_to(v) -> np.ndarray:
     """Unit quaternions turning +x onto each direction of `v`, shape (n, 3) -> (n, 4).
 
-    A zero vector gives the identity. (MuJoCo's `mju_quatZ2Vec` after a quarter turn of x onto z.)
+    The shortest-arc rotation q = (1 + u_x, 0, -u_z, u_y) normalized (vectorized; a zero vector
+    gives the identity, -x a half turn about z).
     """
-    import mujoco
-
     v = np.asarray(v, dtype=float).reshape(-1, 3)
-    out = np.tile([1.0, 0.0, 0.0, 0.0], (len(v), 1))
-    z_to = np.empty(4)
-    for k, vk in enumerate(v):
-        if np.any(vk):
-            mujoco.mju_quatZ2Vec(z_to, np.ascontiguousarray(vk))
-            mujoco.mju_mulQuat(out[k], z_to, _X_TO_Z)
-    return out
+    norm = np.linalg.norm(v, axis=1)
+    u = np.divide(v, norm[:, None], out=np.tile([1.0, 0.0, 0.0], (len(v), 1)), where=norm[:, None] > 0)
+    q = np.stack([1.0 + u[:, 0], np.zeros(len(u)), -u[:, 2], u[:, 1]], axis=1)
+    q[q[:, 0] < 1e-9] = [0.0, 0.0, 0.0, 1.0]
+    return q / np.linalg.norm(q, axis=1, keepdims=True)

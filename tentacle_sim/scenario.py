@@ -67,6 +67,7 @@ from tentacle_sim.errors import InputError
 from tentacle_sim.expectations import Expectation, metric_names
 from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
 from tentacle_sim.fields import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
+from tentacle_sim.design import MAX_POSITION, within_reach
 from tentacle_sim.insertion import InsertionSchedule
 from tentacle_sim.obstacles import Obstacle
 from tentacle_sim.tomlio import TableReader, check_number, read_toml_file
@@ -105,9 +106,6 @@ MAX_FRAMES = 1_000_000
 
 MAX_OBSTACLE_SIZE = 1.0
 """Largest obstacle size [m] (MuJoCo's collision crashes on sizes near 1e15 m)."""
-
-MAX_POSITION = 10.0
-"""Largest distance of a base or an obstacle from the origin [m]."""
 
 MAX_SEED = 2**63 - 1
 """Largest field-error seed."""
@@ -324,7 +322,7 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
                       f"(a record interval >= {duration / MAX_FRAMES:g} s)", record_interval)
     gravity = t.boolean("gravity", True)
     base_position = t.vector("base_position", 3, unit="m") if t.has("base_position") else design.base_position
-    if np.linalg.norm(base_position) > MAX_POSITION:
+    if not within_reach(base_position):
         raise t.error("base_position", f"a position within {MAX_POSITION:g} m of the origin",
                       list(map(float, base_position)))
     if t.has("base_euler_deg"):
@@ -384,7 +382,9 @@ def _read_field(t: TableReader):
     if t.has("keyframes"):
         rows = _rows(t, "keyframes", 4, ("t s", "Bx T", "By T", "Bz T"))
         _check_times(t, "keyframes", rows[:, 0])
-        for i, b in enumerate(np.linalg.norm(rows[:, 1:], axis=1)):
+        with np.errstate(over="ignore"):  # 1e308 components: an infinite norm, refused just below
+            norms = np.linalg.norm(rows[:, 1:], axis=1)
+        for i, b in enumerate(norms):
             if b > MAX_FIELD:
                 raise InputError(t.source, f"{t.key('keyframes')}[{i}]",
                                  f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)", rows[i].tolist())
@@ -408,13 +408,19 @@ def _seed(t: TableReader) -> int:
     return seed
 
 
+def _direction(v: np.ndarray) -> np.ndarray:
+    """`v` (non-zero) scaled to unit length, by its largest entry first (no overflow at 1e308)."""
+    w = v / np.abs(v).max()
+    return w / np.linalg.norm(w)
+
+
 def _read_rotating(t: TableReader) -> RotatingField:
     t.check_keys(_ROTATING_KEYS)
     for key in ("axis", "rate_deg", "magnitude", "initial"):
         _require(t, key, "axis, rate_deg [deg/s], magnitude [T] and initial (a direction)")
     axis = t.vector("axis", 3, nonzero=True)
     initial = t.vector("initial", 3, nonzero=True)
-    if np.linalg.norm(np.cross(axis / np.linalg.norm(axis), initial / np.linalg.norm(initial))) < 1e-9:
+    if np.linalg.norm(np.cross(_direction(axis), _direction(initial))) < 1e-9:
         raise t.error("initial", "an initial field direction not parallel to axis", t.raw("initial"))
     rate_deg = t.number("rate_deg", unit="deg/s")
     magnitude = t.number("magnitude", nonnegative=True, unit="T")
@@ -459,7 +465,7 @@ def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
         if np.any(size <= 0) or np.any(size > MAX_OBSTACLE_SIZE):
             raise t.error("size", f"{OBSTACLE_KINDS[kind]} positive sizes of at most {MAX_OBSTACLE_SIZE:g} m for a {kind}",
                           t.raw("size"))
-        if np.linalg.norm(position) > MAX_POSITION:
+        if not within_reach(position):
             raise t.error("position", f"a position within {MAX_POSITION:g} m of the origin", t.raw("position"))
         quaternion = euler_xyz_to_quat(np.radians(t.vector("euler_deg", 3, [0.0, 0.0, 0.0], unit="deg")))
         name = t.string("name", f"{kind}_{i}")

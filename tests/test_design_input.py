@@ -183,7 +183,7 @@ BOUND_CASES = [
     ("tiny GJ", lambda t: t["segment"][0].update(stiffness={"EI": 1e-6, "GJ": 5e-324}),
      "segment[0].stiffness.GJ", "1e-30"),
     ("huge damping time", lambda t: t["tentacle"].update(damping_time=1e308), "tentacle.damping_time", "1000"),
-    ("far base", lambda t: t["tentacle"].update(base_position=[1e300, 0, 0]), "tentacle.base_position", "1000"),
+    ("far base", lambda t: t["tentacle"].update(base_position=[1e300, 0, 0]), "tentacle.base_position", "within 10 m"),
     ("magnets covering the tentacle", lambda t: t.update(
         segment=[{"length": 0.004, "diameter": 0.006}], magnet=[_magnet(0.002, length=0.004)]),
      "magnet[0].length", "elastic"),

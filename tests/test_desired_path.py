@@ -200,7 +200,9 @@ def test_refuses_non_finite(tmp_path):
 def test_refuses_path_too_short_for_insertion(tmp_path):
     path = _load(tmp_path, J_CURVE)
     check_path_for_insertion(path, 0.040, "scenario.toml")
-    check_path_for_insertion(path, 0.040 * (1 + 1e-10), "scenario.toml")
+    check_path_for_insertion(path, 0.040 * (1 + 1e-13), "scenario.toml")
+    with pytest.raises(InputError):  # beyond the slack that `points` accepts: refused, never a crash later
+        check_path_for_insertion(path, 0.040 * (1 + 1e-10), "scenario.toml")
     with pytest.raises(InputError) as info:
         check_path_for_insertion(path, 0.050, "scenario.toml")
     err = info.value

@@ -13,6 +13,7 @@ import copy
 import hashlib
 import signal
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +113,9 @@ def _run_case(argv, inputs) -> tuple[int | None, str]:
     before = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in inputs}
     old = signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(SECONDS_PER_CASE)
+    caught = warnings.catch_warnings(record=True)
+    seen = caught.__enter__()
+    warnings.simplefilter("always", RuntimeWarning)
     try:
         code = main(argv)
     except _Hang:
@@ -123,6 +127,10 @@ def _run_case(argv, inputs) -> tuple[int | None, str]:
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
+        caught.__exit__(None, None, None)
+    noisy = [w for w in seen if issubclass(w.category, RuntimeWarning)]
+    if noisy:  # a warning printed before the one-line message is noise the user must read
+        return code, f"RuntimeWarning: {noisy[0].message}"
     for p, digest in before.items():
         if hashlib.sha256(p.read_bytes()).hexdigest() != digest:
             return code, f"input {p.name} overwritten"

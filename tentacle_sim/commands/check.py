@@ -132,15 +132,11 @@ def run(args: argparse.Namespace) -> int:
     """Validate ``args.scenario`` and print its summary; 0 when valid (invalid raises `InputError`)."""
     import json
 
-    from tentacle_sim.errors import InputError
     from tentacle_sim.replay import build_scenario_chain
     from tentacle_sim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    try:  # the model must compile too: a valid file MuJoCo refuses is not valid
-        build_scenario_chain(scenario)
-    except ValueError as exc:
-        raise InputError(args.scenario, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
+    build_scenario_chain(scenario)  # the model must compile too (a refusal is an InputError)
     summary = summarize(scenario)
     print(json.dumps(summary, indent=2) if args.json else _text(summary))
     return 0

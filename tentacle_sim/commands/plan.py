@@ -78,7 +78,7 @@ def _check_args(args) -> None:
     _check_number(args.b_max, "--b-max", f"a field limit in (0, {MAX_FIELD:g}] T (values are in T, not mT)",
                   lambda v: 0 < v <= MAX_FIELD)
     _check_number(args.b_rate, "--b-rate", "a positive field rate [T/s]", lambda v: v > 0)
-    _check_number(args.speed, "--speed", "a positive insertion speed [m/s]", lambda v: 0 < v <= 10)
+    _check_number(args.speed, "--speed", "an insertion speed in (0, 10] m/s", lambda v: 0 < v <= 10)
     _check_number(args.field_error, "--field-error", "a relative error in [0, 1]", lambda v: 0 <= v <= 1)
     _check_number(args.scenario_field_error, "--scenario-field-error", "a relative error in [0, 1]",
                   lambda v: 0 <= v <= 1)
@@ -274,7 +274,6 @@ def _write_outputs(report, args, outputs, design) -> None:
         write_text_atomically(outputs["--out-design"], design_toml(plan.design,
                               header=f"{plan.design.name}{' with magnetization optimized' if optimized else ''} "
                             f"for the path {plan.path.name} by `tentacle-sim plan`."))
-    if "--out-design" in outputs:
         design_path, inline = outputs["--out-design"], None
     elif optimized:
         design_path, inline = None, design_table(plan.design)

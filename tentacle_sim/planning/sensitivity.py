@@ -80,11 +80,11 @@ def point_jacobian(state: ChainState, arcs: np.ndarray, points: np.ndarray) -> n
 def equilibrium_sensitivity(h_free: np.ndarray, coupling_free: np.ndarray) -> np.ndarray:
     """dq*/dx = -H^-1 d2U/dq dx over the free hinges, shape (n_free, n_x).
 
-    Raises:
-        numpy.linalg.LinAlgError: H is singular (the equilibrium is at a bifurcation).
+    A singular H (an equilibrium at a bifurcation) gives the least-squares (minimum-norm) answer.
     """
     try:
         factor = scipy.linalg.cho_factor(h_free, check_finite=False)
         return -scipy.linalg.cho_solve(factor, coupling_free, check_finite=False)
     except np.linalg.LinAlgError:  # not positive definite (unstable): still a valid linearization
-        return -np.linalg.solve(h_free, coupling_free)
+        # least squares: at a bifurcation (singular H) the minimum-norm sensitivity, not a crash
+        return -np.linalg.lstsq(h_free, coupling_free, rcond=None)[0]

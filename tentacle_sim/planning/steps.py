@@ -73,9 +73,9 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
     sigma = dep.sigma()
     shape = dep.points(eq.q, sigma)
     worst, rms = arc_matched_error(shape, path, sigma)
+    # judged here over the hinges free at this insertion, whatever mask `eq` was solved with
     lam = dep.min_eigenvalue(eq.q, applied)
-    lam0 = dep.zero_field_eigenvalue(eq.q)
-    dep.points(eq.q, sigma[:1])  # kinematics back at the equilibrium
+    lam0 = dep.zero_field_eigenvalue(eq.q)  # leaves the kinematics at eq.q for magnet_poses
     magnets = {p.name: (p.bend, p.twist) for p in magnet_poses(dep.chain, dep.state.data)}
     return StepResult(dep.insertion, np.array(field, float), np.array(applied, float), eq.q.copy(), worst, rms,
                       bool(eq.stable and lam > 0), lam,
