@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # the schedule is plain data a scenario holds; mujoco comes w
 
     from tentacle_sim.builder import Chain
 
-__all__ = ["InsertionSchedule", "Introducer"]
+__all__ = ["InsertionSchedule", "Introducer", "hinge_arcs", "hinges_inside", "place_carriage"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +74,26 @@ class InsertionSchedule:
         return float((self.lengths[k + 1] - self.lengths[k]) / (x[k + 1] - x[k]))
 
 
+def hinge_arcs(chain: Chain) -> np.ndarray:
+    """Material arc length of each hinge's joint from the proximal end [m], shape (n_hinges,)."""
+    return np.array([chain.layout.bodies[b].start for b in chain.dof_body])
+
+
+def hinges_inside(arcs: np.ndarray, exposed: float, length: float) -> np.ndarray:
+    """Hinges whose joint is still inside the introducer at `exposed` length out [m] (held straight)."""
+    return arcs + (exposed - length) < 0.0
+
+
+def place_carriage(chain: Chain, data: mujoco.MjData, exposed: float) -> None:
+    """Move the carriage so that `exposed` [m] of the tentacle is out of the introducer."""
+    from tentacle_sim.rotations import quat_to_matrix
+
+    design = chain.design
+    axis = quat_to_matrix(design.base_quaternion)[:, 2]
+    data.mocap_pos[chain.carriage_mocap] = design.base_position + (exposed - design.total_length) * axis
+    data.mocap_quat[chain.carriage_mocap] = design.base_quaternion
+
+
 class Introducer:
     """A simulator hook (``before_step``) that follows an insertion schedule.
 
@@ -92,17 +112,10 @@ class Introducer:
         model = chain.model
         self.mocap = chain.carriage_mocap
         self.jids = model.dof_jntid[chain.hinge_dofs]
-        self.arc = np.array([chain.layout.bodies[b].start for b in chain.dof_body])
+        self.arc = hinge_arcs(chain)
         self.k = model.jnt_stiffness[self.jids].copy()
         self.c = model.dof_damping[chain.hinge_dofs].copy()
-        from tentacle_sim.rotations import quat_to_matrix
-
-        self.axis = quat_to_matrix(chain.design.base_quaternion)[:, 2]
         self.inside = np.zeros(self.arc.size, dtype=bool)
-
-    def offset(self, t: float) -> float:
-        """Position of the tentacle's proximal end along the clamp axis [m] (<= 0)."""
-        return self.schedule.exposed_length(t) - self.chain.design.total_length
 
     @property
     def free(self) -> np.ndarray:
@@ -110,10 +123,9 @@ class Introducer:
         return ~self.inside
 
     def before_step(self, data: mujoco.MjData, t: float) -> None:
-        offset = self.offset(t)
-        data.mocap_pos[self.mocap] = self.chain.design.base_position + offset * self.axis
-        data.mocap_quat[self.mocap] = self.chain.design.base_quaternion
-        inside = self.arc + offset < 0.0
+        exposed = self.schedule.exposed_length(t)
+        place_carriage(self.chain, data, exposed)
+        inside = hinges_inside(self.arc, exposed, self.chain.design.total_length)
         if np.any(inside != self.inside):
             self.inside = inside
             scale = np.where(inside, self.stiffening, 1.0)

@@ -97,7 +97,7 @@ def centreline(chain: Chain, data: mujoco.MjData) -> np.ndarray:
     The proximal end is the clamp, or the insertion carriage when the tentacle is deployed
     through an introducer (then part of the polyline lies inside the introducer).
     """
-    root = chain.model.body("carriage" if chain.carriage_mocap >= 0 else "clamp").id
+    root = chain.root_body_id
     tip = data.site("tip").xpos
     return np.vstack([data.xpos[root], data.xpos[chain.body_ids], tip])
 
@@ -124,7 +124,7 @@ def centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray) -> np.nda
     arcs = np.asarray(arcs, dtype=float).reshape(-1)
     starts = np.array([b.start for b in chain.layout.bodies])
     index = np.searchsorted(starts, arcs, side="right") - 1
-    root = chain.model.body("carriage" if chain.carriage_mocap >= 0 else "clamp").id
+    root = chain.root_body_id
     ids = np.where(index >= 0, chain.body_ids[np.maximum(index, 0)], root)
     local = arcs - np.where(index >= 0, starts[np.maximum(index, 0)], 0.0)
     rot_z = data.xmat[ids].reshape(-1, 3, 3)[:, :, 2]

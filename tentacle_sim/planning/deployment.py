@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain
 from tentacle_sim.energy import ChainState, hessian, set_hinges
 from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium
+from tentacle_sim.insertion import hinge_arcs, hinges_inside, place_carriage
 from tentacle_sim.metrics import centreline_at
 
 __all__ = ["Deployment"]
@@ -36,11 +36,7 @@ class Deployment:
         self.chain = chain
         self.state = ChainState.create(chain)
         self.length = chain.design.total_length
-        self.base = np.asarray(chain.design.base_position, dtype=float)
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
-        self.axis = rot.reshape(3, 3)[:, 2]
-        self.hinge_arc = np.array([chain.layout.bodies[b].start for b in chain.dof_body])
+        self.hinge_arc = hinge_arcs(chain)
         self.spacing = sample_spacing or 0.5 * chain.design.link_length
         self.insertion = self.length
         self.set_insertion(self.length)
@@ -51,15 +47,13 @@ class Deployment:
 
     def set_insertion(self, s: float) -> None:
         """Place the carriage for exposed length `s` [m] (kinematics are updated by the next solve)."""
-        d = self.state.data
-        d.mocap_pos[self.chain.carriage_mocap] = self.base + (s - self.length) * self.axis
-        d.mocap_quat[self.chain.carriage_mocap] = self.chain.design.base_quaternion
+        place_carriage(self.chain, self.state.data, s)
         self.insertion = float(s)
 
     def free(self, s: float | None = None) -> np.ndarray:
         """Hinges outside the introducer at exposed length `s` [m], shape (n_hinges,)."""
         s = self.insertion if s is None else s
-        return ~(self.hinge_arc + (s - self.length) < 0.0)  # the same test as `Introducer`
+        return ~hinges_inside(self.hinge_arc, s, self.length)  # the `Introducer`'s own test
 
     def sigma(self, s: float | None = None) -> np.ndarray:
         """Arc lengths from the exit where the error is measured, uniform on [0, s] [m]."""
