@@ -99,7 +99,6 @@ class ChainLayout:
         return tuple(i for i, b in enumerate(self.magnet_bodies) if b == CLAMP)
 
 
-_elastic_intervals = elastic_stretches  # (start, end, segment index) of every stretch with no magnet
 
 
 class _MassSum:
@@ -133,12 +132,13 @@ def chain_layout(design: Design) -> ChainLayout:
             `tentacle_sim.design.MAX_BODIES` bodies, or its magnets leave nothing elastic.
     """
     check_body_count(design)
-    if not _elastic_intervals(design):
+    stretches = elastic_stretches(design)  # (start, end, segment index) of every stretch with no magnet
+    if not stretches:
         raise InputError(design.source, "magnet", "magnets that leave some of the tentacle elastic",
                          "<magnets covering all of it>")
     stiff = [segment_stiffness(s, design.source) for s in design.segments]
     joints: list[tuple[float, np.ndarray]] = []  # (arc length, stiffness triple)
-    for a, b, seg in _elastic_intervals(design):
+    for a, b, seg in stretches:
         n = max(1, round((b - a) / design.link_length))
         h = (b - a) / n
         ei1, ei2 = stiff[seg].bending

@@ -31,7 +31,7 @@ from tentacle_sim.rotations import quat_from_rotvec, quat_to_matrix
 from tentacle_sim.tomlio import TableReader, check_number, read_toml
 
 __all__ = ["Piece", "DesiredPath", "parse_path", "load_path", "check_path_for_insertion",
-           "arc_matched_error", "SEGMENT_KINDS"]
+           "arc_matched_error", "exposed_samples", "SEGMENT_KINDS"]
 
 SEGMENT_KINDS = ("line", "arc")
 _EXIT_TOL = 1e-6        # [m] first polyline point vs the exit
@@ -293,6 +293,13 @@ def check_path_for_insertion(path: DesiredPath, insertion: float, source: str, *
     if insertion > path.length * (1.0 + _SIGMA_SLACK):  # the slack `points` accepts
         raise InputError(source, key, f"a desired path at least as long as the insertion "
                          f"{insertion * 1e3:.6g} mm", f"<{path.source}: {path.length * 1e3:.6g} mm long>")
+
+
+def exposed_samples(exposed: float, spacing: float) -> np.ndarray:
+    """Arc lengths sigma [m] from the exit where the FTL error is measured: uniform on
+    [0, exposed], at most `spacing` [m] apart, at least the two ends."""
+    n = max(2, math.ceil(exposed / spacing - 1e-9) + 1)
+    return np.linspace(0.0, exposed, n)
 
 
 def arc_matched_error(body_points: np.ndarray, path: DesiredPath, sigma: np.ndarray) -> tuple[float, float]:

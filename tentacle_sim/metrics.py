@@ -9,8 +9,9 @@ import numpy as np
 
 from tentacle_sim.builder import CLAMP, Chain
 from tentacle_sim.constants import MU0
-from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.desired_path import DesiredPath, exposed_samples
 from tentacle_sim.energy import ChainState, hessian
+from tentacle_sim.rotations import quat_to_matrix
 
 __all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "centreline_at", "tip_position",
            "quat_of_matrix", "path_distance", "ftl_error", "contact_force", "FrameMetrics"]
@@ -63,9 +64,7 @@ class MagnetPose:
 
 
 def _rest_rotation(chain: Chain) -> np.ndarray:
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, chain.design.base_quaternion)
-    return rot.reshape(3, 3)
+    return quat_to_matrix(chain.design.base_quaternion)
 
 
 def magnet_poses(chain: Chain, data: mujoco.MjData) -> list[MagnetPose]:
@@ -147,8 +146,7 @@ def ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: flo
     (path), sampled every half link length on [0, exposed]; body points beyond the path's end
     are compared with its end point. Kinematics must be current.
     """
-    n = max(2, int(np.ceil(exposed / (0.5 * chain.design.link_length) - 1e-9)) + 1)
-    sigma = np.linspace(0.0, exposed, n)
+    sigma = exposed_samples(exposed, 0.5 * chain.design.link_length)  # as the planner measures it
     body = centreline_at(chain, data, chain.design.total_length - exposed + sigma)
     target = path.points(np.minimum(sigma, path.length))
     return float(np.max(np.linalg.norm(body - target, axis=1)))
@@ -174,6 +172,7 @@ class FrameMetrics:
         self.path = scenario.desired_path
         self.path_curve = DesiredPath.from_points(self.path) if self.path is not None else None
         self.introducer = introducer
+        self.axis = quat_to_matrix(chain.design.base_quaternion)[:, 2]  # the introducer's axis, fixed
         self.state = ChainState.create(chain)
         self.stability_interval = stability_interval
         self.last_check = -np.inf
@@ -206,9 +205,7 @@ class FrameMetrics:
         c = self.chain
         if c.carriage_mocap < 0:
             return c.design.total_length
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, c.design.base_quaternion)
-        offset = float((data.mocap_pos[c.carriage_mocap] - c.design.base_position) @ rot.reshape(3, 3)[:, 2])
+        offset = float((data.mocap_pos[c.carriage_mocap] - c.design.base_position) @ self.axis)
         return float(np.clip(c.design.total_length + offset, 0.0, c.design.total_length))
 
     def _stable(self, data: mujoco.MjData, field: np.ndarray) -> float:

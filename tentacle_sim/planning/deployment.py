@@ -15,6 +15,7 @@ import numpy as np
 from tentacle_sim.builder import Chain
 from tentacle_sim.energy import ChainState, hessian, set_hinges
 from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium
+from tentacle_sim.desired_path import exposed_samples
 from tentacle_sim.insertion import hinge_arcs, hinges_inside, place_carriage
 from tentacle_sim.metrics import centreline_at
 
@@ -57,9 +58,7 @@ class Deployment:
 
     def sigma(self, s: float | None = None) -> np.ndarray:
         """Arc lengths from the exit where the error is measured, uniform on [0, s] [m]."""
-        s = self.insertion if s is None else s
-        n = max(2, int(math.ceil(s / self.spacing - 1e-9)) + 1)
-        return np.linspace(0.0, s, n)
+        return exposed_samples(self.insertion if s is None else s, self.spacing)
 
     def solve(self, b: np.ndarray, q0: np.ndarray) -> Equilibrium:
         """Equilibrium under field `b` [T] from `q0` [rad] at the current insertion.
