@@ -1,10 +1,117 @@
-"""tentacle_sim: MuJoCo simulation of magnetically actuated, fibre-reinforced soft tentacles."""
+"""tentacle_sim: MuJoCo simulation of magnetically actuated, fibre-reinforced soft tentacles.
 
+The command line (``tentacle-sim``) is a thin shell over this API; everything it does can be
+scripted. SI units throughout (m, T, A m^2, Pa, s, rad; degrees only where a name says ``_deg``).
+
+Designs and static solves::
+
+    import numpy as np
+    import tentacle_sim as ts
+
+    design = ts.load_design(ts.shipped_model("designs", "two_segment_reinforced"))
+    result = ts.static_equilibrium(design, np.array([0.0, 0.0, 0.020]))   # B [T], world frame
+    print(result.as_dict()["magnets"])                                    # bend and twist [deg]
+
+Scenarios (field sequences) and replays::
+
+    scenario = ts.load_scenario(ts.shipped_model("scenarios", "fig7_unreinforced"))
+    replay = ts.run_replay(scenario)          # no recorders: metrics only
+    replay.metrics["magnet_2.twist_deg"]      # numpy array over replay.times [s]
+
+Recordings (``ts.McapRecorder(path)``, ``ts.RerunRecorder(path)`` passed to `run_replay`) are read
+back with `read_mcap` and `read_rrd`; `plan_navigation` plans a follow-the-leader deployment along a
+`load_path` path. See ``docs/api.md`` and ``examples/``.
+
+Names are imported on first use, so ``import tentacle_sim`` (and ``tentacle-sim --help``) stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
 import os as _os
+from typing import TYPE_CHECKING
 
 # The matrices here are small (a few hundred rows): BLAS threads only fight each other and the
 # other core. Set before numpy loads; a user who imported numpy first keeps their own setting.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+
+_SOURCES = {
+    # designs and models
+    "Design": "design",
+    "load_design": "design",
+    "shipped_model": "paths",
+    "DESIGNS_DIR": "paths",
+    "SCENARIOS_DIR": "paths",
+    "PATHS_DIR": "paths",
+    "build_chain": "builder",
+    "Chain": "builder",
+    # fields
+    "ConstantField": "fields",
+    "FieldError": "fields",
+    "PerturbedField": "fields",
+    # quasi-static analysis
+    "StaticResult": "analysis",
+    "static_equilibrium": "analysis",
+    "field_sweep": "analysis",
+    "critical_field": "analysis",
+    # dynamics and scenarios
+    "Simulator": "simulator",
+    "MagneticWrench": "magnetics",
+    "Scenario": "scenario",
+    "load_scenario": "scenario",
+    "ReplayResult": "replay",
+    "run_replay": "replay",
+    # planning
+    "DesiredPath": "desired_path",
+    "load_path": "desired_path",
+    "PlanSettings": "planning",
+    "NavigationReport": "planning",
+    "plan_navigation": "planning",
+    # homogenization
+    "section_stiffness_for": "homogenization",
+    "cached_homogenize": "homogenization",
+    "homogenize": "homogenization",
+    # recordings
+    "McapRecorder": "recorders",
+    "RerunRecorder": "recorders",
+    "read_mcap": "recorders",
+    "read_rrd": "recorders",
+    # errors
+    "InputError": "errors",
+    "TentacleSimError": "errors",
+    "SimulationDiverged": "errors",
+}
+
+__all__ = ["__version__", *_SOURCES]
+
+if TYPE_CHECKING:  # editors and type checkers see the real objects and their docstrings
+    from tentacle_sim.analysis import StaticResult, critical_field, field_sweep, static_equilibrium
+    from tentacle_sim.builder import Chain, build_chain
+    from tentacle_sim.design import Design, load_design
+    from tentacle_sim.desired_path import DesiredPath, load_path
+    from tentacle_sim.errors import InputError, SimulationDiverged, TentacleSimError
+    from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
+    from tentacle_sim.homogenization import cached_homogenize, homogenize, section_stiffness_for
+    from tentacle_sim.magnetics import MagneticWrench
+    from tentacle_sim.paths import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR, shipped_model
+    from tentacle_sim.planning import NavigationReport, PlanSettings, plan_navigation
+    from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap, read_rrd
+    from tentacle_sim.replay import ReplayResult, run_replay
+    from tentacle_sim.scenario import Scenario, load_scenario
+    from tentacle_sim.simulator import Simulator
+
+
+def __getattr__(name: str):
+    """Import the module that defines `name` on first access and keep the name here."""
+    if name not in _SOURCES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_SOURCES[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_SOURCES))

@@ -38,6 +38,9 @@ def build_parser() -> ArgumentParser:
         prog="tentacle-sim",
         description="Simulate magnetically actuated, fibre-reinforced soft tentacles (SI units).",
     )
+    from tentacle_sim import __version__
+
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
     for name in COMMANDS:
         importlib.import_module(f"tentacle_sim.commands.{name}").register(sub)

@@ -118,9 +118,10 @@ def test_cli_bad_scenario_exits_2(tmp_path, edit, key):
         assert "Traceback" not in proc.stderr and key in proc.stderr
 
 
-def _replay_long_run_and_send(tmp_path, signum: int, after: float = 1.0):
+def _replay_long_run_and_send(tmp_path, signum: int, after: float = 1.0, until=None):
     """Start a long replay (400 s simulated, several wall seconds) writing interrupted.mcap and
-    interrupted.rrd, send `signum` `after` seconds after its recordings appear; (process, stderr)."""
+    interrupted.rrd, send `signum` `after` seconds after its recordings appear (and, if given,
+    once ``until()`` is true: a loaded machine can be slower than any fixed wait); (process, stderr)."""
     long_run = tmp_path / "long.toml"
     long_run.write_text(shipped_text("fig9_twist_vs_field", ("duration = 20.0", "duration = 400.0")))
     mcap, rrd = tmp_path / "interrupted.mcap", tmp_path / "interrupted.rrd"
@@ -130,6 +131,8 @@ def _replay_long_run_and_send(tmp_path, signum: int, after: float = 1.0):
     while time.time() < deadline and not (partial_path(mcap).exists() and partial_path(rrd).exists()):
         time.sleep(0.01)
     time.sleep(after)
+    while until is not None and time.time() < deadline and not until():
+        time.sleep(0.05)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     return proc, err
@@ -156,7 +159,13 @@ def test_sigkill_mid_replay_keeps_the_earlier_recordings(tmp_path):
     mcap, rrd = tmp_path / "interrupted.mcap", tmp_path / "interrupted.rrd"
     mcap.write_bytes(b"an earlier mcap")
     rrd.write_bytes(b"an earlier rrd")
-    proc, _ = _replay_long_run_and_send(tmp_path, signal.SIGKILL, after=1.5)
+    def a_chunk_reached_the_disk():
+        try:
+            return bool(mcap_log_times(partial_path(mcap)).get("/metrics"))
+        except Exception:  # header not complete yet
+            return False
+
+    proc, _ = _replay_long_run_and_send(tmp_path, signal.SIGKILL, after=1.5, until=a_chunk_reached_the_disk)
     assert proc.returncode == -signal.SIGKILL
     assert mcap.read_bytes() == b"an earlier mcap" and rrd.read_bytes() == b"an earlier rrd"
     times = mcap_log_times(partial_path(mcap))  # what reached the disk, up to the last full chunk

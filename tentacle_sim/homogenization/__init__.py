@@ -2,8 +2,8 @@
 
 A periodic cell of the rod (one helix period) is solved by small-strain 3D FE: the elastomer in
 triquadratic hexahedra, the fibres as truss chains bonded to the solid over their circumference,
-loaded kinematically by axial strain, two curvatures and a twist rate. Results are cached as JSON
-under ``models/stiffness/``. See README.md in this folder for the model, its checks and numbers.
+loaded kinematically by axial strain, two curvatures and a twist rate. Results are cached as JSON:
+the shipped ones in ``models/stiffness/``, new ones in the user cache (see cache.py). See README.md in this folder for the model, its checks and numbers.
 
 Public API:
     homogenize(elastomer, *, diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
@@ -19,6 +19,7 @@ Public API:
 from tentacle_sim.homogenization.cache import (
     DEFAULT_CACHE_DIR,
     cache_path,
+    user_cache_dir,
     cached_homogenize,
     section_stiffness_for,
 )
@@ -36,6 +37,7 @@ from tentacle_sim.homogenization.voigt import VoigtEstimate, voigt_estimate
 
 __all__ = [
     "DEFAULT_CACHE_DIR",
+    "user_cache_dir",
     "DEFAULT_DIAMETER",
     "DEFAULT_HELIX_RADIUS",
     "METHOD_VERSION",

@@ -1,4 +1,9 @@
-"""JSON cache of homogenization results under ``models/stiffness/``.
+"""JSON cache of homogenization results.
+
+Two folders are looked in, in order: the user cache (``$TENTACLE_SIM_STIFFNESS_CACHE`` if set, else
+the platform's user cache folder, e.g. ``~/.cache/tentacle_sim/stiffness`` on Linux), where new
+results are written, and the results shipped with the package (``models/stiffness/``), which are
+only read. An explicit ``cache_dir`` replaces both.
 
 A result is stored in ``<cache_dir>/<key>.json`` where the key is a SHA-256 of the physical inputs
 (the validated ``HelixDesign`` without its labels, every number rounded to 12 significant digits),
@@ -25,19 +30,31 @@ from tentacle_sim.homogenization.section import (
     make_design,
 )
 from tentacle_sim.materials import Elastomer
+from tentacle_sim.paths import SHIPPED_STIFFNESS_DIR
 
-__all__ = ["DEFAULT_CACHE_DIR", "cache_key", "cache_path", "cached_homogenize",
+__all__ = ["DEFAULT_CACHE_DIR", "user_cache_dir", "cache_key", "cache_path", "cached_homogenize",
            "section_stiffness_for", "load_cached"]
 
-DEFAULT_CACHE_DIR = Path(__file__).resolve().parents[2] / "models" / "stiffness"
-"""Repository's ``models/stiffness``; override with ``TENTACLE_SIM_STIFFNESS_CACHE``."""
+DEFAULT_CACHE_DIR = SHIPPED_STIFFNESS_DIR
+"""The shipped results (read-only): ``models/stiffness``."""
+
+CACHE_ENV = "TENTACLE_SIM_STIFFNESS_CACHE"
 
 
-def _cache_dir(cache_dir) -> Path:
+def user_cache_dir() -> Path:
+    """Folder new results are written to: ``$TENTACLE_SIM_STIFFNESS_CACHE``, else the user cache."""
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    import platformdirs
+
+    return platformdirs.user_cache_path("tentacle_sim", appauthor=False) / "stiffness"
+
+
+def _lookup_dirs(cache_dir) -> list[Path]:
     if cache_dir is not None:
-        return Path(cache_dir)
-    env = os.environ.get("TENTACLE_SIM_STIFFNESS_CACHE")
-    return Path(env) if env else DEFAULT_CACHE_DIR
+        return [Path(cache_dir)]
+    return [user_cache_dir(), DEFAULT_CACHE_DIR]
 
 
 LABELS = ("elastomer", "fiber")
@@ -63,26 +80,30 @@ def cache_key(design: HelixDesign, mesh="default") -> str:
 
 
 def cache_path(design: HelixDesign, mesh="default", cache_dir=None) -> Path:
-    """File a result for ``design`` is (or would be) stored in."""
-    d = design
-    name = "unreinforced" if d.helices == 0 else f"N{d.helices}"
-    return _cache_dir(cache_dir) / f"{name}-{cache_key(design, mesh)}.json"
+    """File a result for ``design`` is (or would be) written to (``cache_dir`` or the user cache)."""
+    folder = Path(cache_dir) if cache_dir is not None else user_cache_dir()
+    return folder / _file_name(design, mesh)
+
+
+def _file_name(design: HelixDesign, mesh) -> str:
+    name = "unreinforced" if design.helices == 0 else f"N{design.helices}"
+    return f"{name}-{cache_key(design, mesh)}.json"
 
 
 def load_cached(design: HelixDesign, mesh="default", cache_dir=None):
     """The cached result or None."""
     tic = time.perf_counter()
-    path = cache_path(design, mesh, cache_dir)
-    try:
-        with open(path) as fh:
-            data = json.load(fh)
-    except (FileNotFoundError, json.JSONDecodeError):
-        return None
-    if data.get("key") != cache_key(design, mesh) or data.get("method_version") != METHOD_VERSION:
-        return None
-    res = HomogenizationResult.from_dict({**data["result"], "from_cache": True,
-                                          "lookup_s": time.perf_counter() - tic})
-    return res
+    name, key = _file_name(design, mesh), cache_key(design, mesh)
+    for folder in _lookup_dirs(cache_dir):
+        try:
+            with open(folder / name) as fh:
+                data = json.load(fh)
+        except (OSError, json.JSONDecodeError):
+            continue
+        if data.get("key") == key and data.get("method_version") == METHOD_VERSION:
+            return HomogenizationResult.from_dict({**data["result"], "from_cache": True,
+                                                   "lookup_s": time.perf_counter() - tic})
+    return None
 
 
 def _store(design: HelixDesign, mesh, result: HomogenizationResult, cache_dir) -> Path:
@@ -111,7 +132,8 @@ def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
     Args:
         elastomer: Matrix material.
         mesh: Mesh level (part of the key).
-        cache_dir: Folder; default ``models/stiffness`` (or ``$TENTACLE_SIM_STIFFNESS_CACHE``).
+        cache_dir: Folder to read and write; default: read the user cache, then the shipped
+            results, write the user cache (see the module docstring).
         use_cache: False computes and does not read the cache (the result is still stored).
         source, keys: For error messages (see ``make_design``).
         progress: Solver stage callback.

@@ -31,7 +31,7 @@ def homogenize_many(designs: Sequence[Mapping], *, processes: int = 2, progress:
         processes: Worker processes (1 = in this process).
         progress: tqdm bar on stderr; default: when stderr is a terminal.
         elastomer: Elastomer name used when a design gives none.
-        cache_dir: Cache folder (default ``models/stiffness``).
+        cache_dir: Cache folder (default: the user cache, then the shipped results; see cache.py).
         use_cache: Read cached results (results are always stored).
 
     Returns:
