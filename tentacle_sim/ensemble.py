@@ -1,0 +1,326 @@
+"""Ensembles: one scenario replayed under many seeded field errors and manufacturing tolerances.
+
+The twist instability is decided by small field errors (another seed can flip the sign of the
+twist), so one replay is a sample, not an answer. An ensemble replays sample k = 0 ... N-1 of a
+scenario with
+
+- the scenario's field-error model (``[field.error]``, or `field_error` given here) with seed k:
+  the constant out-of-plane error keeps its size, relative * |B|, and points along a direction
+  drawn from the seed;
+- optional relative perturbations (`Variation`), drawn from a generator seeded with (k, 2), so a
+  sample is the same whichever worker runs it and however many run: results are identical at any
+  worker count.
+
+Each sample's result is its metrics at the end of the run and the pass/fail of each expectation;
+`EnsembleResult.summary` gives the distribution of each end metric and the failure probability of
+each expectation with its Wilson 95 % interval. Runs in worker processes: the replay needs Python
+every step (the m x B callback), so MuJoCo's own threads cannot run it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from tentacle_sim.errors import InputError
+
+__all__ = ["VARIABLES", "Variation", "parse_variation", "perturb_design", "sample_scenario", "Sample",
+           "EnsembleResult", "run_ensemble", "wilson_interval", "MAX_SAMPLES"]
+
+VARIABLES = {
+    "EI": "bending stiffness of every segment, one factor 1 + rel * z per segment",
+    "GJ": "torsional stiffness of every segment, one factor 1 + rel * z per segment",
+    "remanence": "remanence of every magnet and magnetized segment, one factor each",
+    "direction": "magnetization direction of every magnet and magnetized segment: the unit vector plus "
+                 "rel * (a standard normal 3-vector), renormalized (a tilt of about rel radians)",
+}
+"""What `--vary KEY=REL` can perturb, and how."""
+
+MAX_SAMPLES = 100_000
+TRUNCATION = 3.0
+"""Draws z are standard normal truncated to +-3 (a factor 1 + rel * z stays positive for rel < 1/3)."""
+
+
+@dataclass(frozen=True)
+class Variation:
+    """A relative perturbation of one design quantity.
+
+    Attributes:
+        variable: One of `VARIABLES`.
+        relative: Standard deviation of the factor (or the tilt, for ``direction``) [-], > 0.
+    """
+
+    variable: str
+    relative: float
+
+
+def parse_variation(text: str, source: str = "--vary") -> Variation:
+    """``"EI=0.1"`` -> Variation("EI", 0.1); bad text raises InputError naming `source`."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or key not in VARIABLES:
+        raise InputError(source, text, f"KEY=REL with KEY one of {', '.join(VARIABLES)}", text)
+    try:
+        rel = float(value)
+    except ValueError:
+        raise InputError(source, key, "a relative standard deviation (a number)", value) from None
+    limit = 1.0 if key == "direction" else 1.0 / TRUNCATION
+    if not (0.0 < rel < limit):
+        raise InputError(source, key, f"a relative standard deviation in (0, {limit:.3g})"
+                         + ("" if key == "direction" else " (so every factor stays positive)"), value)
+    return Variation(key, rel)
+
+
+def _draw(rng: np.random.Generator, size=None) -> np.ndarray:
+    return np.clip(rng.standard_normal(size), -TRUNCATION, TRUNCATION)
+
+
+def _tilted(direction: np.ndarray, relative: float, rng: np.random.Generator) -> np.ndarray:
+    v = np.asarray(direction, float) + relative * _draw(rng, 3)
+    return v / np.linalg.norm(v)
+
+
+def perturb_design(design, variations: Sequence[Variation], rng: np.random.Generator):
+    """`design` with each variation applied; draws in a fixed order (segments, then magnets).
+
+    Returns:
+        (perturbed design, {name: factor or tilt [rad]} of what was drawn, for the record).
+    """
+    from tentacle_sim.stiffness import segment_stiffness
+
+    drawn: dict[str, float] = {}
+    by_name = {v.variable: v.relative for v in variations}
+    segments = list(design.segments)
+    for i, seg in enumerate(segments):
+        stiffness = seg.stiffness or segment_stiffness(seg, design.source)
+        changes = {}
+        if "EI" in by_name:
+            f = 1.0 + by_name["EI"] * float(_draw(rng))
+            drawn[f"segment_{i}.EI_factor"] = f
+            changes.update(EI=stiffness.EI * f, EI2=None if stiffness.EI2 is None else stiffness.EI2 * f)
+        if "GJ" in by_name:
+            f = 1.0 + by_name["GJ"] * float(_draw(rng))
+            drawn[f"segment_{i}.GJ_factor"] = f
+            changes.update(GJ=stiffness.GJ * f)
+        if changes:
+            seg = dataclasses.replace(seg, stiffness=dataclasses.replace(stiffness, **changes))
+        if seg.magnetization is not None:
+            mag = seg.magnetization
+            if "remanence" in by_name:
+                f = 1.0 + by_name["remanence"] * float(_draw(rng))
+                drawn[f"segment_{i}.remanence_factor"] = f
+                mag = dataclasses.replace(mag, remanence=mag.remanence * f)
+            if "direction" in by_name:
+                d = _tilted(mag.direction, by_name["direction"], rng)
+                drawn[f"segment_{i}.direction_tilt_deg"] = _angle_deg(mag.direction, d)
+                mag = dataclasses.replace(mag, direction=d)
+            seg = dataclasses.replace(seg, magnetization=mag)
+        segments[i] = seg
+    magnets = list(design.magnets)
+    for i, m in enumerate(magnets):
+        if "remanence" in by_name:
+            f = 1.0 + by_name["remanence"] * float(_draw(rng))
+            drawn[f"{m.name}.remanence_factor"] = f
+            m = dataclasses.replace(m, remanence=m.remanence * f)
+        if "direction" in by_name:
+            d = _tilted(m.direction, by_name["direction"], rng)
+            drawn[f"{m.name}.direction_tilt_deg"] = _angle_deg(m.direction, d)
+            m = dataclasses.replace(m, direction=d)
+        magnets[i] = m
+    return dataclasses.replace(design, segments=tuple(segments), magnets=tuple(magnets)), drawn
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(a @ b)))))
+
+
+def sample_scenario(scenario, index: int, variations: Sequence[Variation] = (), field_error=None):
+    """Sample `index` of an ensemble: seed `index` for the field error, perturbations from (index, 2).
+
+    Args:
+        scenario: The nominal `Scenario`.
+        index: Sample number k >= 0.
+        variations: Design perturbations.
+        field_error: A `FieldError` replacing the scenario's (its seed is replaced by k), or None.
+
+    Returns:
+        (scenario of sample k, {quantity: drawn factor or tilt}).
+    """
+    error = field_error if field_error is not None else scenario.field_error
+    error = dataclasses.replace(error, seed=int(index))
+    design, drawn = perturb_design(scenario.design, variations, np.random.default_rng([int(index), 2]))
+    return dataclasses.replace(scenario, design=design, field_error=error), drawn
+
+
+@dataclass(frozen=True)
+class Sample:
+    """What one replay of the ensemble gave.
+
+    Attributes:
+        index: Sample number (the field error's seed).
+        end_metrics: Metric name -> value at the last recorded frame (NaN when undefined).
+        expectations: Expectation description -> passed.
+        drawn: Perturbation factors / tilts of this sample.
+        diverged: The divergence message, or None.
+    """
+
+    index: int
+    end_metrics: dict[str, float]
+    expectations: dict[str, bool]
+    drawn: dict[str, float]
+    diverged: str | None
+
+
+def _replay_sample(scenario, index: int, variations, field_error) -> Sample:
+    from tentacle_sim.replay import run_replay
+
+    sample, drawn = sample_scenario(scenario, index, variations, field_error)
+    result = run_replay(sample)
+    end = {name: float(values[-1]) if len(values) else math.nan for name, values in result.metrics.items()}
+    checks = {}
+    for i, e in enumerate(result.expectations):
+        name = e.expectation.describe()
+        checks[name if name not in checks else f"{name} (#{i + 1})"] = bool(e.passed) and result.diverged is None
+    return Sample(index, end, checks, drawn, result.diverged)
+
+
+# worker processes load the scenario once (the initializer), then replay samples by index
+_WORKER: dict = {}
+
+
+def _init_worker(path: str, variations, field_error) -> None:
+    from tentacle_sim.scenario import load_scenario
+
+    _WORKER.update(scenario=load_scenario(path), variations=variations, field_error=field_error)
+
+
+def _worker_sample(index: int) -> Sample:
+    return _replay_sample(_WORKER["scenario"], index, _WORKER["variations"], _WORKER["field_error"])
+
+
+def wilson_interval(failures: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default) [-]."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = failures / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass(frozen=True)
+class EnsembleResult:
+    """An ensemble's samples, in index order.
+
+    Attributes:
+        scenario: Scenario name.
+        samples: One per index 0 ... N-1.
+        variations: The design perturbations.
+        field_error_relative: Relative size of the constant field error [-].
+        workers: Worker processes used.
+        wall_seconds: Wall time of all replays [s].
+    """
+
+    scenario: str
+    samples: tuple[Sample, ...]
+    variations: tuple[Variation, ...]
+    field_error_relative: float
+    workers: int
+    wall_seconds: float
+
+    def values(self, metric: str) -> np.ndarray:
+        """End values of `metric` over the samples that did not diverge, in index order."""
+        return np.array([s.end_metrics[metric] for s in self.samples if s.diverged is None], float)
+
+    def summary(self) -> dict:
+        """Distribution of each end metric and failure probability of each expectation (JSON-ready).
+
+        Per metric: median, p05, p95 (linear-interpolated percentiles over the finite values),
+        worst (the value farthest from the median), count of finite values. Per expectation: the
+        fraction of samples where it failed (a diverged sample fails every expectation), with its
+        Wilson 95 % interval.
+        """
+        metrics = {}
+        names = self.samples[0].end_metrics.keys() if self.samples else ()
+        for name in names:
+            v = self.values(name)
+            v = v[np.isfinite(v)]
+            if v.size == 0:
+                metrics[name] = {"median": None, "p05": None, "p95": None, "worst": None, "count": 0}
+                continue
+            median = float(np.median(v))
+            metrics[name] = {"median": median, "p05": float(np.percentile(v, 5)),
+                             "p95": float(np.percentile(v, 95)),
+                             "worst": float(v[np.argmax(np.abs(v - median))]), "count": int(v.size)}
+        expectations = {}
+        n = len(self.samples)
+        for desc in (self.samples[0].expectations if self.samples else ()):
+            failures = sum(1 for s in self.samples if not s.expectations.get(desc, False))
+            lo, hi = wilson_interval(failures, n)
+            expectations[desc] = {"fail_probability": failures / n, "failures": failures,
+                                  "fail_probability_95": [lo, hi]}
+        return {"scenario": self.scenario, "seeds": n, "workers": self.workers,
+                "wall_seconds": self.wall_seconds,
+                "field_error_relative": self.field_error_relative,
+                "variations": {v.variable: v.relative for v in self.variations},
+                "diverged": sum(1 for s in self.samples if s.diverged is not None),
+                "metrics": metrics, "expectations": expectations}
+
+
+def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[Variation] = (),
+                 field_error=None, workers: int | None = None,
+                 progress: Callable[[int], None] | None = None) -> EnsembleResult:
+    """Replay samples 0 ... seeds-1 of the scenario file (see the module docstring).
+
+    Args:
+        scenario_path: Scenario file.
+        seeds: Number of samples N, 1 <= N <= `MAX_SAMPLES`.
+        variations: Design perturbations.
+        field_error: A `FieldError` replacing the scenario's (seeded per sample), or None.
+        workers: Worker processes (default: the CPU count, at most N); 1 runs in this process.
+        progress: Called with the number of samples done.
+
+    Raises:
+        InputError: a bad count, or an ensemble whose samples would all be the same run.
+    """
+    from tentacle_sim.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    if not (isinstance(seeds, int) and 1 <= seeds <= MAX_SAMPLES):
+        raise InputError("--seeds", "seeds", f"a whole number of samples in [1, {MAX_SAMPLES}]", seeds)
+    error = field_error if field_error is not None else scenario.field_error
+    if error.relative == 0.0 and error.noise == 0.0 and not variations:
+        raise InputError(str(scenario_path), "field.error",
+                         "a field error (relative or noise > 0) or a --vary perturbation: without either, "
+                         "every seed replays the same run", "no error and no perturbation")
+    workers = max(1, min(workers or os.cpu_count() or 1, seeds))
+    variations = tuple(variations)
+    tic = time.perf_counter()
+    samples = []
+    if workers == 1:
+        for k in range(seeds):
+            samples.append(_replay_sample(scenario, k, variations, field_error))
+            if progress:
+                progress(k + 1)
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")  # no inherited MuJoCo or BLAS state
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(str(scenario_path), variations, field_error)) as pool:
+            chunk = max(1, seeds // (8 * workers))
+            for k, sample in enumerate(pool.map(_worker_sample, range(seeds), chunksize=chunk)):
+                samples.append(sample)
+                if progress:
+                    progress(k + 1)
+    return EnsembleResult(scenario.name, tuple(samples), variations, error.relative, workers,
+                          time.perf_counter() - tic)
