@@ -112,29 +112,26 @@ def perturb_design(design, variations: Sequence[Variation], rng: np.random.Gener
         if changes:
             seg = dataclasses.replace(seg, stiffness=dataclasses.replace(stiffness, **changes))
         if seg.magnetization is not None:
-            mag = seg.magnetization
-            if "remanence" in by_name:
-                f = 1.0 + by_name["remanence"] * float(_draw(rng))
-                drawn[f"segment_{i}.remanence_factor"] = f
-                mag = dataclasses.replace(mag, remanence=mag.remanence * f)
-            if "direction" in by_name:
-                d = _tilted(mag.direction, by_name["direction"], rng)
-                drawn[f"segment_{i}.direction_tilt_deg"] = _angle_deg(mag.direction, d)
-                mag = dataclasses.replace(mag, direction=d)
-            seg = dataclasses.replace(seg, magnetization=mag)
+            seg = dataclasses.replace(seg, magnetization=_perturb_magnetic(seg.magnetization, f"segment_{i}",
+                                                                           by_name, rng, drawn))
         segments[i] = seg
     magnets = list(design.magnets)
     for i, m in enumerate(magnets):
-        if "remanence" in by_name:
-            f = 1.0 + by_name["remanence"] * float(_draw(rng))
-            drawn[f"{m.name}.remanence_factor"] = f
-            m = dataclasses.replace(m, remanence=m.remanence * f)
-        if "direction" in by_name:
-            d = _tilted(m.direction, by_name["direction"], rng)
-            drawn[f"{m.name}.direction_tilt_deg"] = _angle_deg(m.direction, d)
-            m = dataclasses.replace(m, direction=d)
-        magnets[i] = m
+        magnets[i] = _perturb_magnetic(m, m.name, by_name, rng, drawn)
     return dataclasses.replace(design, segments=tuple(segments), magnets=tuple(magnets)), drawn
+
+
+def _perturb_magnetic(item, label: str, by_name: dict, rng: np.random.Generator, drawn: dict):
+    """A magnet or a segment's magnetization (both have ``remanence`` and ``direction``), perturbed."""
+    if "remanence" in by_name:
+        f = 1.0 + by_name["remanence"] * float(_draw(rng))
+        drawn[f"{label}.remanence_factor"] = f
+        item = dataclasses.replace(item, remanence=item.remanence * f)
+    if "direction" in by_name:
+        d = _tilted(item.direction, by_name["direction"], rng)
+        drawn[f"{label}.direction_tilt_deg"] = _angle_deg(item.direction, d)
+        item = dataclasses.replace(item, direction=d)
+    return item
 
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:

@@ -145,9 +145,9 @@ def samples_csv(results) -> str:
 
 def plot_histograms(path: Path, results, metrics=None) -> None:
     """One histogram panel per metric, one colour per ensemble; median and 5-95 % band marked."""
-    import os
-
     import matplotlib
+
+    from tentacle_sim.figures import save_figure_atomically
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -176,10 +176,4 @@ def plot_histograms(path: Path, results, metrics=None) -> None:
     fig.suptitle("end-of-run distribution over seeded field errors"
                  + (" and tolerances" if results[0].variations else "") + " (solid: median; dashed: 5 and 95 %)",
                  fontsize=10)
-    tmp = path.with_name(f".{path.name}.tmp")  # a half-written PNG never replaces an old one
-    try:
-        fig.savefig(tmp, dpi=120, format="png")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-        plt.close(fig)
+    save_figure_atomically(fig, path)

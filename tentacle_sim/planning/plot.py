@@ -8,12 +8,12 @@ is imported inside the function (Agg canvas, no pyplot state) so that the CLI st
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.figures import save_figure_atomically
 from tentacle_sim.planning.steps import StepResult
 
 __all__ = ["plot_plan"]
@@ -112,10 +112,4 @@ def plot_plan(path_png: str | Path, path: DesiredPath, steps: list[StepResult], 
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    target = Path(path_png)
-    tmp = target.with_name(f".{target.name}.tmp")  # a half-written PNG never replaces an old one
-    try:
-        fig.savefig(tmp, dpi=120, format="png")
-        os.replace(tmp, target)
-    finally:
-        tmp.unlink(missing_ok=True)
+    save_figure_atomically(fig, path_png)
