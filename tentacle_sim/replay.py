@@ -61,14 +61,18 @@ class ReplayResult:
         return self.diverged is None and not self.interrupted and all(e.passed for e in self.expectations)
 
 
-def build_scenario_chain(scenario) -> Chain:
-    """The chain for a scenario: its design at the scenario's base pose, introducer, obstacles."""
+def build_scenario_chain(scenario, *, native: bool = False) -> Chain:
+    """The chain for a scenario: its design at the scenario's base pose, introducer, obstacles
+    (with the native m x B plugin inside the model when `native`; see `tentacle_sim.native`)."""
     sim = scenario.simulation
     design = dataclasses.replace(scenario.design, base_position=np.asarray(sim.base_position, float),
                                  base_quaternion=np.asarray(sim.base_quaternion, float),
                                  link_length=sim.link_length or scenario.design.link_length)
+    build = build_chain
+    if native:
+        from tentacle_sim.native.plugin import build_native_chain as build
     try:
-        return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
+        return build(design, timestep=sim.timestep, gravity=sim.gravity,
                            insertion=scenario.insertion is not None,
                            spec_edits=[ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else ())
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
@@ -127,7 +131,8 @@ def _close_all(recorders: Iterable[Recorder]) -> int | None:
 @single_threaded_blas
 def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
                progress: Callable[[float], None] | None = None,
-               stability_interval: float = 0.1, stop_signals: Iterable[int] = ()) -> ReplayResult:
+               stability_interval: float = 0.1, stop_signals: Iterable[int] = (),
+               native: bool = False) -> ReplayResult:
     """Replay `scenario`, writing every recorded frame to each recorder.
 
     Recorders are opened here and closed in every exit path (end, divergence, Ctrl-C, the
@@ -144,17 +149,25 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
         stop_signals: Signals that stop the run like Ctrl-C, for example ``(signal.SIGTERM,)``;
             their handlers are replaced for the run only (main thread), and restored after. By
             default no process-wide handler changes.
+        native: Apply the m x B load with the native MuJoCo plugin instead of the numpy
+            `MagneticWrench` (the same steps to rounding; raises OSError when it is unavailable).
     """
     with stop_on(stop_signals):
-        return _run(scenario, recorders, progress, stability_interval)
+        return _run(scenario, recorders, progress, stability_interval, native)
 
 
-def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float) -> ReplayResult:
-    chain = build_scenario_chain(scenario)
+def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
+         native: bool = False) -> ReplayResult:
+    chain = build_scenario_chain(scenario, native=native)
     field = scenario.applied_field
-    wrench = MagneticWrench(chain, field)
     introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
-    sim = Simulator(chain, [wrench], [introducer] if introducer else [])
+    hooks = [introducer] if introducer else []
+    if native:  # the load is inside mj_step; Python only writes B(t) into the controls
+        from tentacle_sim.native.plugin import PluginField
+
+        sim = Simulator(chain, [], [*hooks, PluginField(chain.model, field)])
+    else:
+        sim = Simulator(chain, [MagneticWrench(chain, field)], hooks)
     if introducer is not None:
         introducer.before_step(sim.data, 0.0)
         mujoco.mj_forward(chain.model, sim.data)

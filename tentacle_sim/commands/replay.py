@@ -27,6 +27,9 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", metavar="PATH", help="Rerun output (default: logs/<scenario>.rrd)")
     p.add_argument("--no-mcap", action="store_true", help="do not write an MCAP file")
     p.add_argument("--no-rrd", action="store_true", help="do not write a Rerun file")
+    p.add_argument("--native", action="store_true",
+                   help="apply m x B with the native MuJoCo plugin (compiled on first use; the numpy "
+                        "path, with a notice, where no C compiler exists)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(func=run)
@@ -98,8 +101,10 @@ def run(args) -> int:
             bar.update(n - state["done"])
             state["done"] = n
 
+    native = args.native and _native_available()
     try:
-        result = run_replay(scenario, recorders, progress=progress, stop_signals=(signal.SIGTERM,))
+        result = run_replay(scenario, recorders, progress=progress, stop_signals=(signal.SIGTERM,),
+                            native=native)
     except KeyboardInterrupt as exc:  # while the chain was built: no recording was started
         print(f"tentacle-sim: interrupted ({signal.Signals(signal_of(exc)).name}) before recording",
               file=sys.stderr)
@@ -121,6 +126,16 @@ def run(args) -> int:
               file=sys.stderr)
         return 3
     return 0 if result.passed else 1
+
+
+def _native_available() -> bool:
+    """Whether the native plugin loads; a one-line notice on stderr when not."""
+    from tentacle_sim.native.build import plugin_unavailable_reason
+
+    reason = plugin_unavailable_reason()
+    if reason:
+        print(f"tentacle-sim: {reason}; using the numpy m x B path", file=sys.stderr)
+    return reason is None
 
 
 def print_summary(out: dict) -> None:

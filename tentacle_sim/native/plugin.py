@@ -1,0 +1,126 @@
+"""The native m x B plugin in a chain: the spec edit that adds it, and the field as controls.
+
+A native chain is the same MjSpec chain plus one ``tentacle_sim.magnetic`` plugin instance (the
+magnetic bodies, their moments and moment points, exactly those `MagneticWrench` uses) and three
+force-free actuators ``field_x``, ``field_y``, ``field_z`` whose controls are B [T] (nine more,
+``gradient_<i><j>`` [T/m], when a gradient is wanted). MuJoCo then applies the load inside
+``mj_step`` (passive forces), so a field sequence is a control sequence: `mujoco.rollout` can run
+it on its own threads, and MuJoCo's viewer shows the field as sliders.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from tentacle_sim.builder import Chain, build_chain
+from tentacle_sim.fields import ConstantField, FieldSource
+from tentacle_sim.magnetics import MagneticWrench
+from tentacle_sim.native.build import PLUGIN_NAME, load_plugin
+
+__all__ = ["FIELD_ACTUATORS", "GRADIENT_ACTUATORS", "MagneticPluginEdit", "build_native_chain", "PluginField",
+           "field_controls"]
+
+FIELD_ACTUATORS = ("field_x", "field_y", "field_z")
+GRADIENT_ACTUATORS = tuple(f"gradient_{i}{j}" for i in "xyz" for j in "xyz")
+"""``gradient_<i><j>`` carries dB_i/dx_j [T/m]."""
+
+
+def _numbers(values: np.ndarray) -> str:
+    return " ".join(f"{float(v):.17g}" for v in np.asarray(values, float).ravel())  # round-trip exact
+
+
+@dataclass(frozen=True)
+class MagneticPluginEdit:
+    """Spec edit: the plugin instance and the field actuators.
+
+    Attributes:
+        bodies: Names of the magnetic bodies.
+        moments: Their moments in the body frame [A m^2], shape (n, 3).
+        offsets: Where each moment sits in its body frame [m], shape (n, 3).
+        joint: A joint to hang the (force-free) actuators on; actuators need a transmission.
+        gradient: Also add the nine gradient actuators.
+        ctrl_range: Slider range +-ctrl_range [T] for a viewer, or None (no limit: no clipping).
+    """
+
+    bodies: tuple[str, ...]
+    moments: np.ndarray
+    offsets: np.ndarray
+    joint: str
+    gradient: bool = False
+    ctrl_range: float | None = None
+
+    def __call__(self, spec: mujoco.MjSpec) -> None:
+        load_plugin()
+        spec.activate_plugin(PLUGIN_NAME)
+        plugin = spec.add_plugin(name="magnetic", plugin_name=PLUGIN_NAME, active=True)
+        plugin.config = {"bodies": " ".join(self.bodies), "moments": _numbers(self.moments),
+                         "offsets": _numbers(self.offsets)}
+        names = FIELD_ACTUATORS + (GRADIENT_ACTUATORS if self.gradient else ())
+        for name in names:
+            act = spec.add_actuator(name=name, trntype=mujoco.mjtTrn.mjTRN_JOINT, target=self.joint)
+            act.gainprm = np.zeros(10)  # no force of their own: the plugin reads their controls
+            act.biasprm = np.zeros(10)
+            if self.ctrl_range is not None:
+                act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                scale = 100.0 if name.startswith("gradient") else 1.0  # [T/m] sliders wider than [T]
+                act.ctrlrange = [-scale * self.ctrl_range, scale * self.ctrl_range]
+            else:
+                act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def plugin_edit_for(chain: Chain, *, gradient: bool = False, ctrl_range: float | None = None) -> MagneticPluginEdit:
+    """The edit that reproduces `MagneticWrench` on `chain` (same bodies, moments and points)."""
+    wrench = MagneticWrench(chain, ConstantField(np.zeros(3)))
+    names = tuple(chain.model.body(int(b)).name for b in wrench.body_ids)
+    joint = chain.model.joint(int(chain.model.dof_jntid[chain.hinge_dofs[0]])).name
+    return MagneticPluginEdit(names, wrench.moments_local.copy(), wrench.offsets.copy(), joint, gradient, ctrl_range)
+
+
+def build_native_chain(design, *, timestep: float = 1e-3, gravity: bool = True, insertion: bool = False,
+                       spec_edits: Sequence = (), gradient: bool = False, ctrl_range: float | None = None) -> Chain:
+    """`builder.build_chain` with the m x B load inside MuJoCo (see the module docstring).
+
+    Raises:
+        OSError: the plugin is unavailable (no compiler; see `tentacle_sim.native.build`).
+    """
+    reference = build_chain(design, timestep=timestep, gravity=gravity, insertion=insertion, spec_edits=spec_edits)
+    edit = plugin_edit_for(reference, gradient=gradient, ctrl_range=ctrl_range)
+    chain = build_chain(design, timestep=timestep, gravity=gravity, insertion=insertion,
+                        spec_edits=[*spec_edits, edit])
+    assert np.array_equal(chain.body_ids, reference.body_ids)  # the edit adds no bodies
+    return chain
+
+
+def field_controls(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray | None]:
+    """Control indices of the field actuators (3,) and of the gradient ones (9,) or None."""
+    field = np.array([model.actuator(n).id for n in FIELD_ACTUATORS])
+    try:
+        grad = np.array([model.actuator(n).id for n in GRADIENT_ACTUATORS])
+    except KeyError:
+        grad = None
+    return field, grad
+
+
+class PluginField:
+    """Simulator hook: writes B(t) (and its gradient) into the plugin's controls before each step.
+
+    Args:
+        model: A native chain's model.
+        field: The applied field source (errors included).
+    """
+
+    def __init__(self, model: mujoco.MjModel, field: FieldSource):
+        self.field = field
+        self.field_ids, self.gradient_ids = field_controls(model)
+        self.last_field = np.zeros(3)
+
+    def before_step(self, data: mujoco.MjData, t: float) -> None:
+        b = np.asarray(self.field.field(t), dtype=float)
+        self.last_field = b
+        data.ctrl[self.field_ids] = b
+        if self.gradient_ids is not None:
+            data.ctrl[self.gradient_ids] = np.asarray(self.field.gradient(t), float).ravel()
