@@ -177,6 +177,8 @@ class Design:
         base_position: Clamp position, world frame [m].
         base_quaternion: Clamp orientation (w, x, y, z); default 180 deg about world x.
         damping_time: Relaxation time of the stiffness-proportional joint damping [s].
+        magnet_interaction: Whether the rigid magnets exert dipole-dipole forces and torques on
+            each other (``[tentacle] magnet_interaction``; see docs/magnetics.md).
     """
 
     name: str
@@ -187,6 +189,7 @@ class Design:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
     damping_time: float = 0.02
+    magnet_interaction: bool = True
 
     @property
     def total_length(self) -> float:
@@ -279,7 +282,7 @@ def _length(t: TableReader, key: str, default=..., what: str = "a length") -> fl
                     why="1 um is the shortest the chain can resolve")
 
 _TOP_KEYS = ("tentacle", "elastomer", "segment", "magnet")
-_TENTACLE_KEYS = ("name", "link_length", "base_position", "base_euler_deg", "damping_time")
+_TENTACLE_KEYS = ("name", "link_length", "base_position", "base_euler_deg", "damping_time", "magnet_interaction")
 _ELASTOMER_KEYS = ("name", "yeoh", "bulk_modulus", "density")
 _SEGMENT_KEYS = ("length", "diameter", "elastomer", "stiffness", "reinforcement", "magnetization")
 _MAGNET_KEYS = ("name", "position", "direction", "diameter", "length", "grade", "remanence", "density")
@@ -488,11 +491,13 @@ def parse_design(table: dict, source: str) -> Design:
     """
     root = TableReader(table, source)
     root.check_keys(_TOP_KEYS)
-    name, link_length, base_position, base_euler, damping_time = _parse_tentacle(root.sub("tentacle", {}), source)
+    tentacle = root.sub("tentacle", {})
+    name, link_length, base_position, base_euler, damping_time = _parse_tentacle(tentacle, source)
     segments = _parse_segments(root, _parse_elastomer(root.sub("elastomer", {})))
     magnets, order = _parse_magnets(root, segments, source)
     design = Design(name, str(source), link_length, segments, magnets, base_position,
-                    euler_xyz_to_quat(np.radians(base_euler)), damping_time)
+                    euler_xyz_to_quat(np.radians(base_euler)), damping_time,
+                    tentacle.boolean("magnet_interaction", True))
     if magnets:
         _check_stretches(design, source, order)
     check_body_count(design, source=source)

@@ -15,6 +15,18 @@ cumulative sums over bodies. With T_j the torque of all loads beyond j about p_j
 where M_j is the summed moment beyond j, C_j = sum r_b f_b^T, s_j = sum r_b . f_b and
 r_b = c_b - p_j. The Hessian includes the magnetic and gravitational stiffness, so its smallest
 eigenvalue decides stability (the paper's twisting instability is a negative one).
+
+Position-dependent magnetic terms add U_x(x) with x the world positions p_a and moments m_a of
+point dipoles fixed in the bodies (`tentacle_sim.magnet_points`): the magnet-magnet interaction
+(`dipoles.pair_energy` over pairs) and external point dipoles (U = -sum m_a . B(p_a)). With
+g = dU_x/dx and dx/dq_j = (a_j x (p_a - p_j), a_j x m_a) for every point beyond joint j:
+
+  dU_x/dq_j       = a_j . sum_a [(p_a - p_j) x g_p,a + m_a x g_m,a]
+  d2U_x/dq_j dq_k = (J^T (d2U_x/dx2) J)_jk + a_k^T D_j a_j - (a_k . a_j) tr D_j     (k <= j)
+  D_j             = sum_a (p_a - p_j) g_p,a^T + m_a g_m,a^T
+
+(the second term from d2x/dq_k dq_j = a_k x (a_j x (x - p_j)) for the positions, likewise for m).
+Both are exact; none of this runs when there is no interaction and no external dipole.
 """
 
 from __future__ import annotations
@@ -25,6 +37,9 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain
+from tentacle_sim.dipoles import pair_derivatives, pair_energy
+from tentacle_sim.external_magnets import NO_DIPOLES, DipoleSet
+from tentacle_sim.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
 
 __all__ = ["ChainState", "Loads", "set_hinges", "loads", "energy", "gradient", "hessian"]
 
@@ -37,15 +52,34 @@ class ChainState:
         chain: The compiled chain.
         data: Its MjData (qpos of non-hinge joints, e.g. insertion, is left as set).
         gravity: Gravity vector [m/s^2], world frame, shape (3,).
+        interacting: The magnets that interact (`magnet_points`), or None: the design switched the
+            interaction off, or no two magnets sit on different bodies.
+        external: External point dipoles acting now (set it before a solve at another time).
     """
 
     chain: Chain
     data: mujoco.MjData
     gravity: np.ndarray
+    interacting: MagneticPoints | None = None
+    external: DipoleSet = NO_DIPOLES
+
+    def __post_init__(self):
+        self._field_points = None
 
     @classmethod
-    def create(cls, chain: Chain) -> "ChainState":
-        return cls(chain, mujoco.MjData(chain.model), np.array(chain.model.opt.gravity, dtype=float))
+    def create(cls, chain: Chain, external: DipoleSet = NO_DIPOLES) -> "ChainState":
+        points = magnet_points(chain) if interaction_active(chain) else None
+        if points is not None and len(points.pairs) == 0:
+            points = None
+        return cls(chain, mujoco.MjData(chain.model), np.array(chain.model.opt.gravity, dtype=float),
+                   points, external)
+
+    @property
+    def field_points(self) -> MagneticPoints:
+        """The moments an external dipole's field acts on (built on first use)."""
+        if self._field_points is None:
+            self._field_points = field_points(self.chain)
+        return self._field_points
 
 
 @dataclass(frozen=True)
@@ -79,11 +113,110 @@ def loads(state: ChainState) -> Loads:
 
 
 def energy(state: ChainState, q: np.ndarray, b: np.ndarray) -> float:
-    """U(q) [J] for a homogeneous field `b` [T]."""
+    """U(q) [J] for a homogeneous field `b` [T] (plus the interaction and `state.external`)."""
     set_hinges(state, q)
     ld = loads(state)
-    return float(0.5 * np.dot(state.chain.stiffness * q, q) - np.sum(ld.moments @ b)
-                 - np.sum(ld.forces * ld.points))
+    u = float(0.5 * np.dot(state.chain.stiffness * q, q) - np.sum(ld.moments @ b)
+              - np.sum(ld.forces * ld.points))
+    for _, value, _, _ in _point_terms(state, order=0):
+        u += value
+    return u
+
+
+def _point_terms(state: ChainState, order: int):
+    """(points, U [J], dU/dx (n, 6) or None, d2U/dx2 (6n, 6n) or None) of each position-dependent term.
+
+    x_a = (p_a, m_a); `order` 0: value only, 1: and the gradient, 2: and the Hessian.
+    """
+    out = []
+    if state.interacting is not None:
+        pts = state.interacting
+        pos, mom = pts.world(state.data)
+        a, b = pts.pairs[:, 0], pts.pairs[:, 1]
+        r = pos[a] - pos[b]
+        if order == 0:
+            out.append((pts, float(np.sum(pair_energy(r, mom[a], mom[b]))), None, None))
+        else:
+            g12, h12 = pair_derivatives(r, mom[a], mom[b])
+            n = len(pts)
+            grad = np.zeros((n, 6))
+            np.add.at(grad, a, g12[:, :6])
+            np.add.at(grad, b, g12[:, 6:])
+            hess = None
+            if order >= 2:
+                idx = np.concatenate([6 * a[:, None] + np.arange(6), 6 * b[:, None] + np.arange(6)], axis=1)
+                hess = np.zeros((6 * n, 6 * n))
+                np.add.at(hess, (idx[:, :, None], idx[:, None, :]), h12)
+            out.append((pts, float(np.sum(pair_energy(r, mom[a], mom[b]))), grad, hess))
+    if len(state.external):
+        pts = state.field_points
+        pos, mom = pts.world(state.data)
+        field = state.external.field_at(pos)
+        value = -float(np.sum(mom * field))
+        grad = hess = None
+        if order >= 1:
+            g = state.external.gradient_at(pos)  # G[a, i, j] = dB_i/dx_j
+            grad = np.concatenate([-np.einsum("ni,nij->nj", mom, g), -field], axis=1)
+        if order >= 2:
+            n = len(pts)
+            blocks = np.zeros((n, 6, 6))
+            blocks[:, :3, :3] = -np.einsum("ni,nijk->njk", mom, state.external.hessian_at(pos))
+            blocks[:, :3, 3:] = -np.transpose(g, (0, 2, 1))  # d2U/dp_j dm_i = -G_ij
+            blocks[:, 3:, :3] = -g
+            hess = np.zeros((6 * n, 6 * n))
+            for i in range(n):
+                hess[6 * i:6 * i + 6, 6 * i:6 * i + 6] = blocks[i]
+        out.append((pts, value, grad, hess))
+    return out
+
+
+def _points_jacobian(state: ChainState, pts: MagneticPoints, pos, mom, axes, anchors) -> np.ndarray:
+    """dx/dq, x = (p_a, m_a) stacked per point, shape (6n, nv_hinge)."""
+    moves = (state.chain.dof_body[None, :] <= pts.body[:, None]) & (pts.body[:, None] >= 0)
+    jp = np.cross(axes[None, :, :], pos[:, None, :] - anchors[None, :, :]) * moves[:, :, None]
+    jm = np.cross(axes[None, :, :], mom[:, None, :]) * moves[:, :, None]
+    return np.concatenate([jp, jm], axis=2).transpose(0, 2, 1).reshape(6 * len(pts), -1)
+
+
+def _beyond_points(state: ChainState, pts: MagneticPoints, pos, mom, grad):
+    """Per dof: sum over points beyond it of p g_p^T + m g_m^T (3, 3) and of g_p (3,), shapes (nv, ...)."""
+    nbody = len(state.chain.layout.bodies)
+    on_chain = pts.body >= 0
+    outer = np.einsum("ni,nj->nij", pos, grad[:, :3]) + np.einsum("ni,nj->nij", mom, grad[:, 3:])
+    per_body = np.zeros((nbody, 3, 3))
+    force = np.zeros((nbody, 3))
+    np.add.at(per_body, pts.body[on_chain], outer[on_chain])
+    np.add.at(force, pts.body[on_chain], grad[on_chain, :3])
+    d = state.chain.dof_body
+    return _rev_cumsum(per_body)[d], _rev_cumsum(force)[d]
+
+
+def _points_gradient(state: ChainState, axes, anchors, terms) -> np.ndarray:
+    out = np.zeros(len(axes))
+    for pts, _, grad, _ in terms:
+        pos, mom = pts.world(state.data)
+        outer, force = _beyond_points(state, pts, pos, mom, grad)
+        outer = outer - np.einsum("ji,jk->jik", anchors, force)  # D_j, about each joint's anchor
+        # a_j . sum (r x g_p + m x g_m): the axial vector of D_j's antisymmetric part
+        cross = np.stack([outer[:, 1, 2] - outer[:, 2, 1], outer[:, 2, 0] - outer[:, 0, 2],
+                          outer[:, 0, 1] - outer[:, 1, 0]], axis=1)
+        out += np.einsum("ji,ji->j", axes, cross)
+    return out
+
+
+def _points_hessian(state: ChainState, axes, anchors, terms) -> np.ndarray:
+    n = len(axes)
+    out = np.zeros((n, n))
+    for pts, _, grad, hxx in terms:
+        pos, mom = pts.world(state.data)
+        jac = _points_jacobian(state, pts, pos, mom, axes, anchors)
+        out += jac.T @ (hxx @ jac)
+        outer, force = _beyond_points(state, pts, pos, mom, grad)
+        outer = outer - np.einsum("ji,jk->jik", anchors, force)
+        trace = np.einsum("jii->j", outer)
+        lower = np.tril(np.einsum("ki,jil,jl->jk", axes, outer, axes) - trace[:, None] * (axes @ axes.T))
+        out += lower + np.tril(lower, -1).T
+    return out
 
 
 def _rev_cumsum(x: np.ndarray) -> np.ndarray:
@@ -107,8 +240,12 @@ def _beyond(state: ChainState, b: np.ndarray):
 def gradient(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
     """dU/dq [N m], shape (nv_hinge,): minus the net generalized torque on each hinge."""
     set_hinges(state, q)
-    _, axes, _, torque, _ = _beyond(state, b)
-    return state.chain.stiffness * q - np.einsum("ij,ij->i", axes, torque)
+    _, axes, anchors, torque, _ = _beyond(state, b)
+    out = state.chain.stiffness * q - np.einsum("ij,ij->i", axes, torque)
+    terms = _point_terms(state, order=1)
+    if terms:
+        out += _points_gradient(state, axes, anchors, terms)
+    return out
 
 
 def hessian(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -128,4 +265,7 @@ def hessian(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
     lower = np.tril(w @ axes.T + sigma[:, None] * aa)
     h = lower + np.tril(lower, -1).T
     h[np.diag_indices_from(h)] += c.stiffness
+    terms = _point_terms(state, order=2)
+    if terms:
+        h += _points_hessian(state, axes, anchors, terms)
     return h

@@ -2,7 +2,11 @@
 
 `MagneticWrench` is the m x B callback: for every body with a dipole moment (a magnet, or a link
 of a magnetized segment) it applies tau = (R m) x B(t) and, where the field has a gradient,
-F = grad(m . B) at the moment's location. A new kind of load is one new class with `apply`.
+F = grad(m . B) at the moment's location. On top of that, position-dependent loads on point
+dipoles fixed in the bodies (`tentacle_sim.magnet_points`): the magnet-magnet interaction (every
+pair of rigid magnets on different bodies, `dipoles.pair_wrench`) unless the design switches it off,
+and the field of external point dipoles (`external_magnets.ExternalMagnets`): tau = m x B(p),
+F = G(p) m. A new kind of load is one new class with `apply`.
 """
 
 from __future__ import annotations
@@ -13,8 +17,12 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain
+from tentacle_sim.dipole_reach import too_close
+from tentacle_sim.dipoles import pair_wrench
 from tentacle_sim.errors import SimulationDiverged
+from tentacle_sim.external_magnets import ExternalMagnets
 from tentacle_sim.fields import FieldSource
+from tentacle_sim.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
 
 __all__ = ["ForceSource", "MagneticWrench", "dipole_torque", "dipole_force"]
 
@@ -44,11 +52,19 @@ class MagneticWrench:
 
     Args:
         chain: The compiled chain (its bodies' moments in the local frame).
-        field: Source of the applied field B(t) [T] (errors included, e.g. `PerturbedField`).
+        field: Source of the applied homogeneous field B(t) [T] (errors included, e.g. `PerturbedField`).
+        external: External point dipoles (their field and gradient act on `field_points`).
     """
 
-    def __init__(self, chain: Chain, field: FieldSource):
+    def __init__(self, chain: Chain, field: FieldSource, external: ExternalMagnets = ExternalMagnets()):
         self.field = field
+        self.external = external
+        points = magnet_points(chain) if interaction_active(chain) else None
+        self.interacting: MagneticPoints | None = points if points is not None and len(points.pairs) else None
+        self.field_points: MagneticPoints | None = field_points(chain) if len(external) else None
+        self._all_body_ids = chain.body_ids
+        self._radii = np.array([b.radius for b in chain.layout.bodies])
+        self._body_names = [b.name for b in chain.layout.bodies]
         active = np.flatnonzero(np.linalg.norm(chain.moments_local, axis=1) > 0)
         self.body_ids = chain.body_ids[active]
         self.moments_local = chain.moments_local[active]
@@ -82,3 +98,47 @@ class MagneticWrench:
             torque = torque + np.cross(at - data.xipos[self.body_ids], force)
             data.xfrc_applied[self.body_ids, :3] += force
         data.xfrc_applied[self.body_ids, 3:] += torque
+        if self.interacting is not None:
+            self._apply_interaction(data)
+        if self.field_points is not None:
+            self._apply_external(data, t)
+
+    @staticmethod
+    def _add_point_wrenches(data: mujoco.MjData, pts: MagneticPoints, at, force, torque) -> None:
+        """Forces [N] at points `at` [m] and torques [N m] onto the carriers' centres of mass."""
+        moving = pts.body >= 0  # the clamp is welded: a wrench on it does nothing
+        ids = pts.body_ids[moving]
+        torque = torque[moving] + np.cross(at[moving] - data.xipos[ids], force[moving])
+        np.add.at(data.xfrc_applied, (ids, slice(0, 3)), force[moving])
+        np.add.at(data.xfrc_applied, (ids, slice(3, 6)), torque)
+
+    def _apply_interaction(self, data: mujoco.MjData) -> None:
+        pts = self.interacting
+        pos, mom = pts.world(data)
+        a, b = pts.pairs[:, 0], pts.pairs[:, 1]
+        f_ab, tau_a, tau_b = pair_wrench(pos[a] - pos[b], mom[a], mom[b])
+        force = np.zeros_like(pos)
+        torque = np.zeros_like(pos)
+        np.add.at(force, a, f_ab)
+        np.add.at(force, b, -f_ab)
+        np.add.at(torque, a, tau_a)
+        np.add.at(torque, b, tau_b)
+        self._add_point_wrenches(data, pts, pos, force, torque)
+
+    def _apply_external(self, data: mujoco.MjData, t: float) -> None:
+        pts = self.field_points
+        dipoles = self.external.at(t)
+        hit = too_close(dipoles.positions, data.xpos[self._all_body_ids], self._radii)
+        if hit is not None:
+            name = self.external.magnets[hit[0]].name
+            raise SimulationDiverged(
+                f"external magnet {name!r} came within the section radius ({self._radii[hit[1]] * 1e3:g} mm) of "
+                f"{self._body_names[hit[1]]} at t = {t:.6g} s, where the point-dipole model breaks down; "
+                "keep the magnet's path farther from the tentacle")
+        pos, mom = pts.world(data)
+        b = dipoles.field_at(pos)
+        force = np.einsum("nij,ni->nj", dipoles.gradient_at(pos), mom)  # grad(m . B)
+        if not (np.isfinite(b).all() and np.isfinite(force).all()):
+            raise SimulationDiverged(f"an external magnet's field became non-finite at t = {t:.6g} s "
+                                     "(a magnet at a dipole's centre)")
+        self._add_point_wrenches(data, pts, pos, force, np.cross(mom, b))

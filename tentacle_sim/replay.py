@@ -67,6 +67,8 @@ def build_scenario_chain(scenario) -> Chain:
     design = dataclasses.replace(scenario.design, base_position=np.asarray(sim.base_position, float),
                                  base_quaternion=np.asarray(sim.base_quaternion, float),
                                  link_length=sim.link_length or scenario.design.link_length)
+    if getattr(sim, "magnet_interaction", None) is not None:
+        design = dataclasses.replace(design, magnet_interaction=sim.magnet_interaction)
     try:
         return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
                            insertion=scenario.insertion is not None,
@@ -100,6 +102,7 @@ def recording_info(scenario, chain: Chain) -> RecordingInfo:
         attachments=dict(scenario.attachments),
         base_position=np.asarray(chain.design.base_position, float),
         base_quaternion=np.asarray(chain.design.base_quaternion, float),
+        external_magnets=tuple(m.name for m in scenario.external.magnets),
     )
 
 
@@ -152,7 +155,7 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
 def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float) -> ReplayResult:
     chain = build_scenario_chain(scenario)
     field = scenario.applied_field
-    wrench = MagneticWrench(chain, field)
+    wrench = MagneticWrench(chain, field, scenario.external)
     introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
     sim = Simulator(chain, [wrench], [introducer] if introducer else [])
     if introducer is not None:
@@ -186,6 +189,8 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
             if not np.isfinite(b).all():
                 diverged = f"the field source returned a non-finite field {b.tolist()} T at t = {t:.6g} s"
                 break
+            dipoles = scenario.external.at(t)
+            metrics.state.external = dipoles  # the stability check includes the external magnets
             poses, values = metrics.compute(sim.data, t, b)
             times.append(t)
             rows.append(values)
@@ -201,6 +206,8 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
                     field=b,
                     metrics=values,
                     wall_time=time.perf_counter() - t_start,
+                    external_positions=dipoles.positions,
+                    external_moments=dipoles.moments,
                 )
                 with deferred():  # a frame reaches every recorder or none
                     for rec in opened:

@@ -18,6 +18,7 @@ Schema (every key other than those marked *required* is optional)::
     timestep = 1e-3               # [s], 0 < timestep <= duration
     record_interval = 0.01        # [s] >= timestep (default max(0.01, timestep))
     gravity = true
+    magnet_interaction = true     # dipole-dipole forces between the rigid magnets; default: the design's
     base_position = [0, 0, 0]     # [m]; default: the design's
     base_euler_deg = [180, 0, 0]  # intrinsic x-y-z [deg]; default: the design's
     [field]                       # missing: no field
@@ -28,7 +29,12 @@ Schema (every key other than those marked *required* is optional)::
                  start = 0.0, stop = 4.0 }   # added to the keyframes (or alone); rate [deg/s],
                                   # magnitude [T]; axis, magnitude, rate_deg, initial required;
                                   # start default 0, stop default never
-    [field.error]                 # -> fields.FieldError; default: no error
+    [[field.dipole]]              # external permanent magnets (point dipoles), any number;
+    name = "epm"                  # default "dipole_<index>"; unique
+    keyframes = [[0.0, 0.05, 0, -0.03, 0, 0, 10.0]]   # rows [t s, x m, y m, z m, mx, my, mz A m^2],
+                                  # world frame, t >= 0 strictly increasing, moments non-zero
+    interpolation = "linear"      # as [field].interpolation (default: [field]'s)
+    [field.error]                 # -> fields.FieldError; default: no error (the homogeneous part only)
     relative = 0.02               # [-] >= 0
     noise = 0.0                   # [-] >= 0
     noise_interval = 0.01         # [s] > 0
@@ -65,6 +71,7 @@ import numpy as np
 
 from tentacle_sim.errors import InputError
 from tentacle_sim.expectations import Expectation, metric_names
+from tentacle_sim.external_magnets import ExternalMagnet, ExternalMagnets
 from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
 from tentacle_sim.fields import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
 from tentacle_sim.design import MAX_POSITION, within_reach
@@ -87,8 +94,12 @@ OBSTACLE_KINDS = {"box": 3, "capsule": 2, "plane": 2}
 _TOP_KEYS = ("scenario", "design", "simulation", "field", "insertion", "obstacle", "path", "expect")
 _SCENARIO_KEYS = ("name", "description", "design")
 _SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg",
-                    "link_length")
-_FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error")
+                    "link_length", "magnet_interaction")
+_FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error", "dipole")
+_DIPOLE_KEYS = ("name", "keyframes", "interpolation")
+
+MAX_DIPOLE_MOMENT = 1e4
+"""Largest external magnet moment [A m^2]: a 10 cm N52 cube is about 1.2e3 A m^2."""
 _ROTATING_KEYS = ("axis", "rate_deg", "magnitude", "initial", "start", "stop")
 _ERROR_KEYS = ("relative", "noise", "noise_interval", "seed")
 _INSERTION_KEYS = ("keyframes",)
@@ -130,6 +141,7 @@ class SimulationSettings:
         base_position: Clamp (introducer exit) position, world frame [m], shape (3,).
         base_quaternion: Clamp orientation (w, x, y, z), shape (4,).
         link_length: Target link length [m] overriding the design's (the run's resolution), or None.
+        magnet_interaction: Whether the rigid magnets interact, or None: the design's choice.
     """
 
     duration: float
@@ -139,6 +151,7 @@ class SimulationSettings:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
     link_length: float | None = None
+    magnet_interaction: bool | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,6 +175,7 @@ class Scenario:
         obstacles: Static obstacles, world frame.
         desired_path: Desired tip path [m], shape (n, 3), or None.
         expectations: Bounds on recorded metrics.
+        external: External permanent magnets (``[[field.dipole]]``), added to `field`.
     """
 
     name: str
@@ -180,6 +194,7 @@ class Scenario:
     obstacles: tuple[Obstacle, ...]
     desired_path: np.ndarray | None
     expectations: tuple[Expectation, ...]
+    external: ExternalMagnets = ExternalMagnets()
 
     @property
     def applied_field(self) -> PerturbedField:
@@ -247,7 +262,7 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
 
     design, design_path, design_text = _read_design(root, head, path)
     simulation = _read_simulation(root.sub("simulation", {}), design)
-    keyframes, rotating, field_error = _read_field(root.sub("field", {}))
+    keyframes, rotating, field_error, external = _read_field(root.sub("field", {}))
     parts = [p for p in (keyframes, rotating) if p is not None]
     if keyframes is not None and rotating is not None:
         peak = float(np.max(np.linalg.norm(keyframes.values, axis=1))) + rotating.magnitude
@@ -256,6 +271,10 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
                              f"{MAX_FIELD:g} T (values are in T, not mT)", f"<up to {peak:g} T together>")
     nominal = parts[0] if len(parts) == 1 else SumField(tuple(parts)) if parts else ConstantField(np.zeros(3))
     insertion = _read_insertion(root.sub("insertion"), design) if root.has("insertion") else None
+    if len(external):
+        from tentacle_sim.dipole_reach import check_outside_rest_body
+
+        check_outside_rest_body(root.sub("field"), external, design, simulation, insertion)
     obstacles = _read_obstacles(root)
     desired_path = _read_path(root.sub("path")) if root.has("path") else None
     names = metric_names(m.name for m in design.magnets)
@@ -264,7 +283,7 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
         _check_path_covers(root, desired_path, insertion.max_length if insertion is not None else design.total_length)
     return Scenario(name, description, path, design, design_path, design_text, bytes(scenario_text),
                     simulation, nominal, field_error, keyframes, rotating, insertion, obstacles,
-                    desired_path, expectations)
+                    desired_path, expectations, external)
 
 
 def _read_design(root: TableReader, head: TableReader, path: Path):
@@ -330,6 +349,7 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
     else:
         base_quaternion = design.base_quaternion
     link_length = t.number("link_length", positive=True, unit="m") if t.has("link_length") else None
+    interaction = t.boolean("magnet_interaction") if t.has("magnet_interaction") else None
     if link_length is not None:
         from tentacle_sim.design import check_body_count
 
@@ -339,7 +359,7 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
                       link_length)
     return SimulationSettings(duration, timestep, record_interval, gravity,
                               _readonly(np.array(base_position, dtype=float)),
-                              _readonly(np.array(base_quaternion, dtype=float)), link_length)
+                              _readonly(np.array(base_quaternion, dtype=float)), link_length, interaction)
 
 
 def _require(t: TableReader, name: str, expected: str) -> None:
@@ -398,7 +418,37 @@ def _read_field(t: TableReader):
                            seed=_seed(e),
                            noise=e.number("noise", 0.0, nonnegative=True),
                            noise_interval=e.number("noise_interval", 0.01, positive=True, unit="s"))
-    return keyframes, rotating, error
+    return keyframes, rotating, error, _read_dipoles(t, interpolation)
+
+
+def _read_dipoles(t: TableReader, default_interpolation: str) -> ExternalMagnets:
+    """The ``[[field.dipole]]`` tables: keyframed external point dipoles."""
+    out, names = [], {}
+    for i, d in enumerate(t.tables("dipole")):
+        d.check_keys(_DIPOLE_KEYS)
+        name = d.string("name", f"dipole_{i}")
+        if not _NAME.fullmatch(name):
+            raise d.error("name", "a name of 1 to 100 characters without slashes or control characters", name)
+        if name in names:
+            raise d.error("name", f"a name not used by field.dipole[{names[name]}]", name)
+        names[name] = i
+        interpolation = d.string("interpolation", default_interpolation)
+        if interpolation not in INTERPOLATIONS:
+            raise d.error("interpolation", "one of " + ", ".join(f'"{v}"' for v in INTERPOLATIONS), interpolation)
+        _require(d, "keyframes", "rows [t s, x m, y m, z m, mx A m^2, my A m^2, mz A m^2]")
+        rows = _rows(d, "keyframes", 7, ("t s", "x m", "y m", "z m", "mx A m^2", "my A m^2", "mz A m^2"))
+        _check_times(d, "keyframes", rows[:, 0])
+        for k, row in enumerate(rows):
+            if not within_reach(row[1:4]):
+                raise InputError(t.source, f"{d.key('keyframes')}[{k}]",
+                                 f"a position within {MAX_POSITION:g} m of the origin", row.tolist())
+            moment = float(np.linalg.norm(row[4:] / max(np.abs(row[4:]).max(), 1e-300))) * np.abs(row[4:]).max()
+            if not 0.0 < moment <= MAX_DIPOLE_MOMENT:
+                raise InputError(t.source, f"{d.key('keyframes')}[{k}]",
+                                 f"a non-zero moment of at most {MAX_DIPOLE_MOMENT:g} A m^2 (columns 5-7)",
+                                 row.tolist())
+        out.append(ExternalMagnet(name, rows[:, 0], rows[:, 1:4], rows[:, 4:], interpolation))
+    return ExternalMagnets(tuple(out))
 
 
 def _seed(t: TableReader) -> int:

@@ -29,6 +29,8 @@ def register(subparsers) -> None:
     p.add_argument("--no-rrd", action="store_true", help="do not write a Rerun file")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    p.add_argument("--no-interaction", action="store_true",
+                   help="switch the magnet-magnet dipole interaction off (docs/magnetics.md)")
     p.set_defaults(func=run)
 
 
@@ -69,6 +71,11 @@ def run(args) -> int:
 
 
     scenario = load_scenario(args.scenario)
+    if args.no_interaction:
+        import dataclasses
+
+        scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
+                                                                                magnet_interaction=False))
     # default file names from the scenario name, kept inside logs/
     stem = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario.name).strip(".") or Path(args.scenario).stem
     inputs = {args.scenario: "the scenario file"}

@@ -21,6 +21,8 @@ def register(subparsers) -> None:
                    help="field in the world frame [T] (default: 0.02 0 0)")
     add_field_error_args(p)
     p.add_argument("--no-gravity", action="store_true", help="switch gravity off")
+    p.add_argument("--no-interaction", action="store_true",
+                   help="switch the magnet-magnet dipole interaction off (docs/magnetics.md)")
     p.add_argument("--critical", action="store_true",
                    help="also find the field, along this direction, at which the untwisted branch loses stability")
     p.add_argument("--mjcf", metavar="PATH", help="write the generated MJCF model to PATH")
@@ -41,6 +43,10 @@ def run(args) -> int:
     if args.mjcf is not None:
         check_outputs({"--mjcf": args.mjcf}, {args.design: "the design file"})
     design = load_design(args.design)
+    if args.no_interaction:
+        import dataclasses
+
+        design = dataclasses.replace(design, magnet_interaction=False)
     chain = build_chain(design, gravity=not args.no_gravity)
     if args.mjcf:
         with open(args.mjcf, "w", encoding="utf-8") as f:

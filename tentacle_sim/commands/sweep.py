@@ -23,6 +23,8 @@ def register(subparsers) -> None:
     p.add_argument("--step", type=float, default=0.001, help="magnitude step [T] (default 0.001)")
     add_field_error_args(p)
     p.add_argument("--no-gravity", action="store_true")
+    p.add_argument("--no-interaction", action="store_true",
+                   help="switch the magnet-magnet dipole interaction off (docs/magnetics.md)")
     p.add_argument("--csv", metavar="PATH", help="write the table as CSV")
     p.add_argument("--plot", metavar="PATH", help="write a PNG of bend and twist against B")
     p.add_argument("--json", action="store_true")
@@ -65,6 +67,10 @@ def run(args) -> int:
     mags = magnitudes(args.start, args.stop, args.step)
     error = field_error_from_args(args)
     design = load_design(args.design)
+    if args.no_interaction:
+        import dataclasses
+
+        design = dataclasses.replace(design, magnet_interaction=False)
     t0 = time.perf_counter()
     chain = build_chain(design, gravity=not args.no_gravity)
     with progress_bar(len(mags), "sweep") as bar:

@@ -62,6 +62,7 @@ class RecordingInfo:
         attachments: Files to embed (for example the scenario and design), name -> bytes.
         base_position: Clamp/introducer exit position [m], world frame.
         base_quaternion: Clamp orientation (w, x, y, z).
+        external_magnets: Names of the external permanent magnets (field sources), in order.
     """
 
     name: str
@@ -75,6 +76,7 @@ class RecordingInfo:
     attachments: dict[str, bytes] = field(default_factory=dict)
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
+    external_magnets: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,8 @@ class Frame:
         metrics: Values for `RecordingInfo.metric_names`, same order, shape (nmetric,).
         wall_time: Wall-clock seconds since the run started, or None. Only recorders that are not
             byte-reproducible anyway (Rerun) use it, for the real-time factor.
+        external_positions: Centres of the external magnets [m], shape (nexternal, 3), or None.
+        external_moments: Their moments, world frame [A m^2], shape (nexternal, 3), or None.
     """
 
     time: float
@@ -103,6 +107,8 @@ class Frame:
     field: np.ndarray
     metrics: np.ndarray
     wall_time: float | None = None
+    external_positions: np.ndarray | None = None
+    external_moments: np.ndarray | None = None
 
 
 class Recorder(abc.ABC):
