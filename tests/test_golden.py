@@ -25,8 +25,11 @@ DESIGNS = Path(__file__).resolve().parents[1] / "models" / "designs"
 FIELD = np.array([0.02, 0.0, 0.0])
 
 GOLDEN = {  # lower magnet at 20 mT, 2 % field error seed 1: twist [deg], bend [deg]; critical |B| [T]
-    "two_segment_unreinforced": (133.8410401243208, 20.69896886929707, 0.006559047698974609),
-    "two_segment_reinforced": (102.6276052313483, 24.01330585188173, 0.012141170501708987),
+    # with the magnet-magnet interaction (on by default); without it they were (133.8410401243208,
+    # 20.69896886929707, 0.006559047698974609) and (102.6276052313483, 24.01330585188173,
+    # 0.012141170501708987): scripts/interaction_table.py prints both
+    "two_segment_unreinforced": (134.4920138628065, 20.895133505938645, 0.00646425247192383),
+    "two_segment_reinforced": (103.82357817236597, 23.225529044031394, 0.011951236724853515),
 }
 GJ_RATIO_REINFORCED = 7.233702177128154e-06 / section_torsional_stiffness(34e3, 0.006)  # 1.672
 

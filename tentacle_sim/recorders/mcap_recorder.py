@@ -7,7 +7,8 @@ Topics (log time = publish time = simulation time in [ns], epoch 0):
 - ``/scene`` (protobuf ``foxglove.SceneUpdate``), all entities in frame ``world``:
   ``tentacle`` (centreline as a line strip, thickness = mean section diameter),
   ``<magnet name>`` (cylinder), ``<magnet name>/moment`` (arrow along m), ``field`` (arrow along B,
-  anchored beside the base), ``obstacle/<name>`` (cube; cylinder and two spheres for a capsule;
+  anchored beside the base), ``external/<name>`` (sphere) and ``external/<name>/moment`` (arrow) for
+  every external magnet of ``[[field.dipole]]``, ``obstacle/<name>`` (cube; cylinder and two spheres for a capsule;
   thin cube for a plane) and ``desired_path`` (line strip). Static entities are repeated in every
   message so that seeking in Foxglove never loses them (serialized once; zstd shrinks the repeats).
 - ``/metrics`` (JSON with a JSON schema): ``time`` [s], one number per
@@ -37,6 +38,7 @@ from foxglove_schemas_protobuf.KeyValuePair_pb2 import KeyValuePair
 from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
 from foxglove_schemas_protobuf.Point3_pb2 import Point3
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
@@ -435,6 +437,7 @@ class McapRecorder(Recorder):
                     metadata=[KeyValuePair(key="moment_A_m2", value=repr(float(np.linalg.norm(moments[k]))))],
                 )
             )
+        entities.extend(self._external_entities(frame, stamp))
         b_norm = float(np.linalg.norm(b))
         entities.append(
             SceneEntity(
@@ -448,6 +451,26 @@ class McapRecorder(Recorder):
             )
         )
         return SceneUpdate(entities=entities)
+
+    def _external_entities(self, frame: Frame, stamp) -> list:
+        """External magnets (field sources): ``external/<name>`` (a sphere) and ``.../moment`` (arrow)."""
+        names = self._info.external_magnets
+        if not names or frame.external_positions is None:
+            return []
+        positions = np.asarray(frame.external_positions, dtype=float).reshape(-1, 3)
+        moments = np.asarray(frame.external_moments, dtype=float).reshape(-1, 3)
+        quats = quat_from_x_to(moments)
+        size = 4.0 * self._thickness
+        out = []
+        for k, name in enumerate(names):
+            out.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id=f"external/{name}",
+                                   spheres=[SpherePrimitive(pose=_pose(positions[k]), size=Vector3(x=size, y=size, z=size),
+                                                            color=_MAGNET_COLOR)]))
+            out.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id=f"external/{name}/moment",
+                                   arrows=[self._arrow(positions[k], quats[k], 2.0 * self._moment_len, _MOMENT_COLOR)],
+                                   metadata=[KeyValuePair(key="moment_A_m2",
+                                                          value=repr(float(np.linalg.norm(moments[k]))))]))
+        return out
 
     def _tentacle_entity(self, frame: Frame, t_ns: int) -> SceneEntity:
         points = np.asarray(frame.centreline, dtype=float).tolist()

@@ -59,6 +59,11 @@ def metric_entity_path(name: str) -> str:
     return "metrics/" + (re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_")
 
 
+def _external(values, count: int) -> np.ndarray:
+    """A frame's external-magnet rows (positions or moments), shape (count, 3); zeros if absent."""
+    return np.zeros((count, 3)) if values is None else np.asarray(values, dtype=float).reshape(count, 3)
+
+
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
     """(w, x, y, z) -> (x, y, z, w), shape (..., 4)."""
     return np.roll(np.asarray(q_wxyz, dtype=float), -1, axis=-1)
@@ -182,6 +187,8 @@ class RerunRecorder(Recorder):
                 np.array(frame.field, dtype=float),
                 np.array(frame.metrics, dtype=float),
                 np.nan if frame.wall_time is None else float(frame.wall_time),
+                _external(frame.external_positions, len(info.external_magnets)),
+                _external(frame.external_moments, len(info.external_magnets)),
             )
         )
         self._frame_count += 1
@@ -370,6 +377,29 @@ class RerunRecorder(Recorder):
                 colors=np.tile(np.array(_FIELD_COLOR, dtype=np.uint8), (n, 1)),
             ),
         )
+        next_ = len(info.external_magnets)
+        if next_:  # external magnets (field sources): a ball at each centre and its moment's direction
+            epos = np.concatenate([f[9] for f in frames])
+            emom = np.concatenate([f[10] for f in frames])
+            enorm = np.linalg.norm(emom, axis=1, keepdims=True)
+            eunit = np.divide(emom, enorm, out=np.zeros_like(emom), where=enorm > 0)
+            rec.send_columns(
+                "world/external_magnets",
+                indexes=index,
+                columns=rr.Points3D.columns(
+                    positions=epos, radii=np.full(n * next_, 2.0 * self._thickness, dtype=np.float32),
+                    colors=np.tile(np.array(_MAGNET_COLOR, dtype=np.uint8), (n * next_, 1)),
+                ).partition(np.full(n, next_)),
+            )
+            rec.send_columns(
+                "world/external_magnets/moments",
+                indexes=index,
+                columns=rr.Arrows3D.columns(
+                    origins=epos, vectors=2.0 * self._moment_len * eunit,
+                    radii=np.full(n * next_, 0.3 * self._thickness, dtype=np.float32),
+                    colors=np.tile(np.array(_MOMENT_COLOR, dtype=np.uint8), (n * next_, 1)),
+                ).partition(np.full(n, next_)),
+            )
         metrics = np.stack([f[7] for f in frames]) if info.metric_names else np.zeros((n, 0))
         for j, entity in enumerate(self._metric_paths):
             rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=metrics[:, j]))
