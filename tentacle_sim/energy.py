@@ -74,6 +74,11 @@ class ChainState:
         return cls(chain, mujoco.MjData(chain.model), np.array(chain.model.opt.gravity, dtype=float),
                    points, external)
 
+    def redirect_magnets(self, design) -> None:
+        """Interact with the magnet directions of `design` (same magnets; used when they are optimized)."""
+        if self.interacting is not None:
+            self.interacting = magnet_points(self.chain, design)
+
     @property
     def field_points(self) -> MagneticPoints:
         """The moments an external dipole's field acts on (built on first use)."""

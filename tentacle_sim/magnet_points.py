@@ -67,11 +67,17 @@ def _magnet_moment(m) -> np.ndarray:
     return m.remanence / MU0 * m.volume * np.asarray(m.direction, dtype=float)
 
 
-def magnet_points(chain: Chain) -> MagneticPoints:
-    """Every rigid magnet of `chain` at its centre (clamp-carried ones included)."""
+def magnet_points(chain: Chain, design=None) -> MagneticPoints:
+    """Every rigid magnet of `chain` at its centre (clamp-carried ones included).
+
+    Args:
+        chain: The chain (its layout places the magnets).
+        design: A design with the same magnets but other directions (the planner's magnetization
+            optimization rewrites them), or None for the chain's own.
+    """
     offsets = chain.magnet_offsets()
-    return _points(chain, list(chain.layout.magnet_bodies), list(offsets),
-                   [_magnet_moment(m) for m in chain.design.magnets])
+    magnets = (design or chain.design).magnets
+    return _points(chain, list(chain.layout.magnet_bodies), list(offsets), [_magnet_moment(m) for m in magnets])
 
 
 def field_points(chain: Chain) -> MagneticPoints:

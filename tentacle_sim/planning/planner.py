@@ -252,6 +252,7 @@ class Planner:
     def _stacked(self, insertions, fields, params: DirectionParameters, p):
         """Residuals and Jacobian of all steps for fields (K, 3) and directions p (continuation)."""
         self.chain.moments_local[:] = params.moments_local(p)
+        self.dep.state.redirect_magnets(params.design(self.chain.design, p))  # the interaction too
         dmoments = params.moments_jacobian(p)
         n_steps = len(insertions)
         rows, jacs = [], []
@@ -300,4 +301,5 @@ class Planner:
                 on_iteration(it, np.sqrt(f))
         p = x[3 * n_steps:]
         self.chain.moments_local[:] = params.moments_local(p)
+        self.dep.state.redirect_magnets(params.design(self.chain.design, p))  # the interaction too
         return p, x[:3 * n_steps].reshape(-1, 3)
