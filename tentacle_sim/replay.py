@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain, build_chain
-from tentacle_sim.errors import InputError, SimulationDiverged
+from tentacle_sim.errors import InputError, NotAvailableError, SimulationDiverged
 from tentacle_sim.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
@@ -68,6 +68,8 @@ def build_scenario_chain(scenario, *, native: bool = False) -> Chain:
     design = dataclasses.replace(scenario.design, base_position=np.asarray(sim.base_position, float),
                                  base_quaternion=np.asarray(sim.base_quaternion, float),
                                  link_length=sim.link_length or scenario.design.link_length)
+    if getattr(sim, "magnet_interaction", None) is not None:
+        design = dataclasses.replace(design, magnet_interaction=sim.magnet_interaction)
     build = build_chain
     if native:
         from tentacle_sim.native.plugin import build_native_chain as build
@@ -104,6 +106,7 @@ def recording_info(scenario, chain: Chain) -> RecordingInfo:
         attachments=dict(scenario.attachments),
         base_position=np.asarray(chain.design.base_position, float),
         base_quaternion=np.asarray(chain.design.base_quaternion, float),
+        external_magnets=tuple(m.name for m in scenario.external.magnets),
     )
 
 
@@ -160,14 +163,19 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
          native: bool = False) -> ReplayResult:
     chain = build_scenario_chain(scenario, native=native)
     field = scenario.applied_field
+    wrench = MagneticWrench(chain, field, scenario.external)
     introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
     hooks = [introducer] if introducer else []
     if native:  # the load is inside mj_step; Python only writes B(t) into the controls
-        from tentacle_sim.native.plugin import PluginField
+        from tentacle_sim.native.plugin import PluginField, unsupported_by_plugin
+
+        reason = unsupported_by_plugin(scenario)
+        if reason:
+            raise NotAvailableError(f"{scenario.path}: {reason}; replay it without --native")
 
         sim = Simulator(chain, [], [*hooks, PluginField(chain.model, field)])
     else:
-        sim = Simulator(chain, [MagneticWrench(chain, field)], hooks)
+        sim = Simulator(chain, [wrench], hooks)
     if introducer is not None:
         introducer.before_step(sim.data, 0.0)
         mujoco.mj_forward(chain.model, sim.data)
@@ -199,6 +207,8 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
             if not np.isfinite(b).all():
                 diverged = f"the field source returned a non-finite field {b.tolist()} T at t = {t:.6g} s"
                 break
+            dipoles = scenario.external.at(t)
+            metrics.state.external = dipoles  # the stability check includes the external magnets
             poses, values = metrics.compute(sim.data, t, b)
             times.append(t)
             rows.append(values)
@@ -214,6 +224,8 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
                     field=b,
                     metrics=values,
                     wall_time=time.perf_counter() - t_start,
+                    external_positions=dipoles.positions,
+                    external_moments=dipoles.moments,
                 )
                 with deferred():  # a frame reaches every recorder or none
                     for rec in opened:

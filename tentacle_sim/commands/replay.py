@@ -32,6 +32,8 @@ def register(subparsers) -> None:
                         "path, with a notice, where no C compiler exists)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    p.add_argument("--no-interaction", action="store_true",
+                   help="switch the magnet-magnet dipole interaction off (docs/magnetics.md)")
     p.set_defaults(func=run)
 
 
@@ -72,6 +74,11 @@ def run(args) -> int:
 
 
     scenario = load_scenario(args.scenario)
+    if args.no_interaction:
+        import dataclasses
+
+        scenario = dataclasses.replace(scenario, simulation=dataclasses.replace(scenario.simulation,
+                                                                                magnet_interaction=False))
     # default file names from the scenario name, kept inside logs/
     stem = re.sub(r"[^A-Za-z0-9_.-]", "_", scenario.name).strip(".") or Path(args.scenario).stem
     inputs = {args.scenario: "the scenario file"}
@@ -101,7 +108,7 @@ def run(args) -> int:
             bar.update(n - state["done"])
             state["done"] = n
 
-    native = args.native and _native_available()
+    native = args.native and _native_available(scenario)
     try:
         result = run_replay(scenario, recorders, progress=progress, stop_signals=(signal.SIGTERM,),
                             native=native)
@@ -128,11 +135,12 @@ def run(args) -> int:
     return 0 if result.passed else 1
 
 
-def _native_available() -> bool:
-    """Whether the native plugin loads; a one-line notice on stderr when not."""
+def _native_available(scenario) -> bool:
+    """Whether the native plugin loads and models `scenario`; a one-line notice on stderr when not."""
     from tentacle_sim.native.build import plugin_unavailable_reason
+    from tentacle_sim.native.plugin import unsupported_by_plugin
 
-    reason = plugin_unavailable_reason()
+    reason = unsupported_by_plugin(scenario) or plugin_unavailable_reason()
     if reason:
         print(f"tentacle-sim: {reason}; using the numpy m x B path", file=sys.stderr)
     return reason is None

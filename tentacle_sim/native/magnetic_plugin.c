@@ -8,10 +8,22 @@
 // actuators named field_x, field_y, field_z and gradient_<i><j> (i, j in x, y, z; each optional),
 // which carry no force of their own (zero gain and bias), so a field sequence is a control sequence.
 //
+// With the magnet-magnet interaction, every pair (a, b) of the point dipoles listed in the
+// interaction_* keys (the rigid magnets at their centres) exerts on a, with r = p_a - p_b,
+//   B_b(p_a) = k / |r|^3 (3 r^ (r^ . m_b) - m_b)                       k = mu0 / (4 pi)
+//   F_a = 3 k / |r|^4 [(m_a . r^) m_b + (m_b . r^) m_a + (m_a . m_b) r^ - 5 (m_a . r^)(m_b . r^) r^]
+//   tau_a = m_a x B_b(p_a)
+// and the same with a and b exchanged (F_b = -F_a).
+//
 // Instance configuration (MJCF <config key=... value=.../>, all whitespace-separated):
-//   bodies   body names
-//   moments  3 numbers per body: m_b in the body frame [A m^2]
-//   offsets  3 numbers per body: o_b in the body frame [m]
+//   bodies                body names
+//   moments               3 numbers per body: m_b in the body frame [A m^2]
+//   offsets               3 numbers per body: o_b in the body frame [m]
+//   interaction_bodies    body name of each interacting point (may be empty)
+//   interaction_moments   3 numbers per point, carrier frame [A m^2]
+//   interaction_offsets   3 numbers per point, carrier frame [m]
+//   interaction_pairs     2 point indices per pair
+//   interaction_constant  k = mu0 / (4 pi) [T m/A]
 //
 // The same load as tentacle_sim.magnetics.MagneticWrench (the reference); see docs/native.md.
 
@@ -23,15 +35,25 @@
 #include <mujoco/mujoco.h>
 
 typedef struct {
-  int n;             // number of magnetic bodies
-  int* body;         // body ids
-  mjtNum* moment;    // 3n, body frame [A m^2]
-  mjtNum* offset;    // 3n, body frame [m]
-  int field_act[3];  // actuator ids of field_x, field_y, field_z (-1: absent)
-  int grad_act[9];   // actuator ids of gradient_<i><j>, row-major (-1: absent)
+  int n;             // number of points
+  int* body;         // carrier body ids
+  mjtNum* moment;    // 3n, carrier frame [A m^2]
+  mjtNum* offset;    // 3n, carrier frame [m]
+} Points;
+
+typedef struct {
+  Points field;       // where the applied field acts
+  Points magnets;     // the interacting dipoles
+  int npair;
+  int* pairs;         // 2 npair point indices into magnets
+  mjtNum constant;    // mu0 / (4 pi)
+  int field_act[3];   // actuator ids of field_x, field_y, field_z (-1: absent)
+  int grad_act[9];    // actuator ids of gradient_<i><j>, row-major (-1: absent)
 } MagneticData;
 
-static const char* kAttributes[] = {"bodies", "moments", "offsets"};
+static const char* kAttributes[] = {"bodies", "moments", "offsets", "interaction_bodies",
+                                    "interaction_moments", "interaction_offsets", "interaction_pairs",
+                                    "interaction_constant"};
 
 static int count_tokens(const char* s) {
   int n = 0, in = 0;
@@ -53,37 +75,42 @@ static int read_numbers(const char* s, mjtNum* out, int n) {
   return 0;
 }
 
+static void free_points(Points* p) {
+  free(p->body);
+  free(p->moment);
+  free(p->offset);
+}
+
 static void free_data(MagneticData* md) {
   if (!md) return;
-  free(md->body);
-  free(md->moment);
-  free(md->offset);
+  free_points(&md->field);
+  free_points(&md->magnets);
+  free(md->pairs);
   free(md);
 }
 
-static int plugin_nstate(const mjModel* m, int instance) { return 0; }
+static const char* config(const mjModel* m, int instance, const char* key) {
+  const char* value = mj_getPluginConfig(m, instance, key);
+  return value ? value : "";
+}
 
-static int plugin_init(const mjModel* m, mjData* d, int instance) {
-  const char* bodies = mj_getPluginConfig(m, instance, "bodies");
-  const char* moments = mj_getPluginConfig(m, instance, "moments");
-  const char* offsets = mj_getPluginConfig(m, instance, "offsets");
-  int n = count_tokens(bodies);
-  if (count_tokens(moments) != 3 * n || count_tokens(offsets) != 3 * n) {
-    mju_warning("tentacle_sim.magnetic: 'moments' and 'offsets' need 3 numbers per body");
+// body names, moments and offsets of one point set; 0 on success
+static int read_points(const mjModel* m, int instance, const char* names_key, const char* moments_key,
+                       const char* offsets_key, Points* p) {
+  const char* names = config(m, instance, names_key);
+  const char* moments = config(m, instance, moments_key);
+  const char* offsets = config(m, instance, offsets_key);
+  int n = count_tokens(names);
+  p->n = n;
+  p->body = (int*)calloc(n > 0 ? n : 1, sizeof(int));
+  p->moment = (mjtNum*)calloc(3 * (n > 0 ? n : 1), sizeof(mjtNum));
+  p->offset = (mjtNum*)calloc(3 * (n > 0 ? n : 1), sizeof(mjtNum));
+  if (count_tokens(moments) != 3 * n || count_tokens(offsets) != 3 * n ||
+      read_numbers(moments, p->moment, 3 * n) || read_numbers(offsets, p->offset, 3 * n)) {
+    mju_warning("tentacle_sim.magnetic: moments and offsets need 3 numbers per body");
     return -1;
   }
-  MagneticData* md = (MagneticData*)calloc(1, sizeof(MagneticData));
-  md->n = n;
-  md->body = (int*)calloc(n > 0 ? n : 1, sizeof(int));
-  md->moment = (mjtNum*)calloc(3 * (n > 0 ? n : 1), sizeof(mjtNum));
-  md->offset = (mjtNum*)calloc(3 * (n > 0 ? n : 1), sizeof(mjtNum));
-  if (read_numbers(moments, md->moment, 3 * n) || read_numbers(offsets, md->offset, 3 * n)) {
-    mju_warning("tentacle_sim.magnetic: 'moments' or 'offsets' is not a list of numbers");
-    free_data(md);
-    return -1;
-  }
-  // body names, one token at a time
-  const char* s = bodies;
+  const char* s = names;
   char name[512];
   for (int i = 0; i < n; i++) {
     while (*s == ' ' || *s == '\t' || *s == '\n' || *s == '\r') s++;
@@ -93,13 +120,42 @@ static int plugin_init(const mjModel* m, mjData* d, int instance) {
     memcpy(name, s, len);
     name[len] = 0;
     s += len;
-    md->body[i] = mj_name2id(m, mjOBJ_BODY, name);
-    if (md->body[i] < 0) {
-      mju_warning("tentacle_sim.magnetic: unknown body in 'bodies'");
-      free_data(md);
+    p->body[i] = mj_name2id(m, mjOBJ_BODY, name);
+    if (p->body[i] < 0) {
+      mju_warning("tentacle_sim.magnetic: unknown body name in the configuration");
       return -1;
     }
   }
+  return 0;
+}
+
+static int plugin_nstate(const mjModel* m, int instance) { return 0; }
+
+static int plugin_init(const mjModel* m, mjData* d, int instance) {
+  MagneticData* md = (MagneticData*)calloc(1, sizeof(MagneticData));
+  if (read_points(m, instance, "bodies", "moments", "offsets", &md->field) ||
+      read_points(m, instance, "interaction_bodies", "interaction_moments", "interaction_offsets",
+                  &md->magnets)) {
+    free_data(md);
+    return -1;
+  }
+  const char* pairs = config(m, instance, "interaction_pairs");
+  int ntoken = count_tokens(pairs);
+  md->npair = ntoken / 2;
+  md->pairs = (int*)calloc(ntoken > 0 ? ntoken : 1, sizeof(int));
+  mjtNum* values = (mjtNum*)calloc(ntoken > 0 ? ntoken : 1, sizeof(mjtNum));
+  int bad = (ntoken % 2) || read_numbers(pairs, values, ntoken);
+  for (int i = 0; i < ntoken && !bad; i++) {
+    md->pairs[i] = (int)values[i];
+    bad = md->pairs[i] < 0 || md->pairs[i] >= md->magnets.n;
+  }
+  free(values);
+  if (bad) {
+    mju_warning("tentacle_sim.magnetic: interaction_pairs needs pairs of point indices");
+    free_data(md);
+    return -1;
+  }
+  md->constant = strtod(config(m, instance, "interaction_constant"), NULL);
   const char* axes = "xyz";
   char act[32];
   for (int i = 0; i < 3; i++) {
@@ -119,19 +175,69 @@ static void plugin_destroy(mjData* d, int instance) {
   d->plugin_data[instance] = 0;
 }
 
+static void copy_points(Points* to, const Points* from) {
+  int n = from->n > 0 ? from->n : 1;
+  to->n = from->n;
+  to->body = (int*)malloc(n * sizeof(int));
+  to->moment = (mjtNum*)malloc(3 * n * sizeof(mjtNum));
+  to->offset = (mjtNum*)malloc(3 * n * sizeof(mjtNum));
+  memcpy(to->body, from->body, n * sizeof(int));
+  memcpy(to->moment, from->moment, 3 * n * sizeof(mjtNum));
+  memcpy(to->offset, from->offset, 3 * n * sizeof(mjtNum));
+}
+
 static void plugin_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
   const MagneticData* from = (const MagneticData*)src->plugin_data[instance];
   MagneticData* md = (MagneticData*)calloc(1, sizeof(MagneticData));
-  int n = from->n > 0 ? from->n : 1;
   *md = *from;
-  md->body = (int*)malloc(n * sizeof(int));
-  md->moment = (mjtNum*)malloc(3 * n * sizeof(mjtNum));
-  md->offset = (mjtNum*)malloc(3 * n * sizeof(mjtNum));
-  memcpy(md->body, from->body, n * sizeof(int));
-  memcpy(md->moment, from->moment, 3 * n * sizeof(mjtNum));
-  memcpy(md->offset, from->offset, 3 * n * sizeof(mjtNum));
+  copy_points(&md->field, &from->field);
+  copy_points(&md->magnets, &from->magnets);
+  int np = 2 * from->npair > 0 ? 2 * from->npair : 1;
+  md->pairs = (int*)malloc(np * sizeof(int));
+  memcpy(md->pairs, from->pairs, np * sizeof(int));
   free_data((MagneticData*)dest->plugin_data[instance]);
   dest->plugin_data[instance] = (uintptr_t)md;
+}
+
+// world position and moment of point i
+static void point_world(const mjData* d, const Points* p, int i, mjtNum pos[3], mjtNum mom[3]) {
+  const mjtNum* rot = d->xmat + 9 * p->body[i];
+  mju_mulMatVec3(mom, rot, p->moment + 3 * i);
+  mju_mulMatVec3(pos, rot, p->offset + 3 * i);
+  mju_addTo3(pos, d->xpos + 3 * p->body[i]);
+}
+
+// field of dipole m at offset r from it: k / |r|^3 (3 r^ (r^ . m) - m)
+static void dipole_field(mjtNum out[3], const mjtNum r[3], const mjtNum m[3], mjtNum k) {
+  mjtNum dist = mju_norm3(r), rh[3];
+  mju_scl3(rh, r, 1 / dist);
+  mjtNum c = k / (dist * dist * dist);
+  mjtNum rm = mju_dot3(rh, m);
+  for (int i = 0; i < 3; i++) out[i] = c * (3 * rh[i] * rm - m[i]);
+}
+
+static void apply_interaction(const mjModel* m, mjData* d, const MagneticData* md) {
+  for (int k = 0; k < md->npair; k++) {
+    int a = md->pairs[2 * k], b = md->pairs[2 * k + 1];
+    mjtNum pa[3], ma[3], pb[3], mb[3], r[3], rh[3], ba[3], bb[3], fa[3], fb[3], ta[3], tb[3];
+    point_world(d, &md->magnets, a, pa, ma);
+    point_world(d, &md->magnets, b, pb, mb);
+    mju_sub3(r, pa, pb);
+    mjtNum dist = mju_norm3(r);
+    mju_scl3(rh, r, 1 / dist);
+    mjtNum mar = mju_dot3(ma, rh), mbr = mju_dot3(mb, rh), mab = mju_dot3(ma, mb);
+    mjtNum c = 3 * md->constant / (dist * dist * dist * dist);
+    for (int i = 0; i < 3; i++) {
+      fa[i] = c * (mar * mb[i] + mbr * ma[i] + (mab - 5 * mar * mbr) * rh[i]);
+      fb[i] = -fa[i];
+    }
+    dipole_field(bb, r, mb, md->constant);  // b's field at a
+    dipole_field(ba, r, ma, md->constant);  // a's field at b (r -> -r leaves it unchanged)
+    mju_cross(ta, ma, bb);
+    mju_cross(tb, mb, ba);
+    mj_applyFT(m, d, fa, ta, pa, md->magnets.body[a], d->qfrc_passive);
+    mj_applyFT(m, d, fb, tb, pb, md->magnets.body[b], d->qfrc_passive);
+  }
 }
 
 static void plugin_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {}
@@ -150,21 +256,18 @@ static void plugin_compute(const mjModel* m, mjData* d, int instance, int capabi
       has_gradient |= grad[k] != 0;
     }
   }
-  for (int i = 0; i < md->n; i++) {
-    int body = md->body[i];
-    const mjtNum* rot = d->xmat + 9 * body;
+  for (int i = 0; i < md->field.n; i++) {
     mjtNum mw[3], torque[3], force[3] = {0, 0, 0}, point[3];
-    mju_mulMatVec3(mw, rot, md->moment + 3 * i);
+    point_world(d, &md->field, i, point, mw);
     mju_cross(torque, mw, b);
     if (has_gradient) {
       for (int j = 0; j < 3; j++) {
         force[j] = mw[0] * grad[j] + mw[1] * grad[3 + j] + mw[2] * grad[6 + j];
       }
     }
-    mju_mulMatVec3(point, rot, md->offset + 3 * i);
-    mju_addTo3(point, d->xpos + 3 * body);
-    mj_applyFT(m, d, force, torque, point, body, d->qfrc_passive);
+    mj_applyFT(m, d, force, torque, point, md->field.body[i], d->qfrc_passive);
   }
+  apply_interaction(m, d, md);
 }
 
 mjPLUGIN_LIB_INIT(tentacle_sim_magnetic) {

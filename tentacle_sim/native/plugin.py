@@ -10,19 +10,20 @@ it on its own threads, and MuJoCo's viewer shows the field as sliders.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import mujoco
 import numpy as np
 
 from tentacle_sim.builder import Chain, build_chain
+from tentacle_sim.constants import MU0
 from tentacle_sim.fields import ConstantField, FieldSource
 from tentacle_sim.magnetics import MagneticWrench
 from tentacle_sim.native.build import PLUGIN_NAME, load_plugin
 
 __all__ = ["FIELD_ACTUATORS", "GRADIENT_ACTUATORS", "MagneticPluginEdit", "build_native_chain", "PluginField",
-           "field_controls"]
+           "field_controls", "unsupported_by_plugin"]
 
 FIELD_ACTUATORS = ("field_x", "field_y", "field_z")
 GRADIENT_ACTUATORS = tuple(f"gradient_{i}{j}" for i in "xyz" for j in "xyz")
@@ -44,6 +45,10 @@ class MagneticPluginEdit:
         joint: A joint to hang the (force-free) actuators on; actuators need a transmission.
         gradient: Also add the nine gradient actuators.
         ctrl_range: Slider range +-ctrl_range [T] for a viewer, or None (no limit: no clipping).
+        interaction_bodies, interaction_moments, interaction_offsets: The interacting point
+            dipoles (`magnet_points.magnet_points`): carrier names, moments [A m^2] and positions
+            [m] in the carrier frames; empty without the interaction.
+        interaction_pairs: Index pairs of interacting points, shape (npair, 2).
     """
 
     bodies: tuple[str, ...]
@@ -52,13 +57,22 @@ class MagneticPluginEdit:
     joint: str
     gradient: bool = False
     ctrl_range: float | None = None
+    interaction_bodies: tuple[str, ...] = ()
+    interaction_moments: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    interaction_offsets: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    interaction_pairs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
 
     def __call__(self, spec: mujoco.MjSpec) -> None:
         load_plugin()
         spec.activate_plugin(PLUGIN_NAME)
         plugin = spec.add_plugin(name="magnetic", plugin_name=PLUGIN_NAME, active=True)
         plugin.config = {"bodies": " ".join(self.bodies), "moments": _numbers(self.moments),
-                         "offsets": _numbers(self.offsets)}
+                         "offsets": _numbers(self.offsets),
+                         "interaction_bodies": " ".join(self.interaction_bodies),
+                         "interaction_moments": _numbers(self.interaction_moments),
+                         "interaction_offsets": _numbers(self.interaction_offsets),
+                         "interaction_pairs": " ".join(str(int(i)) for i in np.ravel(self.interaction_pairs)),
+                         "interaction_constant": f"{MU0 / (4 * np.pi):.17g}"}
         names = FIELD_ACTUATORS + (GRADIENT_ACTUATORS if self.gradient else ())
         for name in names:
             act = spec.add_actuator(name=name, trntype=mujoco.mjtTrn.mjTRN_JOINT, target=self.joint)
@@ -77,7 +91,13 @@ def plugin_edit_for(chain: Chain, *, gradient: bool = False, ctrl_range: float |
     wrench = MagneticWrench(chain, ConstantField(np.zeros(3)))
     names = tuple(chain.model.body(int(b)).name for b in wrench.body_ids)
     joint = chain.model.joint(int(chain.model.dof_jntid[chain.hinge_dofs[0]])).name
-    return MagneticPluginEdit(names, wrench.moments_local.copy(), wrench.offsets.copy(), joint, gradient, ctrl_range)
+    pts = wrench.interacting
+    if pts is None:
+        return MagneticPluginEdit(names, wrench.moments_local.copy(), wrench.offsets.copy(), joint, gradient,
+                                  ctrl_range)
+    return MagneticPluginEdit(names, wrench.moments_local.copy(), wrench.offsets.copy(), joint, gradient, ctrl_range,
+                              tuple(chain.model.body(int(b)).name for b in pts.body_ids), pts.moments_local.copy(),
+                              pts.offsets.copy(), pts.pairs.copy())
 
 
 def build_native_chain(design, *, timestep: float = 1e-3, gravity: bool = True, insertion: bool = False,
@@ -93,6 +113,14 @@ def build_native_chain(design, *, timestep: float = 1e-3, gravity: bool = True, 
                         spec_edits=[*spec_edits, edit])
     assert np.array_equal(chain.body_ids, reference.body_ids)  # the edit adds no bodies
     return chain
+
+
+def unsupported_by_plugin(scenario) -> str | None:
+    """Why `scenario` needs the numpy path (one line), or None when the plugin models all of it."""
+    external = getattr(scenario, "external", None)
+    if external is not None and len(external):
+        return "the native plugin does not model external magnets ([[field.dipole]])"
+    return None
 
 
 def field_controls(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray | None]:
