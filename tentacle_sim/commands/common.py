@@ -8,7 +8,8 @@ import sys
 from tentacle_sim.errors import InputError
 
 __all__ = ["finite_vector", "add_field_error_args", "field_error_from_args", "progress_bar", "print_table",
-           "check_output_path", "check_outputs", "same_file", "json_safe", "write_text_atomically"]
+           "format_value", "plural", "report_written", "write_csv", "check_output_path", "check_outputs",
+           "same_file", "json_safe", "write_text_atomically"]
 
 
 def finite_vector(values, option: str, *, nonzero: bool = False):
@@ -58,15 +59,110 @@ def progress_bar(total: int, desc: str):
                 leave=False)
 
 
-def print_table(headers: list[str], rows: list[list], file=None) -> None:
-    """A plain aligned text table."""
-    cells = [headers] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+def plural(count: int, word: str, many: str | None = None) -> str:
+    """``"1 keyframe"``, ``"2 keyframes"``: `count` and `word`, plural unless `count` is one."""
+    return f"{count} {word if count == 1 else (many or word + 's')}"
+
+
+def format_value(value, spec: str = ".4g") -> str:
+    """One table cell: a number to `spec` (never a numpy repr, never ``-0``), a flag as yes/no,
+    None as ``-`` and NaN as ``n/a``."""
+    import numbers
+
+    if value is None:
+        return "-"
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        return "yes" if value else "no"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        value = float(value)
+        if math.isnan(value):
+            return "n/a"
+        text = format(value, spec)
+        if text.startswith("-") and not any(c in "123456789" for c in text.split("e")[0]):
+            text = text[1:]  # -0, -0.000: a rounded zero has no sign
+        return text
+    return str(value)
+
+
+_NOISE = 1e-9
+"""A float below this fraction of its column's largest magnitude is rounding noise: shown as 0."""
+
+
+def _column_cells(values: list, spec: str | None) -> list[str]:
+    import numbers
+
+    numeric = [float(v) for v in values if isinstance(v, numbers.Real) and not isinstance(v, bool)
+               and math.isfinite(float(v))]
+    scale = max((abs(v) for v in numeric), default=0.0)
+    cells = []
+    for v in values:
+        if (spec is None and isinstance(v, numbers.Real) and not isinstance(v, (bool, numbers.Integral))
+                and math.isfinite(float(v)) and abs(float(v)) <= _NOISE * scale):
+            v = 0.0
+        cells.append(format_value(v, spec or ".4g"))
+    return cells
+
+
+def print_table(headers: list[str], rows: list[list], file=None, formats: list[str | None] | None = None) -> None:
+    """A plain aligned text table.
+
+    Args:
+        headers: Column titles, each with its unit (``"B [mT]"``).
+        rows: Cells: numbers (numpy scalars too), flags (yes/no), None (``-``) or text; a column
+            of text only is aligned left, any other right.
+        file: Stream (default stdout).
+        formats: Per column, a format spec (``".3f"``) or None for 4 significant digits with
+            values below 1e-9 of the column's largest shown as 0 (rounding noise, not data).
+    """
+    formats = list(formats) if formats is not None else [None] * len(headers)
+    columns = [_column_cells([r[i] for r in rows], formats[i]) for i in range(len(headers))]
+    cells = [list(headers)] + [[columns[i][n] for i in range(len(headers))] for n in range(len(rows))]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+    text = [bool(rows) and all(isinstance(r[i], str) for r in rows) for i in range(len(headers))]
     out = file or sys.stdout
     for n, r in enumerate(cells):
-        print("  ".join(c.rjust(w) for c, w in zip(r, widths)), file=out)
+        print("  ".join(c.ljust(w) if left else c.rjust(w) for c, w, left in zip(r, widths, text)).rstrip(),
+              file=out)
         if n == 0:
             print("  ".join("-" * w for w in widths), file=out)
+
+
+def report_written(what: str, path, *, to_stderr: bool = False) -> None:
+    """Say where an output file went (on stderr when stdout carries JSON)."""
+    print(f"wrote {what}: {path}", file=sys.stderr if to_stderr else sys.stdout)
+
+
+def write_csv(path, rows: list[dict], columns: list[tuple[str, str]]) -> None:
+    """Write `rows` as CSV with one column per ``(row key, header)``, through a temporary file.
+
+    Headers carry their unit in brackets (``"B [T]"``, ``"bend_ratio [-]"``); numbers are written
+    at full precision, flags as ``true``/``false``, None as an empty cell.
+    """
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    w = csv.writer(buffer, lineterminator="\n")
+    w.writerow([header for _, header in columns])
+    for row in rows:
+        w.writerow([_csv_cell(row[key]) for key, _ in columns])
+    write_text_atomically(path, buffer.getvalue())
+
+
+def _csv_cell(value) -> str:
+    import numbers
+
+    if value is None:
+        return ""
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    return str(value)
 
 
 def check_output_path(path: str, option: str) -> None:
@@ -146,11 +242,21 @@ def check_outputs(outputs: dict, inputs: dict) -> None:
 
 
 def json_safe(value):
-    """`value` with every non-finite float replaced by None (strict JSON has no NaN)."""
-    if isinstance(value, float):
+    """`value` as plain JSON types: numpy scalars and arrays as Python floats, ints, bools and
+    lists, tuples as lists, every non-finite float as None (strict JSON has no NaN)."""
+    import numbers
+
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        return bool(value)
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        value = float(value)
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [json_safe(v) for v in value]
+    if hasattr(value, "tolist"):  # a numpy array
+        return json_safe(value.tolist())
     return value

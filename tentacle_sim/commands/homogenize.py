@@ -1,7 +1,8 @@
 """`tentacle-sim homogenize`: section stiffness of a helix-reinforced tentacle (offline FE, cached).
 
 Prints EI (both axes), GJ, EA, the unreinforced EI0, GJ0 and the ratios, in SI units; ``--json``
-prints one JSON object instead. A known design is read from ``models/stiffness/`` (milliseconds).
+prints one JSON object instead (SI units; the fibre angle as ``inputs.angle_deg`` [deg], as the
+command line takes it). A known design is read from ``models/stiffness/`` (milliseconds).
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ def register(subparsers) -> None:
     p.add_argument("--fiber-diameter", type=float, default=None, metavar="D",
                    help="fibre diameter d [m]")
     p.add_argument("--fiber", default=None, metavar="NAME",
-                   help="named fibre material (sets E_f unless --fiber-modulus is given)")
+                   help="named fibre material: " + ", ".join(_fiber_names()) +
+                        " (sets E_f unless --fiber-modulus is given)")
     p.add_argument("--helix-radius", type=float, default=None, metavar="R",
                    help="helix radius [m]: the nested hands' interface, or both centrelines "
                         "with --layout coincident (default 2.25e-3 in a 6 mm section)")
@@ -49,14 +51,27 @@ def register(subparsers) -> None:
                         "inside the helix radius at R - d/2, left-handed outside at R + d/2, as "
                         "the prototype is built) or coincident (both centrelines on R)")
     p.add_argument("--elastomer", default="ecoflex-00-30", metavar="NAME",
-                   help="elastomer name (default ecoflex-00-30)")
+                   help="elastomer name: " + ", ".join(_elastomer_names()) + " (default ecoflex-00-30)")
     p.add_argument("--mesh", default="default", choices=["coarse", "default", "fine", "finer",
                                                          "finest"],
                    help="mesh level (default: default)")
     p.add_argument("--no-cache", action="store_true", help="recompute even if cached")
-    p.add_argument("--cache-dir", default=None, help="cache folder (default models/stiffness)")
+    p.add_argument("--cache-dir", default=None, metavar="DIR",
+                   help="cache folder (default: $TENTACLE_SIM_STIFFNESS_CACHE, else models/stiffness)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
+
+
+def _fiber_names() -> list[str]:
+    from tentacle_sim.materials import FIBERS
+
+    return [f"{name} ({fibre.youngs_modulus / 1e9:g} GPa)" for name, fibre in FIBERS.items()]
+
+
+def _elastomer_names() -> list[str]:
+    from tentacle_sim.materials import ELASTOMERS
+
+    return list(ELASTOMERS)
 
 
 def _progress_bar():
@@ -77,6 +92,8 @@ def _progress_bar():
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from tentacle_sim.commands.common import json_safe, print_table
+
     from tentacle_sim.errors import InputError
     from tentacle_sim.homogenization import cached_homogenize
     from tentacle_sim.materials import ELASTOMERS
@@ -90,41 +107,32 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(source, "--angle-deg", "a fibre angle in (0, 90] deg",
                              args.angle_deg)
         angle = math.radians(args.angle_deg)
+    kwargs = dict(diameter=args.diameter, helices=args.helices, angle=angle,
+                  fiber_diameter=args.fiber_diameter, fiber_modulus=args.fiber_modulus,
+                  fiber=args.fiber, helix_radius=args.helix_radius, ring_spacing=args.ring_spacing,
+                  layout=args.layout)
     bar, step = _progress_bar()
     try:
         res = cached_homogenize(
             ELASTOMERS[args.elastomer], mesh=args.mesh, cache_dir=args.cache_dir,
-            use_cache=not args.no_cache, source=source, keys=_KEYS, progress=step,
-            diameter=args.diameter, helices=args.helices, angle=angle,
-            fiber_diameter=args.fiber_diameter, fiber_modulus=args.fiber_modulus,
-            fiber=args.fiber, helix_radius=args.helix_radius, ring_spacing=args.ring_spacing,
-            layout=args.layout)
+            use_cache=not args.no_cache, source=source, keys=_KEYS, progress=step, **kwargs)
     finally:
         if bar is not None:
             bar.close()
+    cache_file = _cache_file(ELASTOMERS[args.elastomer], args, kwargs)
     if args.json:
         out = {
             "EI": res.EI, "EI1": res.EI1, "EI2": res.EI2, "GJ": res.GJ, "EA": res.EA,
             "EI0": res.EI0, "GJ0": res.GJ0, "EA0": res.EA0,
             "EI_ratio": res.bending_ratio, "GJ_ratio": res.twist_ratio,
             "EI1_ratio": res.EI1 / res.EI0, "EI2_ratio": res.EI2 / res.EI0,
-            "inputs": res.inputs, "mesh": res.mesh, "runtime_s": res.runtime_s,
-            "from_cache": res.from_cache, "provenance": res.provenance,
+            "inputs": inputs_for_json(res.inputs), "mesh": res.mesh, "runtime_s": res.runtime_s,
+            "from_cache": res.from_cache, "cache_file": None if cache_file is None else str(cache_file),
+            "provenance": res.provenance,
         }
-        print(json.dumps(out, indent=1, sort_keys=True))
+        print(json.dumps(json_safe(out), indent=1, sort_keys=True))
         return 0
-    inp = res.inputs
-    if inp["helices"]:
-        fibre = inp["fiber"] or "fibre"
-        head = (f"N = {inp['helices']}, theta_H = {math.degrees(inp['angle']):.4g} deg, "
-                f"{fibre} E_f = {inp['fiber_modulus']:.4g} Pa, d = {inp['fiber_diameter']:.4g} m,"
-                f" helix radius = {inp['helix_radius']:.4g} m"
-                f"{'' if inp['angle'] >= math.pi / 2 - 1e-12 else ' (' + inp['layout'] + ' hands)'}"
-                f", section diameter = "
-                f"{inp['diameter']:.4g} m")
-    else:
-        head = f"unreinforced, section diameter = {inp['diameter']:.4g} m"
-    print(head)
+    print(_heading(res.inputs))
     rows = [
         ("EI1 (about x)", res.EI1, "N m^2", res.EI1 / res.EI0),
         ("EI2 (about y)", res.EI2, "N m^2", res.EI2 / res.EI0),
@@ -134,10 +142,42 @@ def run(args: argparse.Namespace) -> int:
         ("EI0 (closed form)", res.EI0, "N m^2", 1.0),
         ("GJ0 (closed form)", res.GJ0, "N m^2", 1.0),
     ]
-    print(f"{'quantity':<18} {'value':>12}  {'unit':<6} {'/unreinforced':>13}")
-    for name, v, unit, ratio in rows:
-        print(f"{name:<18} {v:>12.5g}  {unit:<6} {ratio:>13.4f}")
-    how = "cache" if res.from_cache else f"FE solve {res.runtime_s:.1f} s"
+    print_table(["quantity", "value", "unit", "/ unreinforced [-]"],
+                [list(r) for r in rows], formats=[None, "#.5g", None, ".4f"])
+    how = "read from the cache" if res.from_cache else f"FE solve {res.runtime_s:.1f} s"
     print(f"({how}; mesh {res.mesh['level']}: {res.mesh['n_elements']} elements, "
           f"{res.mesh['n_dofs']} unknowns)")
+    if cache_file is not None:
+        print(f"cache file: {cache_file}" if res.from_cache else f"wrote cache file: {cache_file}")
     return 0
+
+
+def inputs_for_json(inputs: dict) -> dict:
+    """The homogenization inputs with the fibre angle in degrees (``angle_deg``), as the CLI takes it."""
+    out = {k: v for k, v in inputs.items() if k != "angle"}
+    angle = inputs.get("angle")
+    out["angle_deg"] = None if angle is None or not inputs.get("helices") else math.degrees(angle)
+    return out
+
+
+def _heading(inp: dict) -> str:
+    """One line naming the section: N, angle [deg], fibre, E_f [GPa], lengths [mm]."""
+    if not inp["helices"]:
+        return f"unreinforced, section diameter {inp['diameter'] * 1e3:.4g} mm"
+    rings = inp["angle"] >= math.pi / 2 - 1e-12
+    fibre = f"{inp['fiber']} fibre" if inp["fiber"] else "fibre"
+    where = (f", rings every {inp['ring_spacing'] * 1e3:.4g} mm" if rings
+             else f", helix radius {inp['helix_radius'] * 1e3:.4g} mm ({inp['layout']} hands)")
+    return (f"N = {inp['helices']}, theta_H = {math.degrees(inp['angle']):.4g} deg, {fibre} "
+            f"E_f = {inp['fiber_modulus'] / 1e9:.4g} GPa, d = {inp['fiber_diameter'] * 1e3:.4g} mm{where}, "
+            f"section diameter {inp['diameter'] * 1e3:.4g} mm")
+
+
+def _cache_file(elastomer, args, kwargs):
+    """The cache file of this section, or None where it is not there (a read-only cache)."""
+    from tentacle_sim.homogenization.cache import cache_path
+    from tentacle_sim.homogenization.section import make_design
+
+    path = cache_path(make_design(elastomer, source="command line", keys=_KEYS, **kwargs), args.mesh,
+                      args.cache_dir)
+    return path if path.is_file() else None

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 from tentacle_sim.commands.common import (add_field_error_args, check_field_magnitude, check_outputs,
-                                          field_error_from_args,
-                                          finite_vector, json_safe, print_table)
+                                          field_error_from_args, finite_vector, json_safe, plural, print_table,
+                                          report_written, write_text_atomically)
 from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN
 
@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     add_field_error_args(p)
     p.add_argument("--no-gravity", action="store_true", help="switch gravity off")
     p.add_argument("--critical", action="store_true",
-                   help="also find the field, along this direction, at which the untwisted branch loses stability")
+                   help="also find the field magnitude, along this direction and up to 2|B|, at which the "
+                        "untwisted branch loses stability")
     p.add_argument("--mjcf", metavar="PATH", help="write the generated MJCF model to PATH")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)
@@ -43,8 +44,7 @@ def run(args) -> int:
     design = load_design(args.design)
     chain = build_chain(design, gravity=not args.no_gravity)
     if args.mjcf:
-        with open(args.mjcf, "w", encoding="utf-8") as f:
-            f.write(chain.to_xml())
+        write_text_atomically(args.mjcf, chain.to_xml())
     result = static_equilibrium(chain, field, error=error)
     out = result.as_dict()
     out["design"] = design.name
@@ -56,15 +56,21 @@ def run(args) -> int:
         except OutOfPlaneField as exc:
             raise InputError("command line", "--field", str(exc), field.tolist()) from None
         out["critical_field"] = bc
+    if args.mjcf:
+        out["mjcf"] = args.mjcf
     if args.json:
         print(json.dumps(json_safe(out), indent=2))
+        if args.mjcf:
+            report_written("MJCF model", args.mjcf, to_stderr=True)
         return 0 if result.equilibrium.stable else 1
     b = result.field
     print(f"{design.name}: B = [{b[0] * 1e3:.3f}, {b[1] * 1e3:.3f}, {b[2] * 1e3:.3f}] mT"
           f"{' (with field error)' if error.relative else ''}, gravity {'off' if args.no_gravity else 'on'}")
     rows = [[m.name, float(np.degrees(m.bend)), float(np.degrees(m.twist)),
              *[float(x * 1e3) for x in m.position]] for m in result.magnets]
-    print_table(["magnet", "bend [deg]", "twist [deg]", "x [mm]", "y [mm]", "z [mm]"], rows)
+    # positions to 1 um: their rounding noise (1e-15 mm) is not data
+    print_table(["magnet", "bend [deg]", "twist [deg]", "x [mm]", "y [mm]", "z [mm]"], rows,
+                formats=[None, ".2f", ".2f", ".3f", ".3f", ".3f"])
     e = result.equilibrium
     from tentacle_sim.equilibrium import Status
 
@@ -73,9 +79,14 @@ def run(args) -> int:
     else:
         verdict = "STABLE" if e.stable else "UNSTABLE (a saddle: the tentacle would not stay here)"
     print(f"equilibrium: {verdict}; residual {e.residual:.2e} N m; smallest stiffness eigenvalue "
-          f"{e.min_eigenvalue:.3e} N m/rad; {e.iterations} Newton iterations")
+          f"{e.min_eigenvalue:.3e} N m/rad; {plural(e.iterations, 'Newton iteration')}")
+    if args.critical and not np.any(field):
+        print("untwisted branch: not searched (--critical needs a non-zero --field for its direction)")
     if "critical_field" in out:
         bc = out["critical_field"]
-        print("untwisted branch: " + ("stable up to 2|B|" if bc is None else
-                                      f"loses stability at |B| = {bc * 1e3:.3f} mT"))
+        limit = 2e3 * float(np.linalg.norm(field))
+        print("untwisted branch: " + (f"stable up to |B| = {limit:.4g} mT (2|B|, the search limit)" if bc is None
+                                      else f"loses stability at |B| = {bc * 1e3:.3f} mT"))
+    if args.mjcf:
+        report_written("MJCF model", args.mjcf)
     return 0 if e.stable else 1

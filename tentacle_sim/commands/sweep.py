@@ -7,25 +7,29 @@ import math
 import time
 
 from tentacle_sim.commands.common import (add_field_error_args, check_outputs, field_error_from_args,
-                                          finite_vector, json_safe, print_table, progress_bar)
+                                          finite_vector, json_safe, print_table, progress_bar, report_written,
+                                          write_csv)
 from tentacle_sim.errors import InputError
 from tentacle_sim.paths import DEFAULT_DESIGN
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="quasi-static sweep of the field magnitude",
-                              description="Follow the equilibrium as B = b * direction steps from A to B.")
-    p.add_argument("design", nargs="?", default=str(DEFAULT_DESIGN))
+                              description="Follow the equilibrium as B = b * direction steps from --from "
+                              "to --to (quasi-static continuation); print bend and twist per magnet and "
+                              "stability, optionally as CSV (SI units, angles in degrees) and PNG.")
+    p.add_argument("design", nargs="?", default=str(DEFAULT_DESIGN),
+                   help=f"design file (default: {DEFAULT_DESIGN.name})")
     p.add_argument("--direction", nargs=3, type=float, default=[1.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
                    help="field direction, world frame (default: 1 0 0)")
     p.add_argument("--from", dest="start", type=float, default=-0.02, help="first magnitude [T] (default -0.02)")
     p.add_argument("--to", dest="stop", type=float, default=0.02, help="last magnitude [T] (default 0.02)")
     p.add_argument("--step", type=float, default=0.001, help="magnitude step [T] (default 0.001)")
     add_field_error_args(p)
-    p.add_argument("--no-gravity", action="store_true")
-    p.add_argument("--csv", metavar="PATH", help="write the table as CSV")
-    p.add_argument("--plot", metavar="PATH", help="write a PNG of bend and twist against B")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-gravity", action="store_true", help="switch gravity off")
+    p.add_argument("--csv", metavar="PATH", help="write the points as CSV (default: none)")
+    p.add_argument("--plot", metavar="PATH", help="write a PNG of bend and twist against B (default: none)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=run)
 
 
@@ -49,7 +53,8 @@ def magnitudes(start: float, stop: float, step: float):
     values = start + math.copysign(step, stop - start) * np.arange(n)
     if abs(values[-1] - stop) > 1e-9 * max(span, step):
         values = np.append(values, stop)  # the last step is shorter: --to is always included
-    return values
+    # 12 significant digits: 0.007, not the 0.007000000000000001 that -0.02 + 13 * 0.001 gives
+    return np.array([float(f"{v:.12g}") for v in values])
 
 
 def run(args) -> int:
@@ -73,53 +78,68 @@ def run(args) -> int:
     names = [m.name for m in design.magnets]
     rows = []
     for b, r in zip(mags, results):
-        row = {"B": float(b), "stable": bool(r.equilibrium.stable), "residual": r.equilibrium.residual,
+        row = {"B": float(b), "stable": bool(r.equilibrium.stable), "residual": float(r.equilibrium.residual),
                "converged": r.equilibrium.status.name != "MAX_ITERATIONS"}
         for m in r.magnets:
             row[f"{m.name}.bend_deg"] = float(np.degrees(m.bend))
             row[f"{m.name}.twist_deg"] = float(np.degrees(m.twist))
         rows.append(row)
+    # files before the table: a pipe closed early (`| head`) must not lose them
+    if args.csv:
+        write_csv(args.csv, rows, csv_columns(names))
+    if args.plot:
+        plot_sweep(args.plot, rows, names, design.name, direction)
     if args.json:
-        print(json.dumps(json_safe({"design": design.name, "seconds": elapsed, "points": rows}), indent=2))
+        print(json.dumps(json_safe({"design": design.name, "direction": (direction / np.linalg.norm(direction)),
+                                    "seconds": elapsed, "csv": args.csv, "plot": args.plot, "points": rows}),
+                         indent=2))
     else:
-        print(f"{design.name}: {len(mags)} equilibria in {elapsed:.3f} s")
+        print(f"{design.name}: {len(mags)} equilibria in {elapsed:.3f} s, B along "
+              f"{_vector_text(direction / np.linalg.norm(direction))}")
         headers = ["B [mT]", "stable"] + [f"{n} {q} [deg]" for n in names for q in ("bend", "twist")]
         table = [[r["B"] * 1e3, "yes" if r["stable"] else ("NO" if r["converged"] else "NOT CONVERGED")]
                  + [r[f"{n}.{q}_deg"] for n in names for q in ("bend", "twist")] for r in rows]
         print_table(headers, table)
-    # files after the results are on screen: a failing write loses nothing computed
-    if args.csv:
-        write_csv(args.csv, rows)
-    if args.plot:
-        plot_sweep(args.plot, rows, names, design.name)
+    for what, path in (("CSV", args.csv), ("plot", args.plot)):
+        if path:
+            report_written(what, path, to_stderr=args.json)
     return 0
 
 
-def write_csv(path: str, rows: list[dict]) -> None:
-    import csv
-
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+def csv_columns(names: list[str]) -> list[tuple[str, str]]:
+    """(row key, CSV header with its unit) of a sweep's CSV, for magnets `names`."""
+    return ([("B", "B [T]"), ("stable", "stable"), ("converged", "converged"), ("residual", "residual [N m]")]
+            + [(f"{n}.{q}_deg", f"{n}.{q} [deg]") for n in names for q in ("bend", "twist")])
 
 
-def plot_sweep(path: str, rows: list[dict], names: list[str], title: str) -> None:
+def _vector_text(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" if abs(x) > 1e-12 else "0" for x in v) + ")"
+
+
+def plot_sweep(path: str, rows: list[dict], names: list[str], title: str, direction=None) -> None:
+    """Bend and twist of every magnet against the field magnitude [mT], as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
-    b = [r["B"] * 1e3 for r in rows]
+    b = np.array([r["B"] * 1e3 for r in rows])
+    unstable = np.array([not r["stable"] for r in rows])
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
-    for n in names:
-        ax1.plot(b, [r[f"{n}.bend_deg"] for r in rows], marker=".", label=n)
-        ax2.plot(b, [r[f"{n}.twist_deg"] for r in rows], marker=".", label=n)
+    for ax, quantity in ((ax1, "bend_deg"), (ax2, "twist_deg")):
+        for n in names:
+            ax.plot(b, [r[f"{n}.{quantity}"] for r in rows], marker=".", label=n)
+        if unstable.any():  # a saddle the solver reports is not where the tentacle would stay
+            for i, n in enumerate(names):
+                y = np.array([r[f"{n}.{quantity}"] for r in rows])
+                ax.plot(b[unstable], y[unstable], "rx", ms=6, label="unstable" if i == 0 else None)
+    along = "" if direction is None else " " + _vector_text(np.asarray(direction) / np.linalg.norm(direction))
     for ax, what in ((ax1, "bend θ"), (ax2, "twist ψ")):
-        ax.set_xlabel("field magnitude along the sweep direction [mT]")
+        ax.set_xlabel(f"field B along{along or ' the sweep direction'} [mT]")
         ax.set_ylabel(f"{what} [deg]")
         ax.grid(True, alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.savefig(path, dpi=120)
     plt.close(fig)
