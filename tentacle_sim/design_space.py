@@ -102,12 +102,12 @@ def default_grid(variable: str) -> list[DesignPoint]:
         return [DesignPoint("helices", n, rad(a), 1e9, 200e-6) for n in (2, 4, 6, 8)
                 for a in (50, 60, 70, 80, 85)]
     if variable == "modulus":  # 10 MPa .. 100 GPa at d = 200 um, 85 deg, N = 2
-        return [DesignPoint("modulus", 2, rad(85), e, 200e-6) for e in np.logspace(7, 11, 13)]
+        return [DesignPoint("modulus", 2, rad(85), float(e), 200e-6) for e in np.logspace(7, 11, 13)]
     if variable == "diameter":  # 20 um .. 0.75 mm at E = 1 GPa, 85 deg, N = 2
         # the paper's axis runs to 2 mm, but the prototype's build (hands nested on the 4.5 mm
         # core, the outer one inside the 6 mm section) fits fibres up to 0.75 mm
-        return [DesignPoint("diameter", 2, rad(85), 1e9, d) for d in np.logspace(np.log10(20e-6),
-                                                                               np.log10(0.75e-3), 11)]
+        return [DesignPoint("diameter", 2, rad(85), 1e9, float(d)) for d in np.logspace(np.log10(20e-6),
+                                                                                      np.log10(0.75e-3), 11)]
     raise ValueError(f"unknown variable {variable!r}; choose one of {VARIABLES}")
 
 
@@ -217,13 +217,19 @@ def dominance(points: Sequence[SweepPoint]) -> dict[int, float]:
 
 def sweep_findings(points: Sequence[SweepPoint], vary: str) -> dict:
     """What a design sweep over `vary` shows: the strongest twist suppression, unit-gradient
-    points, the Pareto front per N (helices sweep) and the trade-off gradient per segment."""
+    points, the Pareto front per N (helices sweep) and the trade-off gradient per segment.
+
+    Every number is a plain float at full precision; a unit-gradient point is None where the
+    gradient never crosses one, and a segment's gradient is None where the twist ratio does not
+    fall along it (no trade-off to measure). Keys ending in ``_deg`` are in degrees, the others SI.
+    """
     findings: dict = {}
     helix = [p for p in points if p.design.angle < math.pi / 2 - 1e-9]
     best = min(helix, key=lambda p: p.twist_ratio)
     findings["most_twist_suppression"] = {"angle_deg": math.degrees(best.design.angle),
-                                          "helices": best.design.helices, "fiber_EA": best.design.fiber_axial_stiffness,
-                                          "twist_ratio": best.twist_ratio, "bend_ratio": best.bend_ratio}
+                                          "helices": int(best.design.helices),
+                                          "fiber_EA": float(best.design.fiber_axial_stiffness),
+                                          "twist_ratio": float(best.twist_ratio), "bend_ratio": float(best.bend_ratio)}
     if vary == "angle":
         findings["unit_gradient_angle_deg"] = unit_gradient(helix, "angle_deg")
         cheapest = max(helix, key=lambda p: p.bend_ratio)
@@ -238,6 +244,6 @@ def sweep_findings(points: Sequence[SweepPoint], vary: str) -> dict:
         findings[f"unit_gradient_{PARAMETER[vary]}"] = unit_gradient(points, PARAMETER[vary])
     if vary != "helices":
         mids, slope = trade_gradients(helix if vary == "angle" else points, PARAMETER[vary])
-        findings["gradient_by_segment"] = [[float(f"{m:.4g}"), None if not np.isfinite(g) else round(float(g), 3)]
+        findings["gradient_by_segment"] = [[float(m), float(g) if np.isfinite(g) else None]
                                            for m, g in zip(mids, slope)]
     return findings
