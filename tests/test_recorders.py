@@ -395,6 +395,37 @@ def test_rrd_valid_after_exception_mid_run(tmp_path):
     assert contents.entity_rows["/metrics/bend_magnet_2"] == 12
 
 
+def _assert_metrics_match_schema(path) -> None:
+    """Every /metrics message of `path` against its JSON schema: an object whose keys the schema
+    names, each a number where the schema says number (no null, no NaN), nested ``field`` too."""
+    import json
+
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        schemas = {c.topic: reader.get_summary().schemas[c.schema_id]
+                   for c in reader.get_summary().channels.values()}
+        schema = json.loads(schemas["/metrics"].data)
+        messages = [json.loads(m.data) for _, c, m in reader.iter_messages() if c.topic == "/metrics"]
+    assert messages
+
+    def check(value, spec, where):
+        if spec["type"] == "object":
+            assert isinstance(value, dict), where
+            assert set(value) <= set(spec["properties"]), (where, set(value) - set(spec["properties"]))
+            assert set(spec.get("required", ())) <= set(value), where
+            for key, v in value.items():
+                check(v, spec["properties"][key], f"{where}.{key}")
+        else:
+            assert spec["type"] == "number", where
+            assert isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value), \
+                (where, value)
+
+    for message in messages:
+        check(message, schema, "/metrics")
+
+
 def test_capsule_and_plane_obstacles_and_non_finite_metric(tmp_path):
     from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap, read_rrd
 
@@ -419,7 +450,10 @@ def test_capsule_and_plane_obstacles_and_non_finite_metric(tmp_path):
     assert sorted(s.pose.position.z for s in post.spheres) == pytest.approx([-0.03, -0.01])
     assert by_id["obstacle/floor"].cubes[0].size.x == pytest.approx(0.1)
     _, metrics = read_mcap(tmp_path / "o.mcap").topics["/metrics"][0]
-    assert metrics["bend_magnet_1"] is None and metrics["bend_magnet_2"] is None and metrics["field_norm"] == 2.0
+    # undefined metrics are left out of the frame (the schema says number, never null)
+    assert "bend_magnet_1" not in metrics and "bend_magnet_2" not in metrics
+    assert metrics["twist_magnet_1"] == 0.0 and metrics["field_norm"] == 2.0
+    _assert_metrics_match_schema(tmp_path / "o.mcap")
     rrd = read_rrd(tmp_path / "o.rrd")
     assert {"/world/obstacles/post", "/world/obstacles/floor"} <= rrd.static_entities
     assert "Capsules3D:lengths" in rrd.entity_components["/world/obstacles/post"]

@@ -11,8 +11,10 @@ Topics (log time = publish time = simulation time in [ns], epoch 0):
   thin cube for a plane) and ``desired_path`` (line strip). Static entities are repeated in every
   message so that seeking in Foxglove never loses them (serialized once; zstd shrinks the repeats).
 - ``/metrics`` (JSON with a JSON schema): ``time`` [s], one number per
-  `RecordingInfo.metric_names` entry (``null`` when not finite) and ``field`` with ``x``, ``y``,
-  ``z``, ``magnitude`` [T].
+  `RecordingInfo.metric_names` entry and ``field`` with ``x``, ``y``, ``z``, ``magnitude`` [T].
+  A metric that is undefined in a frame (not finite: ``path.error`` without a ``[path]``) is left
+  out of that frame's message, never written as ``null``: the schema says number, and Foxglove's
+  Plot panel skips a frame that lacks the field instead of plotting a value it cannot read.
 
 The file also carries one metadata record ``tentacle_sim`` (scenario name, tentacle_sim version)
 and every `RecordingInfo.attachments` entry as an attachment (create and log time 0). Nothing in
@@ -103,9 +105,16 @@ def _timestamp(t_ns: int) -> Timestamp:
     return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
 
 
-def _finite_or_none(value: float):
-    value = float(value)
-    return value if np.isfinite(value) else None
+def metrics_message(time: float, names, values, field) -> dict:
+    """One ``/metrics`` message: ``time`` [s], each finite metric under its name, and ``field``
+    (``x``, ``y``, ``z``, ``magnitude`` [T]); a non-finite value is left out (see the module doc)."""
+    message = {"time": float(time)}
+    message.update({name: float(v) for name, v in zip(names, np.asarray(values, dtype=float))
+                    if np.isfinite(v)})
+    b = np.asarray(field, dtype=float)
+    components = {"x": b[0], "y": b[1], "z": b[2], "magnitude": np.linalg.norm(b)}
+    message["field"] = {k: float(v) for k, v in components.items() if np.isfinite(v)}
+    return message
 
 
 def _line_strip(points: list, thickness: float, color) -> LinePrimitive:
@@ -242,16 +251,7 @@ class McapRecorder(Recorder):
         # Serialize first (an interrupt here leaves the writer untouched), then hand over.
         tf = self._transforms(frame, t_ns).SerializeToString()
         scene = self._static_scene + self._dynamic_entities(frame, t_ns).SerializeToString()
-        metrics = {"time": float(frame.time)}
-        for name, value in zip(info.metric_names, np.asarray(frame.metrics, dtype=float)):
-            metrics[name] = _finite_or_none(value)
-        b = np.asarray(frame.field, dtype=float)
-        metrics["field"] = {
-            "x": _finite_or_none(b[0]),
-            "y": _finite_or_none(b[1]),
-            "z": _finite_or_none(b[2]),
-            "magnitude": _finite_or_none(np.linalg.norm(b)),
-        }
+        metrics = metrics_message(frame.time, info.metric_names, frame.metrics, frame.field)
         metrics_bytes = json.dumps(metrics, separators=(",", ":"), allow_nan=False).encode()
         seq = self._frame_count
         with deferred():
@@ -295,8 +295,9 @@ class McapRecorder(Recorder):
         )
 
     def _register_json_metrics(self, metric_names) -> int:
-        # Plain "number" (Foxglove's schema parser wants one type); a non-finite value is null.
-        number = {"type": "number"}
+        # Plain "number" (Foxglove's schema parser wants one type); none is required, because a
+        # metric undefined in a frame is left out of it rather than written as null.
+        number = {"type": "number", "description": "absent in frames where it is undefined"}
         schema = {
             "$schema": "https://json-schema.org/draft/2020-12/schema",
             "title": "tentacle_sim.Metrics",
