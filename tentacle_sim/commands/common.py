@@ -59,6 +59,11 @@ def progress_bar(total: int, desc: str):
                 leave=False)
 
 
+def _is_flag(value) -> bool:
+    """A Python or numpy bool (numpy's is no `bool` subclass)."""
+    return isinstance(value, bool) or (type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_"))
+
+
 def plural(count: int, word: str, many: str | None = None) -> str:
     """``"1 keyframe"``, ``"2 keyframes"``: `count` and `word`, plural unless `count` is one."""
     return f"{count} {word if count == 1 else (many or word + 's')}"
@@ -71,7 +76,7 @@ def format_value(value, spec: str = ".4g") -> str:
 
     if value is None:
         return "-"
-    if isinstance(value, bool) or type(value).__name__ == "bool_":
+    if _is_flag(value):
         return "yes" if value else "no"
     if isinstance(value, numbers.Integral):
         return str(int(value))
@@ -156,7 +161,7 @@ def _csv_cell(value) -> str:
 
     if value is None:
         return ""
-    if isinstance(value, bool) or type(value).__name__ == "bool_":
+    if _is_flag(value):
         return "true" if value else "false"
     if isinstance(value, numbers.Integral):
         return str(int(value))
@@ -246,7 +251,7 @@ def json_safe(value):
     lists, tuples as lists, every non-finite float as None (strict JSON has no NaN)."""
     import numbers
 
-    if isinstance(value, bool) or type(value).__name__ == "bool_":
+    if _is_flag(value):
         return bool(value)
     if isinstance(value, numbers.Integral):
         return int(value)
