@@ -44,12 +44,14 @@ class StaticResult:
     centreline: np.ndarray
 
     def as_dict(self) -> dict:
+        """Plain JSON types: field [T], residual [N m], min_eigenvalue [N m/rad], angles [deg],
+        positions [m]."""
         e = self.equilibrium
         return {
             "field": self.field.tolist(),
             "stable": bool(e.stable),
-            "residual": e.residual,
-            "min_eigenvalue": e.min_eigenvalue,
+            "residual": float(e.residual),
+            "min_eigenvalue": float(e.min_eigenvalue),
             "status": e.status.name.lower(),
             "magnets": [{"name": m.name, "bend_deg": float(np.degrees(m.bend)),
                          "twist_deg": float(np.degrees(m.twist)), "position": m.position.tolist()}

@@ -80,6 +80,10 @@ def test_cells_never_show_numpy_reprs_negative_zero_or_noise():
     print_table(["y [mm]", "what"], [[5.0, "a"], [-2.235e-15, "b"]], file=buf)
     cells = [line.split() for line in buf.getvalue().splitlines()[2:]]
     assert cells == [["5", "a"], ["0", "b"]]  # 1e-15 of the column's 5 mm is rounding, not data
+    buf = io.StringIO()
+    print_table(["name", "pre-formatted [mm]"], [["a", "17.920"], ["long_name", "5.8"]], file=buf)
+    lines = buf.getvalue().splitlines()
+    assert lines[2].startswith("a ") and lines[3].endswith("   5.8")  # words left, numbers right
 
 
 def test_json_safe_gives_plain_types():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import sys
 
 from tentacle_sim.errors import InputError
@@ -91,6 +92,9 @@ def format_value(value, spec: str = ".4g") -> str:
     return str(value)
 
 
+_NUMBER_TEXT = re.compile(r"\s*[-+]?(\d|\.\d)")
+"""A cell already formatted as a number (``"17.920"``, ``"21.33x"``): aligned right like one."""
+
 _NOISE = 1e-9
 """A float below this fraction of its column's largest magnitude is rounding noise: shown as 0."""
 
@@ -116,7 +120,7 @@ def print_table(headers: list[str], rows: list[list], file=None, formats: list[s
     Args:
         headers: Column titles, each with its unit (``"B [mT]"``).
         rows: Cells: numbers (numpy scalars too), flags (yes/no), None (``-``) or text; a column
-            of text only is aligned left, any other right.
+            of words only is aligned left, any other (numbers, formatted or not) right.
         file: Stream (default stdout).
         formats: Per column, a format spec (``".3f"``) or None for 4 significant digits with
             values below 1e-9 of the column's largest shown as 0 (rounding noise, not data).
@@ -125,7 +129,8 @@ def print_table(headers: list[str], rows: list[list], file=None, formats: list[s
     columns = [_column_cells([r[i] for r in rows], formats[i]) for i in range(len(headers))]
     cells = [list(headers)] + [[columns[i][n] for i in range(len(headers))] for n in range(len(rows))]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
-    text = [bool(rows) and all(isinstance(r[i], str) for r in rows) for i in range(len(headers))]
+    text = [bool(rows) and all(isinstance(r[i], str) and not _NUMBER_TEXT.match(r[i]) for r in rows)
+            for i in range(len(headers))]
     out = file or sys.stdout
     for n, r in enumerate(cells):
         print("  ".join(c.ljust(w) if left else c.rjust(w) for c, w, left in zip(r, widths, text)).rstrip(),
