@@ -88,7 +88,9 @@ def run(args) -> int:
     if args.csv:
         write_csv(args.csv, rows, csv_columns(names))
     if args.plot:
-        plot_sweep(args.plot, rows, names, design.name, direction)
+        title = design.name + (f", out-of-plane field error {error.relative:g} (seed {error.seed})"
+                               if error.relative else "")
+        plot_sweep(args.plot, rows, names, title, direction)
     if args.json:
         print(json.dumps(json_safe({"design": design.name, "direction": (direction / np.linalg.norm(direction)),
                                     "seconds": elapsed, "csv": args.csv, "plot": args.plot, "points": rows}),
