@@ -172,7 +172,7 @@ def _text(s: dict) -> str:
         f"scenario     {s['name']}  ({s['file']})",
         f"design       {d['name']}  ({d['file'] or 'inline'}), {d['total_length'] * 1e3:g} mm, "
         f"magnets: {', '.join(d['magnets']) or 'none'}",
-        f"duration     {s['duration']:g} s, timestep {s['timestep']:g} s ({s['steps']} steps), "
+        f"duration     {s['duration']:g} s, timestep {s['timestep']:g} s ({plural(s['steps'], 'step')}), "
         f"record every {s['record_interval']:g} s, gravity {'on' if s['gravity'] else 'off'}",
     ]
     field_line = f"field        {plural(f['keyframes'], 'keyframe')}"

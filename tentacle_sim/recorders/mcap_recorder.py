@@ -105,7 +105,7 @@ def _timestamp(t_ns: int) -> Timestamp:
     return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
 
 
-def metrics_message(time: float, names, values, field) -> dict:
+def _metrics_message(time: float, names, values, field) -> dict:
     """One ``/metrics`` message: ``time`` [s], each finite metric under its name, and ``field``
     (``x``, ``y``, ``z``, ``magnitude`` [T]); a non-finite value is left out (see the module doc)."""
     message = {"time": float(time)}
@@ -251,7 +251,7 @@ class McapRecorder(Recorder):
         # Serialize first (an interrupt here leaves the writer untouched), then hand over.
         tf = self._transforms(frame, t_ns).SerializeToString()
         scene = self._static_scene + self._dynamic_entities(frame, t_ns).SerializeToString()
-        metrics = metrics_message(frame.time, info.metric_names, frame.metrics, frame.field)
+        metrics = _metrics_message(frame.time, info.metric_names, frame.metrics, frame.field)
         metrics_bytes = json.dumps(metrics, separators=(",", ":"), allow_nan=False).encode()
         seq = self._frame_count
         with deferred():
