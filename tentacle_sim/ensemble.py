@@ -13,8 +13,9 @@ scenario with
 
 Each sample's result is its metrics at the end of the run and the pass/fail of each expectation;
 `EnsembleResult.summary` gives the distribution of each end metric and the failure probability of
-each expectation with its Wilson 95 % interval. Runs in worker processes: the replay needs Python
-every step (the m x B callback), so MuJoCo's own threads cannot run it.
+each expectation with its Wilson 95 % interval. Runs in worker processes on the per-step path (the
+numpy m x B callback), or, with `threads`, on MuJoCo's own threads: `mujoco.rollout` with the
+native plugin (`tentacle_sim.native.rollout`), where the scenario allows it.
 """
 
 from __future__ import annotations
@@ -180,7 +181,11 @@ def _replay_sample(scenario, index: int, variations, field_error) -> Sample:
     from tentacle_sim.replay import run_replay
 
     sample, drawn = sample_scenario(scenario, index, variations, field_error)
-    result = run_replay(sample)
+    return _sample_of(index, run_replay(sample), drawn)
+
+
+def _sample_of(index: int, result, drawn: dict) -> Sample:
+    """A `Sample` from a replay result (or a `native.rollout.RolloutReplay`)."""
     end = {name: float(values[-1]) if len(values) else math.nan for name, values in result.metrics.items()}
     checks = {}
     for i, e in enumerate(result.expectations):
@@ -222,7 +227,8 @@ class EnsembleResult:
         samples: One per index 0 ... N-1.
         variations: The design perturbations.
         field_error_relative: Relative size of the constant field error [-].
-        workers: Worker processes used.
+        workers: Worker processes (or MuJoCo threads, with `engine` "rollout") used.
+        engine: "processes" (per-step replays) or "rollout" (MuJoCo's threads).
         wall_seconds: Wall time of all replays [s].
     """
 
@@ -232,6 +238,7 @@ class EnsembleResult:
     field_error_relative: float
     workers: int
     wall_seconds: float
+    engine: str = "processes"
 
     def values(self, metric: str) -> np.ndarray:
         """End values of `metric` over the samples that did not diverge, in index order."""
@@ -264,7 +271,7 @@ class EnsembleResult:
             lo, hi = wilson_interval(failures, n)
             expectations[desc] = {"fail_probability": failures / n, "failures": failures,
                                   "fail_probability_95": [lo, hi]}
-        return {"scenario": self.scenario, "seeds": n, "workers": self.workers,
+        return {"scenario": self.scenario, "seeds": n, "workers": self.workers, "engine": self.engine,
                 "wall_seconds": self.wall_seconds,
                 "field_error_relative": self.field_error_relative,
                 "variations": {v.variable: v.relative for v in self.variations},
@@ -272,8 +279,28 @@ class EnsembleResult:
                 "metrics": metrics, "expectations": expectations}
 
 
+ROLLOUT_BATCH = 64
+"""Samples handed to `mujoco.rollout` at a time (bounds the memory of controls and states)."""
+
+
+def _rollout_samples(scenario, seeds: int, variations, field_error, threads: int, progress) -> list[Sample]:
+    from tentacle_sim.native.rollout import rollout_replays
+
+    samples = []
+    for start in range(0, seeds, ROLLOUT_BATCH):
+        batch = [sample_scenario(scenario, k, variations, field_error) for k in range(start, min(seeds, start + ROLLOUT_BATCH))]
+        if not variations:  # one model for the batch: the designs are the same object
+            batch = [(dataclasses.replace(s, design=batch[0][0].design), d) for s, d in batch]
+        results = rollout_replays([s for s, _ in batch], threads=threads)
+        for k, ((_, drawn), result) in enumerate(zip(batch, results)):
+            samples.append(_sample_of(start + k, result, drawn))
+        if progress:
+            progress(len(samples))
+    return samples
+
+
 def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[Variation] = (),
-                 field_error=None, workers: int | None = None,
+                 field_error=None, workers: int | None = None, threads: int | None = None,
                  progress: Callable[[int], None] | None = None) -> EnsembleResult:
     """Replay samples 0 ... seeds-1 of the scenario file (see the module docstring).
 
@@ -283,6 +310,8 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
         variations: Design perturbations.
         field_error: A `FieldError` replacing the scenario's (seeded per sample), or None.
         workers: Worker processes (default: the CPU count, at most N); 1 runs in this process.
+        threads: Run on MuJoCo's threads instead (`mujoco.rollout` with the native plugin; see
+            `tentacle_sim.native.rollout`, which says what it cannot run); None: processes.
         progress: Called with the number of samples done.
 
     Raises:
@@ -302,7 +331,10 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
     variations = tuple(variations)
     tic = time.perf_counter()
     samples = []
-    if workers == 1:
+    if threads is not None:
+        samples = _rollout_samples(scenario, seeds, variations, field_error, threads, progress)
+        workers = threads
+    elif workers == 1:
         for k in range(seeds):
             samples.append(_replay_sample(scenario, k, variations, field_error))
             if progress:
@@ -320,4 +352,4 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
                 if progress:
                     progress(k + 1)
     return EnsembleResult(scenario.name, tuple(samples), variations, error.relative, workers,
-                          time.perf_counter() - tic)
+                          time.perf_counter() - tic, "rollout" if threads is not None else "processes")

@@ -100,3 +100,26 @@ def test_cli_json_keys_and_refusals(short_fig7, tmp_path, capsys):
     assert "not an input" in capsys.readouterr().err
     assert short_fig7.read_text().startswith("#")
     assert main(["ensemble", str(short_fig7), "--seeds", "0"]) == 2
+
+
+def test_rollout_on_mujoco_threads_matches_the_per_step_path(short_fig7):
+    from tentacle_sim.native.build import plugin_unavailable_reason
+
+    if plugin_unavailable_reason():
+        pytest.skip(plugin_unavailable_reason())
+    per_step = run_ensemble(short_fig7, 3, workers=1, variations=[Variation("GJ", 0.1)])
+    one = run_ensemble(short_fig7, 3, threads=1, variations=[Variation("GJ", 0.1)])
+    two = run_ensemble(short_fig7, 3, threads=2, variations=[Variation("GJ", 0.1)])
+    assert one.engine == "rollout" and per_step.engine == "processes"
+    for a, b, c in zip(per_step.samples, one.samples, two.samples):
+        np.testing.assert_array_equal(list(b.end_metrics.values()), list(c.end_metrics.values()))  # any thread count
+        assert b.drawn == a.drawn and b.expectations == a.expectations
+        for name in ("magnet_2.twist_deg", "magnet_1.bend_deg", "tip.z"):
+            assert b.end_metrics[name] == pytest.approx(a.end_metrics[name], rel=1e-9, abs=1e-12)
+
+
+def test_rollout_refuses_what_needs_python_every_step():
+    from tentacle_sim.native.rollout import rollout_unsupported
+
+    assert "insertion" in rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "insertion.toml"))
+    assert rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")) is None

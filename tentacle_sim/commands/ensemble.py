@@ -27,7 +27,10 @@ def register(subparsers) -> None:
     p.add_argument("--field-error", type=float, default=None, metavar="REL",
                    help="constant out-of-plane field error relative to |B| [-], replacing the scenario's")
     p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="worker processes (default: one per CPU core)")
+                   help="worker processes of the per-step path (default: one per CPU core)")
+    p.add_argument("--threads", type=int, default=None, metavar="T",
+                   help="run on T MuJoCo threads instead (mujoco.rollout with the native m x B plugin); "
+                        "scenarios it cannot run (an [insertion], external magnets) use --workers, with a notice")
     p.add_argument("--metric", action="append", default=[], metavar="NAME",
                    help="metric(s) to plot (default: every magnet's twist_deg)")
     p.add_argument("--csv", metavar="PATH", help="one row per sample: seed, drawn factors, end metrics, "
@@ -52,8 +55,9 @@ def run(args) -> int:
         if not (0.0 <= args.field_error <= 1.0):
             raise InputError("command line", "--field-error", "a relative error in [0, 1]", args.field_error)
         field_error = FieldError(relative=args.field_error)
-    if args.workers is not None and args.workers < 1:
-        raise InputError("command line", "--workers", "at least 1 worker", args.workers)
+    for option, value in (("--workers", args.workers), ("--threads", args.threads)):
+        if value is not None and value < 1:
+            raise InputError("command line", option, "at least 1", value)
     outputs = {o: Path(p) for o, p in (("--csv", args.csv), ("--plot", args.plot)) if p is not None}
     check_outputs(outputs, {s: "a scenario file" for s in args.scenarios})
     for s in args.scenarios:  # every input checked before the first replay
@@ -73,7 +77,8 @@ def run(args) -> int:
 
         try:
             results.append(run_ensemble(path, args.seeds, variations=variations, field_error=field_error,
-                                        workers=args.workers, progress=progress))
+                                        workers=args.workers, threads=_threads_for(path, args.threads),
+                                        progress=progress))
         finally:
             if bar is not None:
                 bar.close()
@@ -99,12 +104,29 @@ def run(args) -> int:
     return 0
 
 
+def _threads_for(path: str, threads: int | None) -> int | None:
+    """`threads` when the scenario can run on mujoco.rollout; else None, with a one-line notice."""
+    if threads is None:
+        return None
+    from tentacle_sim.native.build import plugin_unavailable_reason
+    from tentacle_sim.native.rollout import rollout_unsupported
+    from tentacle_sim.scenario import load_scenario
+
+    reason = rollout_unsupported(load_scenario(path)) or plugin_unavailable_reason()
+    if reason:
+        print(f"tentacle-sim: {path}: {reason}; running on worker processes instead of MuJoCo threads",
+              file=sys.stderr)
+        return None
+    return threads
+
+
 def _print_summary(s: dict) -> None:
     vary = ", ".join(f"{k} ±{100 * v:g} %" if k != "direction" else f"direction ±{v:g} rad"
                      for k, v in s["variations"].items()) or "none"
     print(f"{s['scenario']}: {s['seeds']} samples, field error {100 * s['field_error_relative']:g} % of |B|, "
-          f"perturbations: {vary}; {s['wall_seconds']:.1f} s on {s['workers']} worker"
-          f"{'s' if s['workers'] != 1 else ''}" + (f"; {s['diverged']} diverged" if s["diverged"] else ""))
+          f"perturbations: {vary}; {s['wall_seconds']:.1f} s on {s['workers']} "
+          f"{'MuJoCo thread' if s['engine'] == 'rollout' else 'worker process'}{'es' if s['engine'] != 'rollout' and s['workers'] != 1 else ''}"
+          f"{'s' if s['engine'] == 'rollout' and s['workers'] != 1 else ''}" + (f"; {s['diverged']} diverged" if s["diverged"] else ""))
     rows = [[name, *(_fmt(m[k]) for k in ("median", "p05", "p95", "worst"))] for name, m in s["metrics"].items()
             if m["count"]]
     print_table(["end metric", "median", "p05", "p95", "worst"], rows)
