@@ -126,13 +126,16 @@ def sample_response(sample: Design, stiffness: Stiffness | None) -> tuple[float,
 
 
 def evaluate_designs(points: Sequence[DesignPoint], *, mesh: str = "default", processes: int = 2,
-                     progress: bool | None = None, sample: Design | None = None) -> list[SweepPoint]:
-    """Homogenize every design (in parallel, cached) and simulate both tests for each."""
+                     progress: bool | None = None, sample: Design | None = None, client=None) -> list[SweepPoint]:
+    """Homogenize every design (in parallel, cached) and simulate both tests for each.
+
+    `client`: a ``distributed.Client`` to solve on a Dask cluster instead of `processes` here.
+    """
     from tentacle_sim.homogenization import homogenize_many
 
     sample = sample or load_design(DESIGNS_DIR / "single_segment_20mm.toml")
     results = homogenize_many([p.homogenization_kwargs(mesh) for p in points], processes=processes,
-                              progress=progress)
+                              progress=progress, client=client)
     bend0, twist0 = sample_response(sample, None)
     out = []
     for p, r in zip(points, results):

@@ -33,7 +33,8 @@ import numpy as np
 from tentacle_sim.errors import InputError
 
 __all__ = ["VARIABLES", "Variation", "parse_variation", "perturb_design", "sample_scenario", "Sample",
-           "EnsembleResult", "run_ensemble", "wilson_interval", "MAX_SAMPLES"]
+           "EnsembleResult", "run_ensemble", "replay_batch", "check_ensemble_input", "wilson_interval",
+           "MAX_SAMPLES"]
 
 VARIABLES = {
     "EI": "bending stiffness of every segment, one factor 1 + rel * z per segment",
@@ -194,6 +195,11 @@ def _sample_of(index: int, result, drawn: dict) -> Sample:
     return Sample(index, end, checks, drawn, result.diverged)
 
 
+def replay_batch(scenario, indices: Sequence[int], variations=(), field_error=None) -> list[Sample]:
+    """Samples `indices` of `scenario` on the per-step path (a unit of work for a cluster)."""
+    return [_replay_sample(scenario, int(k), tuple(variations), field_error) for k in indices]
+
+
 # worker processes load the scenario once (the initializer), then replay samples by index
 _WORKER: dict = {}
 
@@ -279,6 +285,18 @@ class EnsembleResult:
                 "metrics": metrics, "expectations": expectations}
 
 
+def check_ensemble_input(scenario, seeds: int, variations, field_error):
+    """The field-error model of the ensemble; InputError for a bad count or identical samples."""
+    if not (isinstance(seeds, int) and 1 <= seeds <= MAX_SAMPLES):
+        raise InputError("--seeds", "seeds", f"a whole number of samples in [1, {MAX_SAMPLES}]", seeds)
+    error = field_error if field_error is not None else scenario.field_error
+    if error.relative == 0.0 and error.noise == 0.0 and not variations:
+        raise InputError(str(scenario.path), "field.error",
+                         "a field error (relative or noise > 0) or a --vary perturbation: without either, "
+                         "every seed replays the same run", "no error and no perturbation")
+    return error
+
+
 ROLLOUT_BATCH = 64
 """Samples handed to `mujoco.rollout` at a time (bounds the memory of controls and states)."""
 
@@ -320,13 +338,7 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
     from tentacle_sim.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
-    if not (isinstance(seeds, int) and 1 <= seeds <= MAX_SAMPLES):
-        raise InputError("--seeds", "seeds", f"a whole number of samples in [1, {MAX_SAMPLES}]", seeds)
-    error = field_error if field_error is not None else scenario.field_error
-    if error.relative == 0.0 and error.noise == 0.0 and not variations:
-        raise InputError(str(scenario_path), "field.error",
-                         "a field error (relative or noise > 0) or a --vary perturbation: without either, "
-                         "every seed replays the same run", "no error and no perturbation")
+    error = check_ensemble_input(scenario, seeds, variations, field_error)
     workers = max(1, min(workers or os.cpu_count() or 1, seeds))
     variations = tuple(variations)
     tic = time.perf_counter()

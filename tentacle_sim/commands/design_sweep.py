@@ -50,6 +50,9 @@ def register(subparsers) -> None:
                    help="homogenization mesh level (default: default, 10-50 s per new design on one core)")
     p.add_argument("--processes", type=int, default=os.cpu_count() or 1,
                    help=f"worker processes for the homogenization (default: one per core, {os.cpu_count() or 1})")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="solve on a Dask cluster instead of local processes: tcp://host:port of its scheduler, "
+                        "or local:N (pip install \"tentacle_sim[cluster]\")")
     p.add_argument("--csv", metavar="PATH", help="CSV output (default logs/design_sweep_<vary>.csv)")
     p.add_argument("--plot", metavar="PATH", help="PNG output (default logs/design_sweep_<vary>.png)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -69,7 +72,16 @@ def run(args) -> int:
     check_outputs({"--csv": csv_path, "--plot": png_path}, {})  # before the (long) work
     grid = default_grid(args.vary)
     t0 = time.perf_counter()
-    points = evaluate_designs(grid, mesh=args.mesh, processes=args.processes)
+    client = None
+    if args.scheduler:
+        from tentacle_sim.cluster import connect, disconnect
+
+        client = connect(args.scheduler)
+    try:
+        points = evaluate_designs(grid, mesh=args.mesh, processes=args.processes, client=client)
+    finally:
+        if client is not None:
+            disconnect(client)
     elapsed = time.perf_counter() - t0
     rows = [json_safe(p.as_row()) for p in points]
     findings = json_safe(sweep_findings(points, args.vary))

@@ -31,6 +31,9 @@ def register(subparsers) -> None:
     p.add_argument("--threads", type=int, default=None, metavar="T",
                    help="run on T MuJoCo threads instead (mujoco.rollout with the native m x B plugin); "
                         "scenarios it cannot run (an [insertion], external magnets) use --workers, with a notice")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="shard the replays over a Dask cluster: tcp://host:port of its scheduler, or local:N "
+                        "for N worker processes on this machine (pip install \"tentacle_sim[cluster]\")")
     p.add_argument("--metric", action="append", default=[], metavar="NAME",
                    help="metric(s) to plot (default: every magnet's twist_deg)")
     p.add_argument("--csv", metavar="PATH", help="one row per sample: seed, drawn factors, end metrics, "
@@ -42,8 +45,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from tentacle_sim.commands.common import progress_bar
-    from tentacle_sim.ensemble import parse_variation, run_ensemble
+    from tentacle_sim.ensemble import parse_variation
     from tentacle_sim.errors import InputError
     from tentacle_sim.fields import FieldError
 
@@ -65,6 +67,25 @@ def run(args) -> int:
 
         load_scenario(s)
 
+    client = None
+    if args.scheduler:
+        if args.threads is not None:
+            raise InputError("command line", "--scheduler", "either --scheduler or --threads", args.scheduler)
+        from tentacle_sim.cluster import connect, disconnect
+
+        client = connect(args.scheduler)
+    try:
+        results = _run_all(args, variations, field_error, client)
+    finally:
+        if client is not None:
+            disconnect(client)
+    return _report(args, results, outputs)
+
+
+def _run_all(args, variations, field_error, client) -> list:
+    from tentacle_sim.commands.common import progress_bar
+    from tentacle_sim.ensemble import run_ensemble
+
     results = []
     for path in args.scenarios:
         bar = progress_bar(args.seeds, f"{Path(path).stem}") if not args.quiet else None
@@ -76,12 +97,24 @@ def run(args) -> int:
                 done[0] = k
 
         try:
-            results.append(run_ensemble(path, args.seeds, variations=variations, field_error=field_error,
-                                        workers=args.workers, threads=_threads_for(path, args.threads),
-                                        progress=progress))
+            if client is not None:
+                from tentacle_sim.cluster import ensemble_on_cluster
+
+                results.append(ensemble_on_cluster(client, path, args.seeds, variations=variations,
+                                                   field_error=field_error, progress=progress))
+            else:
+                results.append(run_ensemble(path, args.seeds, variations=variations, field_error=field_error,
+                                            workers=args.workers, threads=_threads_for(path, args.threads),
+                                            progress=progress))
         finally:
             if bar is not None:
                 bar.close()
+    return results
+
+
+def _report(args, results, outputs) -> int:
+    from tentacle_sim.errors import InputError
+
     metrics = args.metric or None
     for r in results:
         known = r.samples[0].end_metrics
@@ -125,8 +158,7 @@ def _print_summary(s: dict) -> None:
                      for k, v in s["variations"].items()) or "none"
     print(f"{s['scenario']}: {s['seeds']} samples, field error {100 * s['field_error_relative']:g} % of |B|, "
           f"perturbations: {vary}; {s['wall_seconds']:.1f} s on {s['workers']} "
-          f"{'MuJoCo thread' if s['engine'] == 'rollout' else 'worker process'}{'es' if s['engine'] != 'rollout' and s['workers'] != 1 else ''}"
-          f"{'s' if s['engine'] == 'rollout' and s['workers'] != 1 else ''}" + (f"; {s['diverged']} diverged" if s["diverged"] else ""))
+          f"{_ENGINE_UNIT[s['engine']]}{'s' if s['workers'] != 1 else ''}" + (f"; {s['diverged']} diverged" if s["diverged"] else ""))
     rows = [[name, *(_fmt(m[k]) for k in ("median", "p05", "p95", "worst"))] for name, m in s["metrics"].items()
             if m["count"]]
     print_table(["end metric", "median", "p05", "p95", "worst"], rows)
@@ -137,6 +169,9 @@ def _print_summary(s: dict) -> None:
                       f"[{e['fail_probability_95'][0]:.3f}, {e['fail_probability_95'][1]:.3f}]"]
                      for d, e in s["expectations"].items()])
     print()
+
+
+_ENGINE_UNIT = {"rollout": "MuJoCo thread", "processes": "worker process", "dask": "Dask worker"}
 
 
 def _fmt(v) -> str:

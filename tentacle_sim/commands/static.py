@@ -50,7 +50,7 @@ def run(args) -> int:
         design = dataclasses.replace(design, magnet_interaction=False)
     chain = build_chain(design, gravity=not args.no_gravity)
     if args.mjcf:
-        write_text_atomically(args.mjcf, chain.to_xml())
+        write_text_atomically(args.mjcf, _mjcf(chain, field))
     result = static_equilibrium(chain, field, error=error)
     out = result.as_dict()
     out["design"] = design.name
@@ -96,3 +96,18 @@ def run(args) -> int:
     if args.mjcf:
         report_written("MJCF model", args.mjcf)
     return 0 if e.stable else 1
+
+
+def _mjcf(chain, field) -> str:
+    """The model for MuJoCo's viewer: with the native plugin and the field as sliders where it loads."""
+    import sys
+
+    from tentacle_sim.native.build import plugin_unavailable_reason
+
+    reason = plugin_unavailable_reason()
+    if reason:
+        print(f"tentacle-sim: {reason}; --mjcf writes the chain without the m x B load", file=sys.stderr)
+        return chain.to_xml()
+    from tentacle_sim.native.plugin import viewer_mjcf
+
+    return viewer_mjcf(chain, field)

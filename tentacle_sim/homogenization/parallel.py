@@ -21,7 +21,7 @@ def _one(job):
 
 
 def homogenize_many(designs: Sequence[Mapping], *, processes: int = 2, progress: bool | None = None,
-                    elastomer: str = "ecoflex-00-30", cache_dir=None, use_cache: bool = True):
+                    elastomer: str = "ecoflex-00-30", cache_dir=None, use_cache: bool = True, client=None):
     """Homogenize many designs, in parallel over processes, through the cache.
 
     Args:
@@ -33,6 +33,8 @@ def homogenize_many(designs: Sequence[Mapping], *, processes: int = 2, progress:
         elastomer: Elastomer name used when a design gives none.
         cache_dir: Cache folder (default: the user cache, then the shipped results; see cache.py).
         use_cache: Read cached results (results are always stored).
+        client: A ``distributed.Client``: solve on its Dask cluster instead of local processes (each
+            worker reads and writes its own cache).
 
     Returns:
         List of ``HomogenizationResult`` in the order of ``designs``.
@@ -59,7 +61,14 @@ def homogenize_many(designs: Sequence[Mapping], *, processes: int = 2, progress:
                disable=not progress)
     results = [None] * len(jobs)
     try:
-        if processes <= 1 or len(jobs) <= 1:
+        if client is not None:
+            from distributed import as_completed as dask_completed
+
+            futs = {client.submit(_one, job, pure=False): i for i, job in enumerate(jobs)}
+            for fut in dask_completed(futs):
+                results[futs[fut]] = fut.result()
+                bar.update(1)
+        elif processes <= 1 or len(jobs) <= 1:
             for i, job in enumerate(jobs):
                 results[i] = _one(job)
                 bar.update(1)

@@ -20,7 +20,7 @@ from pathlib import Path
 import mujoco
 
 __all__ = ["PLUGIN_NAME", "SOURCE", "library_name", "compile_plugin", "find_or_build_plugin", "load_plugin",
-           "plugin_unavailable_reason"]
+           "plugin_unavailable_reason", "register_with_mujoco"]
 
 PLUGIN_NAME = "tentacle_sim.magnetic"
 SOURCE = Path(__file__).with_name("magnetic_plugin.c")
@@ -116,3 +116,18 @@ def plugin_unavailable_reason() -> str | None:
     except OSError as exc:
         return str(exc)
     return None
+
+
+def register_with_mujoco() -> None:
+    """The ``mujoco.plugins`` entry point: MuJoCo calls it when it is imported, so that any program
+    using MuJoCo in this environment (its viewer: ``python -m mujoco.viewer --mjcf=FILE``) knows the
+    plugin. Loads an already compiled library only; never compiles, never raises."""
+    name = library_name()
+    for path in (Path(__file__).with_name(name), _user_dir() / name):
+        if path.is_file() and "path" not in _LOADED:
+            try:
+                mujoco.mj_loadPluginLibrary(str(path))
+                _LOADED["path"] = path
+            except Exception:  # noqa: BLE001 - an entry point must not break `import mujoco`
+                pass
+            return

@@ -23,7 +23,7 @@ from tentacle_sim.magnetics import MagneticWrench
 from tentacle_sim.native.build import PLUGIN_NAME, load_plugin
 
 __all__ = ["FIELD_ACTUATORS", "GRADIENT_ACTUATORS", "MagneticPluginEdit", "build_native_chain", "PluginField",
-           "field_controls", "unsupported_by_plugin"]
+           "field_controls", "unsupported_by_plugin", "viewer_mjcf", "VIEWER_FIELD_RANGE"]
 
 FIELD_ACTUATORS = ("field_x", "field_y", "field_z")
 GRADIENT_ACTUATORS = tuple(f"gradient_{i}{j}" for i in "xyz" for j in "xyz")
@@ -113,6 +113,32 @@ def build_native_chain(design, *, timestep: float = 1e-3, gravity: bool = True, 
                         spec_edits=[*spec_edits, edit])
     assert np.array_equal(chain.body_ids, reference.body_ids)  # the edit adds no bodies
     return chain
+
+
+VIEWER_FIELD_RANGE = 0.05
+"""Slider range of the field actuators in a viewer model, +-50 mT [T] (gradients +-5 T/m)."""
+
+
+def viewer_mjcf(chain: Chain, field=None) -> str:
+    """MJCF of `chain` with the plugin and the field as sliders (MuJoCo's viewer, `--mjcf`).
+
+    Args:
+        chain: A (numpy-path) chain; its spec is rebuilt with the plugin edit.
+        field: Initial field [T] written as the actuators' keyframe, or None.
+    """
+    from tentacle_sim.builder import build_spec
+
+    edit = plugin_edit_for(chain, gradient=False, ctrl_range=VIEWER_FIELD_RANGE)
+    spec = build_spec(chain.design, chain.layout, timestep=chain.model.opt.timestep,
+                      gravity=bool(chain.model.opt.gravity.any()), insertion=chain.carriage_mocap >= 0)
+    edit(spec)
+    model = spec.compile()
+    if field is not None:
+        key = spec.add_key(name="field")
+        key.ctrl = np.clip(np.asarray(field, float), -VIEWER_FIELD_RANGE, VIEWER_FIELD_RANGE)
+        key.qpos = model.qpos0.copy()
+        spec.compile()
+    return spec.to_xml()
 
 
 def unsupported_by_plugin(scenario) -> str | None:

@@ -1,0 +1,52 @@
+"""Build step that compiles the native m x B MuJoCo plugin (tentacle_sim/native/magnetic_plugin.c).
+
+Everything else about the package is in pyproject.toml. The plugin is a plain shared library that
+MuJoCo loads (``mj_loadPluginLibrary``), compiled here with the system C compiler against the
+headers and library of the mujoco wheel in the build environment, under a name that carries that
+MuJoCo version. A failed compile never fails the install: the package then compiles the plugin on
+first use (``tentacle_sim.native.build``), or works on the numpy path where no compiler exists.
+"""
+
+import os
+from pathlib import Path
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    return mujoco
+
+
+class BuildMagneticPlugin(build_ext):
+    def get_ext_filename(self, fullname):
+        mujoco = _mujoco()
+        version = mujoco.__version__ if mujoco else "unknown"
+        return os.path.join(*fullname.split(".")[:-1], f"libtentacle_magnetic-mujoco{version}.so")
+
+    def build_extension(self, ext):
+        mujoco = _mujoco()
+        libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")) if mujoco else []
+        if not libs:
+            print("tentacle_sim: no mujoco shared library in the build environment; the native m x B plugin "
+                  "will be compiled on first use instead")
+            return
+        ext.include_dirs = [str(Path(mujoco.HEADERS_DIR).parent)]
+        # the mujoco wheel sits beside this package in site-packages; the loaded engine is reused anyway
+        ext.extra_link_args = [f"-L{libs[0].parent}", f"-l:{libs[0].name}", "-Wl,-rpath,$ORIGIN/../../mujoco"]
+        try:
+            super().build_extension(ext)
+        except Exception as exc:  # a missing compiler must not fail the install
+            print(f"tentacle_sim: the native m x B plugin was not compiled ({exc}); it will be compiled on "
+                  "first use, or the numpy path is used")
+
+
+setup(
+    ext_modules=[Extension("tentacle_sim.native.libtentacle_magnetic", sources=["tentacle_sim/native/magnetic_plugin.c"],
+                           extra_compile_args=["-O2", "-std=c11"], optional=True)],
+    cmdclass={"build_ext": BuildMagneticPlugin},
+)
