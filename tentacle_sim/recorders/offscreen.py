@@ -1,0 +1,135 @@
+"""Headless OpenGL: render a MuJoCo scene into an RGB array, without a display.
+
+``mujoco.Renderer`` takes its OpenGL backend from ``MUJOCO_GL`` once, when ``mujoco`` is first
+imported, and falls back to GLFW (which needs a display). tentacle_sim imports mujoco long
+before a video is asked for, so setting ``MUJOCO_GL`` then has no effect; this module picks the
+backend itself when a renderer is made: the one ``MUJOCO_GL`` names (``egl``, ``osmesa`` or
+``glfw``), else EGL, else OSMesa. It then renders the way ``mujoco.Renderer`` does (an offscreen
+framebuffer of an ``MjrContext``, ``mjr_render``, ``mjr_readPixels``).
+
+OSMesa can follow a failed EGL only while PyOpenGL has not loaded its EGL platform (a missing
+EGL library); set ``MUJOCO_GL=osmesa`` to use OSMesa directly.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+
+import mujoco
+import numpy as np
+
+from ..errors import NotAvailableError
+
+__all__ = ["BACKENDS", "OffscreenRenderer", "open_gl_context"]
+
+BACKENDS = ("egl", "osmesa")
+"""Headless backends tried in order when ``MUJOCO_GL`` names none."""
+
+_NAMED = ("egl", "osmesa", "glfw")
+
+
+def _backends_to_try() -> tuple[str, ...]:
+    requested = os.environ.get("MUJOCO_GL", "").strip().lower()
+    return (requested,) if requested in _NAMED else BACKENDS
+
+
+def _open(backend: str, width: int, height: int):
+    """A current GL context of `backend` with a `width` x `height` default framebuffer [pixels]."""
+    platform = os.environ.get("PYOPENGL_PLATFORM")
+    try:
+        module = importlib.import_module(f"mujoco.{backend}")
+        context = module.GLContext(width, height)
+    except BaseException:
+        # mujoco.egl sets PYOPENGL_PLATFORM=egl on import, which mujoco.osmesa then refuses
+        if platform is None:
+            os.environ.pop("PYOPENGL_PLATFORM", None)
+        raise
+    context.make_current()
+    return context
+
+
+def open_gl_context(width: int, height: int) -> tuple[str, object]:
+    """Open a current OpenGL context for offscreen rendering.
+
+    Args:
+        width: Framebuffer width [pixels].
+        height: Framebuffer height [pixels].
+
+    Returns:
+        (backend name, context); the context has ``make_current()`` and ``free()``.
+
+    Raises:
+        NotAvailableError: No backend works here; the message names each one tried and why.
+    """
+    reasons = []
+    for backend in _backends_to_try():
+        try:
+            return backend, _open(backend, width, height)
+        except Exception as exc:  # ImportError, OSError, EGL/GLFW errors: all mean "not here"
+            reasons.append(f"{backend}: {type(exc).__name__}: {str(exc).strip() or 'failed'}")
+    raise NotAvailableError(
+        "no headless OpenGL for video rendering (" + "; ".join(reasons) + "); install Mesa's EGL "
+        "(libegl1) or OSMesa (libosmesa6), or set MUJOCO_GL to a backend that works here")
+
+
+class OffscreenRenderer:
+    """Renders an `mujoco.MjvScene` of `model` into RGB arrays.
+
+    Args:
+        model: The model whose scene is drawn (lights, static geoms, visual settings). Its
+            ``vis.global_.offwidth`` and ``offheight`` must be at least `width` and `height`.
+        width: Image width [pixels].
+        height: Image height [pixels].
+        max_geom: Room in the scene for geoms (the model's and those added per frame).
+
+    Raises:
+        NotAvailableError: No OpenGL backend works here (see `open_gl_context`).
+        ValueError: The image is larger than the model's offscreen buffer.
+    """
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, *, max_geom: int = 1000):
+        if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
+            raise ValueError(f"image {width}x{height} exceeds the model's offscreen buffer "
+                             f"{model.vis.global_.offwidth}x{model.vis.global_.offheight} [pixels]")
+        self.model = model
+        self.width, self.height = int(width), int(height)
+        self.backend, self._gl = open_gl_context(self.width, self.height)
+        self._mjr = None
+        try:
+            self._mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._mjr)
+        except BaseException:
+            self.close()
+            raise
+        self.data = mujoco.MjData(model)
+        mujoco.mj_forward(model, self.data)  # poses of the model's own geoms
+        self.scene = mujoco.MjvScene(model, maxgeom=int(max_geom))
+        self.option = mujoco.MjvOption()
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
+
+    def update_scene(self, camera: mujoco.MjvCamera) -> mujoco.MjvScene:
+        """Fill the scene with the model's geoms and lights seen from `camera`; add geoms after."""
+        mujoco.mjv_updateScene(self.model, self.data, self.option, None, camera,
+                               mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
+        return self.scene
+
+    def render(self) -> np.ndarray:
+        """The scene as an image, top row first, shape (height, width, 3), uint8 (a new array)."""
+        if self._mjr is None:
+            raise RuntimeError("OffscreenRenderer: render() after close()")
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self.scene, self._mjr)
+        mujoco.mjr_readPixels(self._pixels, None, self._rect, self._mjr)
+        return np.flipud(self._pixels).copy()
+
+    def close(self) -> None:
+        """Free the GL resources; safe to call twice."""
+        if self._mjr is not None:
+            self._gl.make_current()
+            self._mjr.free()
+            self._mjr = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
