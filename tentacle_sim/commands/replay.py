@@ -1,8 +1,9 @@
-"""`tentacle-sim replay`: run a scenario headless and write MCAP and Rerun recordings."""
+"""`tentacle-sim replay`: run a scenario headless and write MCAP and Rerun recordings (and video)."""
 
 from __future__ import annotations
 
 import json
+import math
 import re
 import signal
 import sys
@@ -19,7 +20,8 @@ def register(subparsers) -> None:
                               description="Replay a scenario's field sequence (and insertion), faster than "
                               "real time, writing logs/<scenario>.mcap (Foxglove) and logs/<scenario>.rrd "
                               "(Rerun). Exit 0 when every expectation holds, 1 when one fails, 2 for bad "
-                              "input, 3 when the simulation diverged, 130 on Ctrl-C (SIGINT) and 143 on "
+                              "input (and when --video or --snapshot cannot render here: no PyAV, no headless "
+                              "OpenGL), 3 when the simulation diverged, 130 on Ctrl-C (SIGINT) and 143 on "
                               "SIGTERM (the recordings are closed and readable either way).")
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
                    help=f"scenario file (default: {DEFAULT_SCENARIO.name})")
@@ -27,6 +29,14 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", metavar="PATH", help="Rerun output (default: logs/<scenario>.rrd)")
     p.add_argument("--no-mcap", action="store_true", help="do not write an MCAP file")
     p.add_argument("--no-rrd", action="store_true", help="do not write a Rerun file")
+    p.add_argument("--video", metavar="PATH", help="also render the run offscreen to an MP4 video (.mp4), "
+                   "one video frame per recorded frame, in real time (needs PyAV: pip install "
+                   "\"tentacle_sim[video]\")")
+    p.add_argument("--snapshot", metavar="PATH", help="also render one frame to a PNG image (.png)")
+    p.add_argument("--snapshot-time", type=float, metavar="T",
+                   help="simulation time of the snapshot [s]: the recorded frame nearest T (default: the end)")
+    p.add_argument("--video-size", metavar="WxH", default="640x480",
+                   help="image size of --video and --snapshot [pixels], even numbers (default 640x480)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(func=run)
@@ -85,9 +95,12 @@ def run(args) -> int:
             path.parent.mkdir(parents=True, exist_ok=True)
         paths[option] = given if given is not None else str(path)
         outputs[ext] = (cls, str(path))
+    pictures = picture_recorders(args, scenario, paths)
     check_outputs(paths, inputs)  # before anything is opened: writable, never an input (hard links too)
-    recorders = [cls(path) for cls, path in outputs.values()]
+    # pictures first: a missing OpenGL backend stops the run before any other file is replaced
+    recorders = [make() for make in pictures.values()] + [cls(path) for cls, path in outputs.values()]
     outputs = {ext: path for ext, (_, path) in outputs.items()}
+    outputs.update({kind: str(getattr(args, kind)) for kind in pictures})
     duration = scenario.simulation.duration
     bar = progress_bar(1000, f"replay {scenario.name}") if not args.quiet else None
     state = {"done": 0}
@@ -121,6 +134,56 @@ def run(args) -> int:
               file=sys.stderr)
         return 3
     return 0 if result.passed else 1
+
+
+MAX_IMAGE_SIDE = 4096
+"""Largest --video-size side [pixels]."""
+_SUFFIXES = {"video": ".mp4", "snapshot": ".png"}
+
+
+def video_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` -> (640, 480), else `InputError` naming --video-size."""
+    from tentacle_sim.errors import InputError
+
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    size = tuple(int(v) for v in match.groups()) if match else None
+    if size is None or any(v < 16 or v > MAX_IMAGE_SIDE or v % 2 for v in size):
+        raise InputError("command line", "--video-size", f"WIDTHxHEIGHT in pixels, even numbers from 16 to "
+                         f"{MAX_IMAGE_SIDE} (for example 640x480)", str(text))
+    return size
+
+
+def picture_recorders(args, scenario, paths: dict) -> dict:
+    """Makers of the --video and --snapshot recorders, by option name; their paths go into `paths`.
+
+    Checks the options (suffix, --snapshot-time, --video-size, PyAV for a video) before any work.
+    """
+    from tentacle_sim.errors import InputError
+
+    if args.snapshot_time is not None and args.snapshot is None:
+        raise InputError("command line", "--snapshot-time", "to be given with --snapshot", args.snapshot_time)
+    wanted = {kind: getattr(args, kind) for kind in _SUFFIXES if getattr(args, kind) is not None}
+    if not wanted:
+        return {}
+    for kind, path in wanted.items():
+        if Path(path).suffix.lower() != _SUFFIXES[kind]:
+            raise InputError("command line", f"--{kind}", f"a path ending in {_SUFFIXES[kind]}", str(path))
+        paths[f"--{kind}"] = str(path)
+    size = video_size(args.video_size)
+    duration = scenario.simulation.duration
+    at = args.snapshot_time
+    if at is not None and not (math.isfinite(at) and 0.0 <= at <= duration):
+        raise InputError("command line", "--snapshot-time", f"a time in [0, {duration:g}] s (the scenario's "
+                         "duration)", at)
+    from tentacle_sim.recorders.video_recorder import SnapshotRecorder, VideoRecorder, require_video
+
+    makers = {}
+    if "video" in wanted:
+        require_video()  # PyAV missing: one line saying how to install it, before the run
+        makers["video"] = lambda: VideoRecorder(wanted["video"], size=size)
+    if "snapshot" in wanted:
+        makers["snapshot"] = lambda: SnapshotRecorder(wanted["snapshot"], time=at, size=size)
+    return makers
 
 
 def print_summary(out: dict) -> None:

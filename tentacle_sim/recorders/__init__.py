@@ -1,8 +1,8 @@
-"""Recorders: write a run to MCAP (Foxglove) or Rerun (.rrd), and read recordings back.
+"""Recorders: write a run to MCAP (Foxglove), Rerun (.rrd), MP4 video or a PNG, and read recordings back.
 
 The names below are imported on first use (module ``__getattr__``), so importing a module that
-only needs `tentacle_sim.recorders.base` (a scenario, a replay) loads neither mcap, protobuf nor
-rerun. ``rerun`` itself is imported only when a `RerunRecorder` is opened or an .rrd is read.
+only needs `tentacle_sim.recorders.base` (a scenario, a replay) loads neither mcap, protobuf,
+rerun nor PyAV. ``rerun`` itself is imported only when a `RerunRecorder` is opened or an .rrd is read.
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ _SOURCES = {
     "partial_path": "base",
     "McapRecorder": "mcap_recorder",
     "RerunRecorder": "rerun_recorder",
+    "VideoRecorder": "video_recorder",
+    "SnapshotRecorder": "video_recorder",
     "McapContents": "readback",
     "RrdContents": "readback",
     "read_mcap": "readback",

@@ -7,14 +7,16 @@ backend itself when a renderer is made: the one ``MUJOCO_GL`` names (``egl``, ``
 ``glfw``), else EGL, else OSMesa. It then renders the way ``mujoco.Renderer`` does (an offscreen
 framebuffer of an ``MjrContext``, ``mjr_render``, ``mjr_readPixels``).
 
-OSMesa can follow a failed EGL only while PyOpenGL has not loaded its EGL platform (a missing
-EGL library); set ``MUJOCO_GL=osmesa`` to use OSMesa directly.
+OSMesa can follow a failed EGL only while PyOpenGL has not fixed its platform yet (it does so
+the first time it is used, for EGL too); set ``MUJOCO_GL=osmesa`` to use OSMesa directly.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
+import sys
 
 import mujoco
 import numpy as np
@@ -39,7 +41,7 @@ def _open(backend: str, width: int, height: int):
     platform = os.environ.get("PYOPENGL_PLATFORM")
     try:
         module = importlib.import_module(f"mujoco.{backend}")
-        context = module.GLContext(width, height)
+        context = _owned(module.GLContext)(width, height)
     except BaseException:
         # mujoco.egl sets PYOPENGL_PLATFORM=egl on import, which mujoco.osmesa then refuses
         if platform is None:
@@ -47,6 +49,26 @@ def _open(backend: str, width: int, height: int):
         raise
     context.make_current()
     return context
+
+
+@functools.cache
+def _owned(cls: type) -> type:
+    """`cls` without its ``__del__``: `OffscreenRenderer.close` frees the context (as
+    ``mujoco.Renderer`` does), and a context whose creation failed prints no error when collected."""
+    return type(f"_Owned{cls.__name__}", (cls,), {"__del__": lambda self: None})
+
+
+def _opengl_platform_other_than(name: str) -> bool:
+    """Whether PyOpenGL has fixed its platform (it does at first use) to one other than `name`."""
+    loaded = sys.modules.get("OpenGL.platform")
+    platform = getattr(loaded, "PLATFORM", None)
+    return platform is not None and name not in type(platform).__name__.lower()
+
+
+def _first_sentence(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    head, dot, _ = text.partition(". ")
+    return head + dot.strip()
 
 
 def open_gl_context(width: int, height: int) -> tuple[str, object]:
@@ -64,10 +86,14 @@ def open_gl_context(width: int, height: int) -> tuple[str, object]:
     """
     reasons = []
     for backend in _backends_to_try():
+        if backend == "osmesa" and _opengl_platform_other_than("osmesa"):
+            reasons.append("osmesa: not tried, PyOpenGL has loaded another platform in this process "
+                           "(set MUJOCO_GL=osmesa to use OSMesa)")
+            continue
         try:
             return backend, _open(backend, width, height)
         except Exception as exc:  # ImportError, OSError, EGL/GLFW errors: all mean "not here"
-            reasons.append(f"{backend}: {type(exc).__name__}: {str(exc).strip() or 'failed'}")
+            reasons.append(f"{backend}: {_first_sentence(exc)}")
     raise NotAvailableError(
         "no headless OpenGL for video rendering (" + "; ".join(reasons) + "); install Mesa's EGL "
         "(libegl1) or OSMesa (libosmesa6), or set MUJOCO_GL to a backend that works here")

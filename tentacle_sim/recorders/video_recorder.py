@@ -157,7 +157,7 @@ class VideoRecorder(Recorder):
         """Flush the encoder, finish the file and rename it onto `path`; free the renderer.
 
         Safe to call twice and after a failed `open` or `write`. When finishing fails, the
-        partial file is left and `path` is untouched.
+        partial file is left and `path` is untouched; a recording without frames writes nothing.
         """
         if self._closed:
             return
@@ -175,7 +175,10 @@ class VideoRecorder(Recorder):
                                 self._container.mux(packet)
                     finally:
                         self._container.close()
-                    os.replace(partial_path(self.path), self.path)
+                    if self._stream is not None:
+                        os.replace(partial_path(self.path), self.path)
+                    else:  # no frame: an MP4 without a stream is no video; nothing replaces `path`
+                        partial_path(self.path).unlink(missing_ok=True)
         finally:
             self._container = None
             if self._renderer is not None:
