@@ -55,6 +55,7 @@ CAPTION_BAND = 0.12
 LEGEND_BAND = 0.06
 """Height fraction at the bottom kept for the arrows' legend [-]."""
 MAX_PATH_SEGMENTS = 400
+OBSTACLE_KINDS = ("box", "capsule", "plane")
 XRAY_WEIGHT = 0.6
 """Opacity [-] of the moment arrows drawn over what hides them."""
 XRAY_THRESHOLD = 8
@@ -81,6 +82,7 @@ class View:
     elevation: float
 
     def camera(self) -> mujoco.MjvCamera:
+        """This placement as a free `mujoco.MjvCamera`."""
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         cam.lookat[:] = self.lookat
@@ -221,7 +223,8 @@ class FrameRenderer:
 
     Raises:
         NotAvailableError: No OpenGL backend works here.
-        ValueError: A size is not a positive even number, or a desired path is not (n, 3).
+        ValueError: A size is not an even number >= 16, a desired path is not (n, 3), or an
+            obstacle's kind is unknown.
     """
 
     def __init__(self, info: RecordingInfo, width: int, height: int, *,
@@ -241,6 +244,9 @@ class FrameRenderer:
         self._radius = float(np.mean(info.body_radii)) if len(info.body_names) else 0.001
         self._shaft = 0.4 * self._radius  # arrow shaft radius [m]
         self._path = self._path_points(info)
+        for ob in info.obstacles:  # refused at open, not at the first frame
+            if ob.kind not in OBSTACLE_KINDS:
+                raise ValueError(f"obstacle {ob.name!r}: kind must be one of {OBSTACLE_KINDS}, found {ob.kind!r}")
         region = reach_region(info, self._anchor)
         self.view = fit_view(region, self.width / self.height, top=CAPTION_BAND, bottom=LEGEND_BAND)
         model = mujoco.MjModel.from_xml_string(scene_xml(
@@ -263,7 +269,7 @@ class FrameRenderer:
         return self._draw_caption(image, caption_lines(self.info, frame))
 
     def _xray_moments(self, image: np.ndarray, frame: Frame) -> np.ndarray:
-        """`image` with the moment arrows shown through the tentacle, half strength.
+        """`image` with the moment arrows shown through the tentacle at `XRAY_WEIGHT` opacity.
 
         A moment along the tentacle's axis lies inside it: a second pass draws the arrows alone
         on black (no floor, no sky) and blends them in wherever they are.
@@ -352,8 +358,6 @@ class FrameRenderer:
         elif ob.kind == "plane":  # a thin slab: MuJoCo's plane is drawn infinite and one-sided
             thickness = 1e-3 * max(float(size[0]), float(size[1]))
             add.solid(mujoco.mjtGeom.mjGEOM_BOX, [size[0], size[1], thickness], ob.position, rot, OBSTACLE_RGBA)
-        else:
-            raise ValueError(f"obstacle {ob.name!r}: kind must be 'box', 'capsule' or 'plane', found {ob.kind!r}")
 
     # -- caption ---------------------------------------------------------------------------------
 
@@ -361,12 +365,15 @@ class FrameRenderer:
         from PIL import Image, ImageDraw, ImageFont
 
         if self._font is None:
-            self._font = ImageFont.load_default(size=max(10, round(self.height / 30)))
+            try:
+                self._font = ImageFont.load_default(size=max(10, round(self.height / 30)))
+            except (TypeError, ImportError, OSError):  # Pillow < 10.1 or without FreeType: fixed size
+                self._font = ImageFont.load_default()
         font = self._font
         picture = Image.fromarray(image)
         draw = ImageDraw.Draw(picture, "RGBA")
         pad = max(4, self.height // 80)
-        line_h = font.size + pad // 2
+        line_h = getattr(font, "size", 11) + pad // 2
         draw.rectangle([0, 0, self.width, 2 * pad + line_h * len(lines)], fill=(255, 255, 255, 190))
         for k, text in enumerate(lines):
             draw.text((pad, pad + k * line_h), text, fill=(20, 20, 20), font=font)

@@ -130,7 +130,8 @@ class VideoRecorder(Recorder):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with deferred():
             self._container = av.open(str(partial_path(self.path)), mode="w", format="mp4",
-                                      options={"movflags": "frag_keyframe+empty_moov+default_base_moof"})
+                                      options={"movflags": "frag_keyframe+empty_moov+default_base_moof",
+                                               "flush_packets": "1"})  # to disk, fragment by fragment
             atexit.register(self.close)
 
     def write(self, frame: Frame) -> None:
