@@ -237,6 +237,44 @@ def test_snapshot_shows_the_tentacle_and_the_arrows(gl, tmp_path):
     assert blue(zero[: legend.start]).sum() == 0 and orange(zero).sum() > 300
 
 
+def test_moments_inside_the_tentacle_show_through(gl, tmp_path, monkeypatch):
+    """Both moments along a straight tentacle's axis, towards the clamp: inside it, so hidden but
+    for the x-ray pass (above the legend, whose red swatch is not an arrow)."""
+    from dataclasses import replace
+
+    from tentacle_sim.recorders import frame_render
+
+    straight = make_frame(0, 5, field=0.0)
+    along = replace(straight, magnet_moments=np.array([[0.0, 0.0, 0.03], [0.0, 0.0, 0.03]]))
+    above_legend = slice(0, round((1 - frame_render.LEGEND_BAND) * H))
+    image, _ = snapshot(tmp_path, "xray.png", [along])
+    assert red(image[above_legend]).sum() > 20
+    monkeypatch.setattr(frame_render, "XRAY_WEIGHT", 0.0)
+    hidden, _ = snapshot(tmp_path, "hidden.png", [along])
+    assert red(hidden[above_legend]).sum() == 0
+
+
+def test_projection_matches_the_rendered_picture(gl):
+    """`View.project` of the straight tentacle's two ends against where MuJoCo drew it."""
+    from tentacle_sim.recorders.frame_render import FrameRenderer
+
+    frame = make_frame(0, 5, field=0.0)
+    renderer = FrameRenderer(make_info(), W, H)
+    try:
+        image = renderer.render(frame)
+        base, tip = frame.centreline[0], frame.centreline[-1]
+        cols, rows, depth = renderer.view.project(np.array([base, tip]), W, H)
+    finally:
+        renderer.close()
+    assert np.all(depth > 0)
+    r, c = np.nonzero(orange(image))
+    radius_px = RADIUS / depth.min() * H / (2 * math.tan(math.radians(15.0)))  # how wide the tube is drawn
+    assert r.max() == pytest.approx(rows[1] + radius_px, abs=0.5 * radius_px + 2)  # the tip's cap
+    assert abs(np.median(c[r == r.max() - 2]) - cols[1]) < radius_px
+    # the base is under the clamp block: the top of the orange is just below it
+    assert rows[0] - 2 < r.min() < rows[0] + 2 * radius_px
+
+
 def test_snapshot_keeps_the_frame_nearest_the_time(gl, tmp_path):
     frames = [make_frame(k, 5) for k in range(5)]  # t = 0, 0.04, ... 0.16 s
     _, rec = snapshot(tmp_path, "a.png", frames, time=0.09)

@@ -81,6 +81,23 @@ class View:
     azimuth: float
     elevation: float
 
+    def project(self, points: np.ndarray, width: int, height: int,
+                fovy_deg: float = FOVY_DEG) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where world `points` [m], shape (n, 3), fall in a `width` x `height` image [pixels].
+
+        Returns:
+            (columns, rows, depths): pixel coordinates from the image's top-left corner (the
+            centre of pixel (0, 0) at 0.5, 0.5) and the distances in front of the camera [m].
+        """
+        forward, right, up = camera_axes(self.azimuth, self.elevation)
+        rel = np.asarray(points, dtype=float).reshape(-1, 3) - (self.lookat - self.distance * forward)
+        depth = rel @ forward
+        focal = height / (2 * math.tan(math.radians(fovy_deg) / 2))  # [pixels]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cols = 0.5 * width + focal * (rel @ right) / depth
+            rows = 0.5 * height - focal * (rel @ up) / depth
+        return cols, rows, depth
+
     def camera(self) -> mujoco.MjvCamera:
         """This placement as a free `mujoco.MjvCamera`."""
         cam = mujoco.MjvCamera()
@@ -173,7 +190,7 @@ def scene_xml(width: int, height: int, centre: np.ndarray, floor_z: float, lengt
   <statistic extent="{1.5 * length:.9g}" center="{" ".join(f"{v:.9g}" for v in centre)}"/>
   <visual>
     <global offwidth="{width}" offheight="{height}" fovy="{FOVY_DEG}"/>
-    <quality offsamples="4"/>
+    <quality offsamples="4" numslices="16" numstacks="8"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1"/>
   </visual>
   <asset>
@@ -272,23 +289,40 @@ class FrameRenderer:
         """`image` with the moment arrows shown through the tentacle at `XRAY_WEIGHT` opacity.
 
         A moment along the tentacle's axis lies inside it: a second pass draws the arrows alone
-        on black (no floor, no sky) and blends them in wherever they are.
+        on black (no floor, no sky), reads back only the rectangle they project into, and blends
+        them in wherever they are.
         """
         scene = self._renderer.scene
         scene.ngeom = 0
-        self._add_moments(_GeomAdder(scene), frame)
-        if scene.ngeom == 0:
+        ends = self._add_moments(_GeomAdder(scene), frame)
+        region = self._pixel_box(ends) if ends else None
+        if region is None:
             return image
         flags = scene.flags
         saved, flags[_SKYBOX] = flags[_SKYBOX], 0
         try:
-            arrows = self._renderer.render()
+            arrows = self._renderer.render(region)
         finally:
             flags[_SKYBOX] = saved
-        mask = arrows.max(axis=2) > XRAY_THRESHOLD
-        blended = image[mask] * (1.0 - XRAY_WEIGHT) + arrows[mask] * XRAY_WEIGHT
-        image[mask] = blended.round().astype(np.uint8)
+        mask = np.maximum(np.maximum(arrows[..., 0], arrows[..., 1]), arrows[..., 2]) > XRAY_THRESHOLD
+        left, top, width, height = region
+        window = image[top:top + height, left:left + width]
+        window[mask] = (window[mask] * (1.0 - XRAY_WEIGHT) + arrows[mask] * XRAY_WEIGHT).round().astype(np.uint8)
         return image
+
+    def _pixel_box(self, points: list[np.ndarray]) -> tuple[int, int, int, int] | None:
+        """(left, top, width, height) [pixels] holding the arrows through `points` [m]; the whole
+        image when one lies behind the camera, None when the box falls outside the image."""
+        cols, rows, depth = self.view.project(np.array(points), self.width, self.height)
+        if np.any(depth <= 0) or not np.all(np.isfinite(cols) & np.isfinite(rows)):
+            return 0, 0, self.width, self.height
+        # room for the arrow heads: their radius, seen at the nearest depth, and antialiasing
+        pad = 4 + 2.0 * self._shaft / float(np.min(depth)) * self.height / (2 * math.tan(math.radians(FOVY_DEG) / 2))
+        left, right = max(0, math.floor(cols.min() - pad)), min(self.width, math.ceil(cols.max() + pad))
+        top, bottom = max(0, math.floor(rows.min() - pad)), min(self.height, math.ceil(rows.max() + pad))
+        if right <= left or bottom <= top:
+            return None
+        return left, top, right - left, bottom - top
 
     def close(self) -> None:
         """Free the GL context; safe to call twice."""
@@ -335,12 +369,16 @@ class FrameRenderer:
         if np.all(np.isfinite(tip)) and np.linalg.norm(tip - self._anchor) > 1e-3 * self._moment_len:
             add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._shaft, self._anchor, tip, FIELD_RGBA)
 
-    def _add_moments(self, add: _GeomAdder, frame: Frame) -> None:
+    def _add_moments(self, add: _GeomAdder, frame: Frame) -> list[np.ndarray]:
+        """Add the moment arrows; their tails and tips [m]."""
+        ends = []
         for centre, moment in zip(frame.magnet_positions, frame.magnet_moments):
             norm = float(np.linalg.norm(moment))
-            if norm > 0 and math.isfinite(norm):
-                add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._shaft, centre,
-                              centre + self._moment_len * np.asarray(moment) / norm, MOMENT_RGBA)
+            if norm > 0 and math.isfinite(norm) and np.all(np.isfinite(centre)):
+                tip = centre + self._moment_len * np.asarray(moment) / norm
+                add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._shaft, centre, tip, MOMENT_RGBA)
+                ends += [np.asarray(centre, dtype=float), tip]
+        return ends
 
     def _radius_at(self, magnet) -> float:
         """Section radius [m] of the body that carries `magnet` (the first body's for the clamp's)."""

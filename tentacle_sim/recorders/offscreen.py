@@ -141,14 +141,26 @@ class OffscreenRenderer:
                                mujoco.mjtCatBit.mjCAT_ALL.value, self.scene)
         return self.scene
 
-    def render(self) -> np.ndarray:
-        """The scene as an image, top row first, shape (height, width, 3), uint8 (a new array)."""
+    def render(self, region: tuple[int, int, int, int] | None = None) -> np.ndarray:
+        """The scene as an image, top row first, uint8 (a new array).
+
+        Args:
+            region: (left, top, width, height) [pixels] of the part to read back, from the
+                image's top-left corner; None for the whole image, shape (height, width, 3).
+        """
         if self._mjr is None:
             raise RuntimeError("OffscreenRenderer: render() after close()")
         self._gl.make_current()
         mujoco.mjr_render(self._rect, self.scene, self._mjr)
-        mujoco.mjr_readPixels(self._pixels, None, self._rect, self._mjr)
-        return np.flipud(self._pixels).copy()
+        if region is None:
+            mujoco.mjr_readPixels(self._pixels, None, self._rect, self._mjr)
+            return np.flipud(self._pixels).copy()
+        left, top, width, height = region
+        pixels = np.empty((height, width, 3), dtype=np.uint8)
+        # OpenGL counts rows from the bottom
+        mujoco.mjr_readPixels(pixels, None, mujoco.MjrRect(left, self.height - top - height, width, height),
+                              self._mjr)
+        return np.flipud(pixels)
 
     def close(self) -> None:
         """Free the GL resources; safe to call twice."""
