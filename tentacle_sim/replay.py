@@ -103,6 +103,15 @@ def recording_info(scenario, chain: Chain) -> RecordingInfo:
     )
 
 
+def frame_schedule(settings) -> tuple[int, int]:
+    """(total steps, steps between recorded frames) of a scenario's `simulation` settings.
+
+    The record interval is rounded to whole steps, at least one.
+    """
+    return (int(round(settings.duration / settings.timestep)),
+            max(1, int(round(settings.record_interval / settings.timestep))))
+
+
 def frame_steps(total_steps: int, steps_per_frame: int) -> Iterator[int]:
     """Step indices of the recorded frames: every `steps_per_frame`-th step and always the last.
 
@@ -160,8 +169,7 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
         mujoco.mj_forward(chain.model, sim.data)
     metrics = FrameMetrics(scenario, chain, introducer, stability_interval)
     settings = scenario.simulation
-    steps_per_frame = max(1, int(round(settings.record_interval / settings.timestep)))
-    total_steps = int(round(settings.duration / settings.timestep))
+    total_steps, steps_per_frame = frame_schedule(settings)
     times, rows = [], []
     diverged, stopped_by = None, None
     info = recording_info(scenario, chain)

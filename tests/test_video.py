@@ -379,6 +379,23 @@ def test_cli_refuses_bad_picture_options_before_running(tmp_path, capsys, args, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.mp4", "s.toml"]  # nothing written
 
 
+@pytest.mark.parametrize("edits,expected", [
+    ((("duration = 3.0", "duration = 1000.0"),), "at most 20000 recorded frames for --video"),  # 25001 frames
+    ((("timestep = 5e-3", "timestep = 5e-4"), ("record_interval = 0.04", "record_interval = 5e-4")),
+     "at most 1000 frames per second"),  # 2000 per second
+])
+def test_cli_refuses_a_video_too_long_or_too_fast_before_running(tmp_path, capsys, edits, expected):
+    from tentacle_sim.cli import main
+
+    scenario = tmp_path / "s.toml"
+    text = shipped_text("fig7_unreinforced", *edits)
+    scenario.write_text(text[: text.index("[[expect]]")])
+    assert main(["replay", str(scenario), "--quiet", "--no-mcap", "--no-rrd", "--video", str(tmp_path / "x.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "simulation.record_interval" in err and expected in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
 def test_cli_without_pyav_says_how_to_install_it(tmp_path):
     code = ("import sys; sys.modules['av'] = None; from tentacle_sim.cli import main; "
             f"sys.exit(main(['replay', '--quiet', '--no-mcap', '--no-rrd', '--video', {str(tmp_path / 'x.mp4')!r}]))")

@@ -153,6 +153,35 @@ def video_size(text: str) -> tuple[int, int]:
     return size
 
 
+MAX_VIDEO_FRAMES = 20_000
+"""Most recorded frames --video renders (about 15 minutes of CPU at 640x480 in software OpenGL)."""
+CPU_PER_FRAME = 0.04
+"""Rendering and encoding cost of a 640x480 frame in software OpenGL [s] (scripts/bench_video.py);
+larger frames cost in proportion to their pixels. For the estimate in the refusal only."""
+
+
+def check_video_cost(scenario, size: tuple[int, int]) -> None:
+    """Refuse, with its estimated cost, a video of more than `MAX_VIDEO_FRAMES` frames or one whose
+    frame rate (one over the recorded interval) exceeds what the encoder takes."""
+    from tentacle_sim.errors import InputError
+    from tentacle_sim.recorders.video_recorder import MAX_FPS
+    from tentacle_sim.replay import frame_schedule
+
+    settings = scenario.simulation
+    total, every = frame_schedule(settings)
+    frames = total // every + 1 + (total % every > 0)
+    interval = every * settings.timestep
+    if 1.0 / interval > MAX_FPS:
+        raise InputError(scenario.path, "simulation.record_interval", f"a record interval of at least "
+                         f"{1 / MAX_FPS:g} s for --video (at most {MAX_FPS:g} frames per second)", interval)
+    if frames > MAX_VIDEO_FRAMES:
+        hours = frames * CPU_PER_FRAME * size[0] * size[1] / (640 * 480) / 3600
+        raise InputError(scenario.path, "simulation.record_interval",
+                         f"at most {MAX_VIDEO_FRAMES} recorded frames for --video (a longer record interval or a "
+                         f"shorter run; this one would take about {hours:.1f} h to render)",
+                         f"<{frames} frames, {interval:g} s apart>")
+
+
 def picture_recorders(args, scenario, paths: dict) -> dict:
     """Makers of the --video and --snapshot recorders, by option name; their paths go into `paths`.
 
@@ -179,6 +208,7 @@ def picture_recorders(args, scenario, paths: dict) -> dict:
 
     makers = {}
     if "video" in wanted:
+        check_video_cost(scenario, size)
         require_video()  # PyAV missing: one line saying how to install it, before the run
         makers["video"] = lambda: VideoRecorder(wanted["video"], size=size)
     if "snapshot" in wanted:
