@@ -161,7 +161,7 @@ def test_video_decodes_back_one_frame_per_recorded_frame(gl, tmp_path):
     first, last = (f.to_ndarray(format="rgb24") for f in (frames[0], frames[-1]))
     cols_first, cols_last = np.nonzero(orange(first))[1], np.nonzero(orange(last))[1]
     assert len(cols_first) > 200 and len(cols_last) > 200
-    assert cols_last.mean() > cols_first.mean() + 0.05 * W
+    assert cols_last.max() > cols_first.max() + 0.08 * W  # the tip, 25 mm along +x at the end
 
 
 def test_video_rate_given_and_a_run_of_one_frame(gl, tmp_path):

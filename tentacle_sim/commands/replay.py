@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import math
 import re
 import signal
 import sys
 from pathlib import Path
 
 from tentacle_sim.commands.common import check_outputs, json_safe, print_table
+from tentacle_sim.commands.pictures import add_picture_args, picture_recorders
 from tentacle_sim.paths import LOGS_DIR, SCENARIOS_DIR
 
 DEFAULT_SCENARIO = SCENARIOS_DIR / "fig7_unreinforced.toml"
@@ -29,14 +29,7 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", metavar="PATH", help="Rerun output (default: logs/<scenario>.rrd)")
     p.add_argument("--no-mcap", action="store_true", help="do not write an MCAP file")
     p.add_argument("--no-rrd", action="store_true", help="do not write a Rerun file")
-    p.add_argument("--video", metavar="PATH", help="also render the run offscreen to an MP4 video (.mp4), "
-                   "one video frame per recorded frame, in real time (needs PyAV: pip install "
-                   "\"tentacle_sim[video]\")")
-    p.add_argument("--snapshot", metavar="PATH", help="also render one frame to a PNG image (.png)")
-    p.add_argument("--snapshot-time", type=float, metavar="T",
-                   help="simulation time of the snapshot [s]: the recorded frame nearest T (default: the end)")
-    p.add_argument("--video-size", metavar="WxH", default="640x480",
-                   help="image size of --video and --snapshot [pixels], even numbers (default 640x480)")
+    add_picture_args(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.set_defaults(func=run)
@@ -134,86 +127,6 @@ def run(args) -> int:
               file=sys.stderr)
         return 3
     return 0 if result.passed else 1
-
-
-MAX_IMAGE_SIDE = 4096
-"""Largest --video-size side [pixels]."""
-_SUFFIXES = {"video": ".mp4", "snapshot": ".png"}
-
-
-def video_size(text: str) -> tuple[int, int]:
-    """``"640x480"`` -> (640, 480), else `InputError` naming --video-size."""
-    from tentacle_sim.errors import InputError
-
-    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
-    size = tuple(int(v) for v in match.groups()) if match else None
-    if size is None or any(v < 16 or v > MAX_IMAGE_SIDE or v % 2 for v in size):
-        raise InputError("command line", "--video-size", f"WIDTHxHEIGHT in pixels, even numbers from 16 to "
-                         f"{MAX_IMAGE_SIDE} (for example 640x480)", str(text))
-    return size
-
-
-MAX_VIDEO_FRAMES = 20_000
-"""Most recorded frames --video renders (about 15 minutes of CPU at 640x480 in software OpenGL)."""
-CPU_PER_FRAME = 0.04
-"""Rendering and encoding cost of a 640x480 frame in software OpenGL [s] (scripts/bench_video.py);
-larger frames cost in proportion to their pixels. For the estimate in the refusal only."""
-
-
-def check_video_cost(scenario, size: tuple[int, int]) -> None:
-    """Refuse, with its estimated cost, a video of more than `MAX_VIDEO_FRAMES` frames or one whose
-    frame rate (one over the recorded interval) exceeds what the encoder takes."""
-    from tentacle_sim.errors import InputError
-    from tentacle_sim.recorders.video_recorder import MAX_FPS
-    from tentacle_sim.replay import frame_schedule
-
-    settings = scenario.simulation
-    total, every = frame_schedule(settings)
-    frames = total // every + 1 + (total % every > 0)
-    interval = every * settings.timestep
-    if 1.0 / interval > MAX_FPS:
-        raise InputError(scenario.path, "simulation.record_interval", f"a record interval of at least "
-                         f"{1 / MAX_FPS:g} s for --video (at most {MAX_FPS:g} frames per second)", interval)
-    if frames > MAX_VIDEO_FRAMES:
-        hours = frames * CPU_PER_FRAME * size[0] * size[1] / (640 * 480) / 3600
-        raise InputError(scenario.path, "simulation.record_interval",
-                         f"at most {MAX_VIDEO_FRAMES} recorded frames for --video (a longer record interval or a "
-                         f"shorter run; this one would take about {hours:.1f} h to render)",
-                         f"<{frames} frames, {interval:g} s apart>")
-
-
-def picture_recorders(args, scenario, paths: dict) -> dict:
-    """Makers of the --video and --snapshot recorders, by option name; their paths go into `paths`.
-
-    Checks the options (suffix, --snapshot-time, --video-size, PyAV for a video) before any work.
-    """
-    from tentacle_sim.errors import InputError
-
-    if args.snapshot_time is not None and args.snapshot is None:
-        raise InputError("command line", "--snapshot-time", "to be given with --snapshot", args.snapshot_time)
-    wanted = {kind: getattr(args, kind) for kind in _SUFFIXES if getattr(args, kind) is not None}
-    if not wanted:
-        return {}
-    for kind, path in wanted.items():
-        if Path(path).suffix.lower() != _SUFFIXES[kind]:
-            raise InputError("command line", f"--{kind}", f"a path ending in {_SUFFIXES[kind]}", str(path))
-        paths[f"--{kind}"] = str(path)
-    size = video_size(args.video_size)
-    duration = scenario.simulation.duration
-    at = args.snapshot_time
-    if at is not None and not (math.isfinite(at) and 0.0 <= at <= duration):
-        raise InputError("command line", "--snapshot-time", f"a time in [0, {duration:g}] s (the scenario's "
-                         "duration)", at)
-    from tentacle_sim.recorders.video_recorder import SnapshotRecorder, VideoRecorder, require_video
-
-    makers = {}
-    if "video" in wanted:
-        check_video_cost(scenario, size)
-        require_video()  # PyAV missing: one line saying how to install it, before the run
-        makers["video"] = lambda: VideoRecorder(wanted["video"], size=size)
-    if "snapshot" in wanted:
-        makers["snapshot"] = lambda: SnapshotRecorder(wanted["snapshot"], time=at, size=size)
-    return makers
 
 
 def print_summary(out: dict) -> None:
