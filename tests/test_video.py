@@ -310,7 +310,7 @@ def test_caption_says_time_field_and_twist():
 def test_fitted_camera_sees_every_point_inside_the_window():
     """Pinhole projection computed here, from the camera's position and axes (MuJoCo's convention:
     azimuth about z from +x, elevation up from the horizontal)."""
-    from tentacle_sim.recorders.frame_render import fit_view
+    from tentacle_sim.recorders.framing import fit_view
 
     rng = np.random.default_rng(3)
     for aspect, top, bottom in ((4 / 3, 0.12, 0.06), (1.0, 0.0, 0.0), (16 / 9, 0.2, 0.0)):

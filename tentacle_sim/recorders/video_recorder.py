@@ -11,6 +11,7 @@ to its last fragment. PyAV (``av``) and Pillow are imported when a recorder is o
 from __future__ import annotations
 
 import atexit
+import importlib.util
 import math
 import os
 from fractions import Fraction
@@ -47,10 +48,8 @@ def require_video():
 def _renderer(info: RecordingInfo, size: tuple[int, int], arrows: dict):
     from .frame_render import FrameRenderer
 
-    try:
-        import PIL  # noqa: F401  (the caption)
-    except ImportError:
-        raise NotAvailableError(f"video output needs Pillow, which is not installed: {INSTALL_HINT}") from None
+    if importlib.util.find_spec("PIL") is None:  # the caption and the PNG
+        raise NotAvailableError(f"video output needs Pillow, which is not installed: {INSTALL_HINT}")
     return FrameRenderer(info, size[0], size[1], **arrows)
 
 
