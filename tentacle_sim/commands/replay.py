@@ -1,4 +1,4 @@
-"""`tentacle-sim replay`: run a scenario headless and write MCAP and Rerun recordings."""
+"""`tentacle-sim replay`: run a scenario headless and write MCAP and Rerun recordings (and video)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from tentacle_sim.commands.common import check_outputs, json_safe, print_table
+from tentacle_sim.commands.pictures import add_picture_args, picture_recorders
 from tentacle_sim.paths import LOGS_DIR, SCENARIOS_DIR
 
 DEFAULT_SCENARIO = SCENARIOS_DIR / "fig7_unreinforced.toml"
@@ -19,7 +20,8 @@ def register(subparsers) -> None:
                               description="Replay a scenario's field sequence (and insertion), faster than "
                               "real time, writing logs/<scenario>.mcap (Foxglove) and logs/<scenario>.rrd "
                               "(Rerun). Exit 0 when every expectation holds, 1 when one fails, 2 for bad "
-                              "input, 3 when the simulation diverged, 130 on Ctrl-C (SIGINT) and 143 on "
+                              "input (and when --video or --snapshot cannot render here: no PyAV, no headless "
+                              "OpenGL), 3 when the simulation diverged, 130 on Ctrl-C (SIGINT) and 143 on "
                               "SIGTERM (the recordings are closed and readable either way).")
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
                    help=f"scenario file (default: {DEFAULT_SCENARIO.name})")
@@ -30,6 +32,7 @@ def register(subparsers) -> None:
     p.add_argument("--native", action="store_true",
                    help="apply m x B with the native MuJoCo plugin (compiled on first use; the numpy "
                         "path, with a notice, where no C compiler exists)")
+    add_picture_args(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.add_argument("--no-interaction", action="store_true",
@@ -95,9 +98,12 @@ def run(args) -> int:
             path.parent.mkdir(parents=True, exist_ok=True)
         paths[option] = given if given is not None else str(path)
         outputs[ext] = (cls, str(path))
+    pictures = picture_recorders(args, scenario, paths)
     check_outputs(paths, inputs)  # before anything is opened: writable, never an input (hard links too)
-    recorders = [cls(path) for cls, path in outputs.values()]
+    # pictures first: a missing OpenGL backend stops the run before any other file is replaced
+    recorders = [make() for make in pictures.values()] + [cls(path) for cls, path in outputs.values()]
     outputs = {ext: path for ext, (_, path) in outputs.items()}
+    outputs.update({kind: str(getattr(args, kind)) for kind in pictures})
     duration = scenario.simulation.duration
     bar = progress_bar(1000, f"replay {scenario.name}") if not args.quiet else None
     state = {"done": 0}
