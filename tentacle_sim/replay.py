@@ -15,14 +15,15 @@ from tentacle_sim.errors import InputError, NotAvailableError, SimulationDiverge
 from tentacle_sim.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.metrics import FrameMetrics, centreline
+from tentacle_sim.metrics import FrameMetrics, centreline, magnet_poses
 from tentacle_sim.obstacles import Obstacle, ObstacleEdit
 from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
 from tentacle_sim.recorders.interrupts import deferred, signal_of, stop_on
 from tentacle_sim.simulator import Simulator
 from tentacle_sim.threads import single_threaded_blas
 
-__all__ = ["ReplayResult", "build_scenario_chain", "run_replay"]
+__all__ = ["ReplayResult", "StoredFrame", "frame_from_state", "write_stored_frames", "build_scenario_chain",
+           "run_replay"]
 
 
 @dataclass(frozen=True)
@@ -168,6 +169,70 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
         return _run(scenario, recorders, progress, stability_interval, native)
 
 
+RECORD_BLOCK = 250
+"""Frames simulated before they are written: recorders are out of the stepping loop, memory bounded."""
+
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # physics, controls and mocap (the carriage)
+
+
+def _state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    out = np.empty(mujoco.mj_stateSize(model, _STATE))
+    mujoco.mj_getState(model, data, out, _STATE)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class StoredFrame:
+    """A recorded instant as the stepping loop keeps it for the recorders.
+
+    Attributes:
+        time: Simulation time [s].
+        state: MuJoCo integration state (``mjSTATE_INTEGRATION``): time, qpos, qvel, act, controls, mocap.
+        field: Applied homogeneous field [T], shape (3,).
+        metrics: The frame's metric row (`metrics.FrameMetrics`).
+        wall_time: Wall-clock time since the loop started [s].
+        external_positions, external_moments: External magnets [m], [A m^2], shape (n, 3).
+    """
+
+    time: float
+    state: np.ndarray
+    field: np.ndarray
+    metrics: np.ndarray
+    wall_time: float
+    external_positions: np.ndarray
+    external_moments: np.ndarray
+
+
+def frame_from_state(chain: Chain, data: mujoco.MjData, stored: StoredFrame) -> Frame:
+    """The recorders' `Frame` of a stored instant (kinematics recomputed in `data`, a scratch MjData)."""
+    mujoco.mj_setState(chain.model, data, stored.state, _STATE)
+    mujoco.mj_kinematics(chain.model, data)
+    poses = magnet_poses(chain, data)
+    return Frame(
+        time=stored.time,
+        body_positions=data.xpos[chain.body_ids].copy(),
+        body_quaternions=data.xquat[chain.body_ids].copy(),
+        centreline=centreline(chain, data),
+        magnet_positions=np.array([p.position for p in poses]).reshape(-1, 3),
+        magnet_moments=np.array([p.moment for p in poses]).reshape(-1, 3),
+        field=stored.field,
+        metrics=stored.metrics,
+        wall_time=stored.wall_time,
+        external_positions=stored.external_positions,
+        external_moments=stored.external_moments,
+    )
+
+
+def write_stored_frames(chain: Chain, data: mujoco.MjData, stored: Sequence[StoredFrame],
+                        recorders: Sequence[Recorder]) -> None:
+    """Hand stored frames to every recorder, in order; each frame reaches every recorder or none."""
+    for s in stored:
+        frame = frame_from_state(chain, data, s)
+        with deferred():
+            for rec in recorders:
+                rec.write(frame)
+
+
 def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
          native: bool = False) -> ReplayResult:
     chain = build_scenario_chain(scenario, native=native)
@@ -195,6 +260,8 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
     diverged, stopped_by = None, None
     info = recording_info(scenario, chain)
     opened = []
+    block: list[StoredFrame] = []  # simulated frames not yet handed to the recorders
+    scratch = mujoco.MjData(chain.model) if recorders else None
     try:
         for rec in recorders:
             opened.append(rec)  # closed even if open() stops half-way (an interrupt)
@@ -217,32 +284,28 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
                 break
             dipoles = scenario.external.at(t)
             metrics.state.external = dipoles  # the stability check includes the external magnets
-            poses, values = metrics.compute(sim.data, t, b)
+            _, values = metrics.compute(sim.data, t, b)
             times.append(t)
             rows.append(values)
             if opened:
-                d = sim.data
-                frame = Frame(
-                    time=t,
-                    body_positions=d.xpos[chain.body_ids].copy(),
-                    body_quaternions=d.xquat[chain.body_ids].copy(),
-                    centreline=centreline(chain, d),
-                    magnet_positions=np.array([p.position for p in poses]).reshape(-1, 3),
-                    magnet_moments=np.array([p.moment for p in poses]).reshape(-1, 3),
-                    field=b,
-                    metrics=values,
-                    wall_time=time.perf_counter() - t_start,
-                    external_positions=dipoles.positions,
-                    external_moments=dipoles.moments,
-                )
-                with deferred():  # a frame reaches every recorder or none
-                    for rec in opened:
-                        rec.write(frame)
+                block.append(StoredFrame(t, _state(chain.model, sim.data), b, values, time.perf_counter() - t_start,
+                                         dipoles.positions, dipoles.moments))
+                if len(block) >= RECORD_BLOCK:
+                    write_stored_frames(chain, scratch, block, opened)
+                    block = []
             if progress is not None:
                 progress(t)
+        if block:
+            write_stored_frames(chain, scratch, block, opened)
+            block = []
     except KeyboardInterrupt as exc:
         stopped_by = signal_of(exc)
     finally:
+        try:
+            if block:  # what was simulated before a divergence or a stop still reaches the files
+                write_stored_frames(chain, scratch, block, opened)
+        except KeyboardInterrupt as exc:  # a second stop: close what there is
+            stopped_by = stopped_by if stopped_by is not None else signal_of(exc)
         late = _close_all(opened)  # a signal while closing still ends the run as an interrupt
         stopped_by = stopped_by if stopped_by is not None else late
         wall = time.perf_counter() - t_start if "t_start" in locals() else 0.0

@@ -275,3 +275,34 @@ def test_centreline_runs_from_the_proximal_end_through_the_introducer():
     assert np.all(np.diff(line[:, 2]) < 0)
     assert line[0, 2] == pytest.approx(0.040 - 0.004, abs=1e-4)
     assert line[-1, 2] == pytest.approx(-0.004, abs=1e-4)
+
+
+@pytest.mark.parametrize("name", ["fig7_unreinforced", "insertion"])
+def test_frames_rebuilt_from_stored_states_equal_the_live_ones(name):
+    """Recorders are fed after the stepping loop from stored states: the kinematics recomputed
+    from a state (mocap carriage included) are bit-identical to those of the live MjData."""
+    import mujoco
+
+    from tentacle_sim.insertion import Introducer
+    from tentacle_sim.magnetics import MagneticWrench
+    from tentacle_sim.metrics import centreline, magnet_poses
+    from tentacle_sim.replay import StoredFrame, _state, build_scenario_chain, frame_from_state
+    from tentacle_sim.simulator import Simulator
+
+    scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name}.toml")
+    chain = build_scenario_chain(scenario)
+    hooks = [Introducer(chain, scenario.insertion)] if scenario.insertion is not None else []
+    sim = Simulator(chain, [MagneticWrench(chain, scenario.applied_field)], hooks)
+    sim.step(300)
+    mujoco.mj_kinematics(chain.model, sim.data)
+    live_poses = magnet_poses(chain, sim.data)
+    stored = StoredFrame(1.5, _state(chain.model, sim.data), np.zeros(3), np.zeros(1), 0.0, np.zeros((0, 3)),
+                         np.zeros((0, 3)))
+    frame = frame_from_state(chain, mujoco.MjData(chain.model), stored)
+    np.testing.assert_array_equal(frame.body_positions, sim.data.xpos[chain.body_ids])
+    np.testing.assert_array_equal(frame.body_quaternions, sim.data.xquat[chain.body_ids])
+    np.testing.assert_array_equal(frame.centreline, centreline(chain, sim.data))
+    np.testing.assert_array_equal(frame.magnet_moments, np.array([p.moment for p in live_poses]))
+    if scenario.insertion is not None:  # the carriage (mocap) is off its model position: the state carries it
+        carriage = chain.model.body("carriage")
+        assert np.abs(sim.data.mocap_pos[0] - chain.model.body_pos[carriage.id]).max() > 1e-3
