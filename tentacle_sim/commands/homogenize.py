@@ -2,7 +2,7 @@
 
 Prints EI (both axes), GJ, EA, the unreinforced EI0, GJ0 and the ratios, in SI units; ``--json``
 prints one JSON object instead (SI units; the fibre angle as ``inputs.angle_deg`` [deg], as the
-command line takes it). A known design is read from ``models/stiffness/`` (milliseconds).
+command line takes it). A known design is read from the cache (milliseconds; see homogenization/cache.py).
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def register(subparsers) -> None:
                    help="mesh level (default: default)")
     p.add_argument("--no-cache", action="store_true", help="recompute even if cached")
     p.add_argument("--cache-dir", default=None, metavar="DIR",
-                   help="cache folder (default: $TENTACLE_SIM_STIFFNESS_CACHE, else models/stiffness)")
+                   help="read and write only this cache folder (default: the user cache, $TENTACLE_SIM_STIFFNESS_CACHE if set, then the shipped results)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
