@@ -11,6 +11,13 @@ clamp: it is part of the clamp (or of the insertion carriage), never moves, and 
 
 Damping is stiffness-proportional, c = damping_time * k: every quasi-static mode relaxes on the
 same time scale and the equilibria are untouched.
+
+Fewer twist hinges (`links_per_twist` > 1) is the cheaper chain for many links: the step's cost is
+the factorization of the dense n_dof x n_dof mass matrix of a serial chain (~n_dof^3), and one twist
+hinge per k links, carrying the series compliance of the k it replaces, takes n_dof from 3n to
+about (2 + 1/k) n (docs/performance.md). The compliance between the clamp and each magnet stays
+exact, so tip-couple bend and twist and planar loads are unchanged; only where a twist happens
+along a 3D-bent stretch moves, by up to k/2 links.
 """
 
 from __future__ import annotations
@@ -29,11 +36,14 @@ from tentacle_sim.errors import InputError
 from tentacle_sim.stiffness import segment_stiffness
 
 __all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
-           "MIN_BODY_MASS"]
+           "MIN_BODY_MASS", "MAX_LINKS_PER_TWIST", "twist_hinges"]
 
 
 CLAMP = -1
 """`ChainLayout.magnet_bodies` entry of a magnet carried by the clamp (or the insertion carriage)."""
+
+MAX_LINKS_PER_TWIST = 1000
+"""Largest `links_per_twist` accepted (more than any chain has bodies: one twist hinge a stretch)."""
 
 MIN_BODY_MASS = 1e-14
 """Least mass [kg] and principal inertia [kg m^2] a body gets in the MuJoCo model.
@@ -198,6 +208,7 @@ class Chain:
         stiffness: Hinge stiffness [N m/rad], shape (nv_hinge,).
         moments_local: Dipole moment of each body in its local frame [A m^2], shape (nbody, 3).
         carriage_mocap: mocap index of the insertion carriage, or -1 without an introducer.
+        links_per_twist: Links per twist hinge it was built with (see `twist_hinges`).
     """
 
     design: Design
@@ -210,6 +221,7 @@ class Chain:
     stiffness: np.ndarray
     moments_local: np.ndarray
     carriage_mocap: int = -1
+    links_per_twist: int = 1
 
     @property
     def root_body_id(self) -> int:
@@ -237,11 +249,38 @@ class Chain:
 
     def to_xml(self) -> str:
         """The MJCF of this chain, for inspection."""
-        return build_spec(self.design, self.layout, insertion=self.carriage_mocap >= 0).to_xml()
+        return build_spec(self.design, self.layout, insertion=self.carriage_mocap >= 0,
+                          links_per_twist=self.links_per_twist).to_xml()
+
+
+def twist_hinges(layout: ChainLayout, links_per_twist: int = 1) -> dict[int, float]:
+    """Bodies that carry a twist hinge, and its stiffness [N m/rad] (pure; no MuJoCo).
+
+    Consecutive bodies are grouped `links_per_twist` at a time, never across a magnet (a group ends
+    at a body that carries one), so the twist compliance between the clamp and every magnet is
+    the exact sum. Each group's middle body gets the hinge, with the group's series stiffness
+    1 / sum(1 / k_i). With `links_per_twist` = 1 every body keeps its own.
+
+    Raises:
+        ValueError: `links_per_twist` is not an integer in [1, `MAX_LINKS_PER_TWIST`].
+    """
+    if isinstance(links_per_twist, bool) or not isinstance(links_per_twist, (int, np.integer)) \
+            or not 1 <= links_per_twist <= MAX_LINKS_PER_TWIST:
+        raise ValueError(f"links_per_twist must be an integer in [1, {MAX_LINKS_PER_TWIST}], "
+                         f"got {links_per_twist!r}")
+    groups, current = [], []
+    for i, body in enumerate(layout.bodies):
+        current.append(i)
+        if len(current) == links_per_twist or body.magnets:
+            groups.append(current)
+            current = []
+    if current:
+        groups.append(current)
+    return {g[len(g) // 2]: 1.0 / sum(1.0 / layout.bodies[i].stiffness[2] for i in g) for g in groups}
 
 
 def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: float = 1e-3,
-               gravity: bool = True, insertion: bool = False) -> mujoco.MjSpec:
+               gravity: bool = True, insertion: bool = False, links_per_twist: int = 1) -> mujoco.MjSpec:
     """The MuJoCo spec of `design`.
 
     Args:
@@ -251,8 +290,14 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
         gravity: Whether gravity (`constants.STANDARD_GRAVITY` along world -z) acts.
         insertion: Hang the chain from a kinematic carriage that slides along the clamp axis, so
             the tentacle can be pushed out of an introducer (see `tentacle_sim.insertion`).
+        links_per_twist: One twist hinge per this many links (see `twist_hinges`); 1, the
+            default, gives every link its own.
+
+    Raises:
+        ValueError: a bad `links_per_twist`.
     """
     layout = layout or chain_layout(design)
+    twists = twist_hinges(layout, links_per_twist)
     spec = mujoco.MjSpec()
     spec.modelname = design.name
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
@@ -283,13 +328,16 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
                         rgba=[0.3, 0.75, 0.4, 1])
     for mi in layout.clamp_magnets:  # flush with the clamp: carried by the root, never moves
         _add_magnet(parent, design.magnets[mi], 0.0)
-    for body in layout.bodies:
+    for i, body in enumerate(layout.bodies):
         b = parent.add_body(name=body.name, pos=[0, 0, body.start - parent_start])
         b.explicitinertial = True
         b.mass = max(body.mass, MIN_BODY_MASS)
         b.ipos = [0, 0, body.com]
         b.inertia = np.maximum(body.inertia, MIN_BODY_MASS)
-        for axis, name, k in zip(np.eye(3), ("bend1", "bend2", "twist"), body.stiffness):
+        stiffness = (body.stiffness[0], body.stiffness[1], twists.get(i))
+        for axis, name, k in zip(np.eye(3), ("bend1", "bend2", "twist"), stiffness):
+            if k is None:  # this link's twist is lumped into a neighbour's hinge
+                continue
             j = b.add_joint(name=f"{body.name}_{name}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis)
             j.stiffness = [k, 0.0, 0.0]
             j.damping = [design.damping_time * k, 0.0, 0.0]
@@ -312,7 +360,8 @@ def _add_magnet(body: mujoco.MjsBody, m, start: float) -> None:
 
 
 def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
-                insertion: bool = False, spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = ()) -> Chain:
+                insertion: bool = False, spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
+                links_per_twist: int = 1) -> Chain:
     """Compile `design` into a `Chain`.
 
     Args:
@@ -322,9 +371,14 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
         insertion: Hang the chain from an insertion carriage (see `build_spec`).
         spec_edits: Callables that edit the spec before it is compiled, in order (the world
             around the tentacle: `tentacle_sim.obstacles.ObstacleEdit`, for example).
+        links_per_twist: One twist hinge per this many links (see `twist_hinges`).
+
+    Raises:
+        ValueError: a bad `links_per_twist`.
     """
     layout = chain_layout(design)
-    spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion)
+    spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion,
+                      links_per_twist=links_per_twist)
     for edit in spec_edits:
         edit(spec)
     model = spec.compile()
@@ -332,6 +386,8 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
     dofs, qpos, dof_body, stiffness = [], [], [], []
     for i, b in enumerate(layout.bodies):
         for name in ("bend1", "bend2", "twist"):
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{b.name}_{name}") < 0:
+                continue  # a lumped twist (links_per_twist > 1)
             jid = model.joint(f"{b.name}_{name}").id
             dofs.append(model.jnt_dofadr[jid])
             qpos.append(model.jnt_qposadr[jid])
@@ -340,4 +396,4 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
     carriage = model.body("carriage").mocapid[0] if insertion else -1
     moments = np.array([b.moment for b in layout.bodies])
     return Chain(design, layout, model, body_ids, np.array(dof_body), np.array(dofs), np.array(qpos),
-                 np.array(stiffness), moments, int(carriage))
+                 np.array(stiffness), moments, int(carriage), links_per_twist)

@@ -69,7 +69,7 @@ def build_scenario_chain(scenario) -> Chain:
                                  link_length=sim.link_length or scenario.design.link_length)
     try:
         return build_chain(design, timestep=sim.timestep, gravity=sim.gravity,
-                           insertion=scenario.insertion is not None,
+                           insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
                            spec_edits=[ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else ())
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
         raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None

@@ -20,6 +20,9 @@ Schema (every key other than those marked *required* is optional)::
     gravity = true
     base_position = [0, 0, 0]     # [m]; default: the design's
     base_euler_deg = [180, 0, 0]  # intrinsic x-y-z [deg]; default: the design's
+    link_length = 1e-3            # [m] > 0, <= the tentacle's length; default: the design's
+    links_per_twist = 1           # integer in [1, 1000]: one twist hinge per this many links
+                                  # (builder.twist_hinges; cheaper for many links, docs/performance.md)
     [field]                       # missing: no field
     interpolation = "linear"      # "step" | "linear" | "cubic" (PCHIP, see field_sequence)
     keyframes = [[0.0, 0, 0, 0], [1.0, 0.02, 0, 0]]   # rows [t s, Bx T, By T, Bz T], t >= 0
@@ -87,7 +90,7 @@ OBSTACLE_KINDS = {"box": 3, "capsule": 2, "plane": 2}
 _TOP_KEYS = ("scenario", "design", "simulation", "field", "insertion", "obstacle", "path", "expect")
 _SCENARIO_KEYS = ("name", "description", "design")
 _SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg",
-                    "link_length")
+                    "link_length", "links_per_twist")
 _FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error")
 _ROTATING_KEYS = ("axis", "rate_deg", "magnitude", "initial", "start", "stop")
 _ERROR_KEYS = ("relative", "noise", "noise_interval", "seed")
@@ -130,6 +133,7 @@ class SimulationSettings:
         base_position: Clamp (introducer exit) position, world frame [m], shape (3,).
         base_quaternion: Clamp orientation (w, x, y, z), shape (4,).
         link_length: Target link length [m] overriding the design's (the run's resolution), or None.
+        links_per_twist: One twist hinge per this many links (`builder.twist_hinges`), >= 1.
     """
 
     duration: float
@@ -139,6 +143,7 @@ class SimulationSettings:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
     link_length: float | None = None
+    links_per_twist: int = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -339,7 +344,17 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
                       link_length)
     return SimulationSettings(duration, timestep, record_interval, gravity,
                               _readonly(np.array(base_position, dtype=float)),
-                              _readonly(np.array(base_quaternion, dtype=float)), link_length)
+                              _readonly(np.array(base_quaternion, dtype=float)), link_length,
+                              _links_per_twist(t))
+
+
+def _links_per_twist(t: TableReader) -> int:
+    from tentacle_sim.builder import MAX_LINKS_PER_TWIST
+
+    value = t.integer("links_per_twist", 1, minimum=1)
+    if value > MAX_LINKS_PER_TWIST:
+        raise t.error("links_per_twist", f"an integer in [1, {MAX_LINKS_PER_TWIST}] (links per twist hinge)", value)
+    return value
 
 
 def _require(t: TableReader, name: str, expected: str) -> None:
