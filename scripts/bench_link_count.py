@@ -266,7 +266,7 @@ def der_rod_xml(n: int, timestep: float = TIMESTEP) -> str:
 
 
 def der_rod_row(n: int, repeats: int, seconds: float) -> str:
-    """Cost per step and tip-couple errors of the DER rod; the couple m B sin(phi - angle) of the
+    """Cost per step (twist load) and tip-couple errors of the DER rod; the couple m B sin(phi - angle) of the
     tip magnet is applied every step, as two opposite vertex forces on the last edge (bend) or as a
     torque on its twist hinge (twist)."""
     model = mujoco.MjModel.from_xml_string(der_rod_xml(n))
@@ -293,7 +293,7 @@ def der_rod_row(n: int, repeats: int, seconds: float) -> str:
     for _ in range(repeats):
         t0 = time.perf_counter()
         for _ in range(steps):
-            step("bend")
+            step("twist")  # stable at every n here (the bend couple is not, see docs/performance.md)
         costs.append((time.perf_counter() - t0) / steps)
     errors = []
     for mode, stiffness in (("bend", EI0), ("twist", GJ0)):
