@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.ensemble import run_ensemble
+from tentacle_sim.insertion import Introducer
 from tentacle_sim.magnetics import MagneticWrench
 from tentacle_sim.native.plugin import PluginField
 from tentacle_sim.paths import SCENARIOS_DIR
@@ -56,11 +57,14 @@ def main() -> None:
         d.ctrl[:3] = field.field(0.5)
         return lambda n: [mujoco.mj_step(nat.model, d) for _ in range(n)]
 
+    def hooks(chain):  # the introducer moves its carriage and stiffens the joints inside, in Python
+        return [Introducer(chain, scenario.insertion)] if scenario.insertion is not None else []
+
     def numpy_loop():
-        return Simulator(ref, [MagneticWrench(ref, field)]).step
+        return Simulator(ref, [MagneticWrench(ref, field, scenario.external)], hooks(ref)).step
 
     def native_loop():
-        return Simulator(nat, [], [PluginField(nat.model, field)]).step
+        return Simulator(nat, [], [*hooks(nat), PluginField(nat.model, field)]).step
 
     costs = {name: _per_step(make, args.steps, args.repeats) for name, make in
              (("bare mj_step (native model)", bare), ("loop, numpy m x B", numpy_loop), ("loop, native plugin", native_loop))}
@@ -72,6 +76,12 @@ def main() -> None:
     print(f"  numpy loop / native loop: {costs['loop, numpy m x B'] / costs['loop, native plugin']:.2f}; "
           f"numpy loop / bare step: {costs['loop, numpy m x B'] / costs['bare mj_step (native model)']:.2f}")
 
+    from tentacle_sim.native.rollout import rollout_unsupported
+
+    reason = rollout_unsupported(scenario)
+    if reason:
+        print(f"ensemble comparison skipped: {reason}")
+        return
     run_ensemble(args.scenario, 2, workers=1, threads=1)  # compile and warm up
     processes = run_ensemble(args.scenario, args.seeds, workers=args.threads)
     rollout = run_ensemble(args.scenario, args.seeds, threads=args.threads)

@@ -76,8 +76,8 @@ def build_scenario_chain(scenario, *, native: bool = False) -> Chain:
         from tentacle_sim.native.plugin import build_native_chain as build
     try:
         return build(design, timestep=sim.timestep, gravity=sim.gravity,
-                           insertion=scenario.insertion is not None,
-                           spec_edits=[ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else ())
+                     insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
+                     spec_edits=[ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else ())
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
         raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
 

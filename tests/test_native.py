@@ -91,3 +91,25 @@ def test_compiles_with_the_system_compiler(tmp_path):
         pytest.skip("no C compiler")
     out = build.compile_plugin(tmp_path / build.library_name())
     assert out.stat().st_size > 1000
+
+
+def test_mjcf_for_the_viewer_loads_in_plain_mujoco(tmp_path):
+    """`static --mjcf` writes the plugin and the field sliders; a process that only imports mujoco
+    (as `python -m mujoco.viewer` does) loads it through the mujoco.plugins entry point."""
+    import subprocess
+    import sys
+
+    from tentacle_sim.cli import main
+
+    out = tmp_path / "two.xml"
+    assert main(["static", "--mjcf", str(out), "--field", "0.02", "0", "0"]) == 0
+    text = out.read_text()
+    assert 'plugin="tentacle_sim.magnetic"' in text and 'name="field_x"' in text and 'ctrlrange="-0.05 0.05"' in text
+    code = ("import mujoco, numpy as np\n"
+            f"m = mujoco.MjModel.from_xml_path({str(out)!r}); d = mujoco.MjData(m)\n"
+            "mujoco.mj_resetDataKeyframe(m, d, 0); mujoco.mj_step(m, d, 100)\n"
+            "print(m.nu, d.ctrl.tolist(), float(np.abs(d.qpos).max()))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    nu, bent = proc.stdout.split(" ", 1)[0], float(proc.stdout.rsplit(" ", 1)[1])
+    assert nu == "3" and "[0.02, 0.0, 0.0]" in proc.stdout and bent > 0.01  # the field slider bends it

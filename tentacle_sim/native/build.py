@@ -10,7 +10,6 @@ the numpy path (`tentacle_sim.magnetics.MagneticWrench`); `plugin_unavailable_re
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import subprocess
@@ -19,17 +18,13 @@ from pathlib import Path
 
 import mujoco
 
+from tentacle_sim.native.library import LOADED, SOURCE, library_name, packaged_library, user_library
+
 __all__ = ["PLUGIN_NAME", "SOURCE", "library_name", "compile_plugin", "find_or_build_plugin", "load_plugin",
-           "plugin_unavailable_reason", "register_with_mujoco"]
+           "plugin_unavailable_reason"]
 
 PLUGIN_NAME = "tentacle_sim.magnetic"
-SOURCE = Path(__file__).with_name("magnetic_plugin.c")
-_LOADED: dict = {}
-
-
-def library_name(mujoco_version: str | None = None) -> str:
-    """File name of the plugin built against `mujoco_version` (default: the running one)."""
-    return f"libtentacle_magnetic-mujoco{mujoco_version or mujoco.__version__}.so"
+_LOADED = LOADED  # shared with the entry point, so a library is registered once per process
 
 
 def _mujoco_library() -> Path:
@@ -67,27 +62,17 @@ def compile_plugin(target: Path, *, compiler: str | None = None) -> Path:
     return target
 
 
-def _user_dir() -> Path:
-    import platformdirs
-
-    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]  # a changed source is a new build
-    return platformdirs.user_cache_path("tentacle_sim", appauthor=False) / "native" / digest
-
-
 def find_or_build_plugin() -> Path:
     """Path of a plugin library for the running MuJoCo, compiling it into the user cache if needed.
 
     Raises:
         OSError: none is installed and none could be compiled.
     """
-    name = library_name()
-    packaged = Path(__file__).with_name(name)
-    if packaged.is_file():
-        return packaged
-    cached = _user_dir() / name
-    if cached.is_file():
-        return cached
-    return compile_plugin(cached)
+    if packaged_library().is_file():
+        return packaged_library()
+    if user_library().is_file():
+        return user_library()
+    return compile_plugin(user_library())
 
 
 def load_plugin() -> Path:
@@ -116,18 +101,3 @@ def plugin_unavailable_reason() -> str | None:
     except OSError as exc:
         return str(exc)
     return None
-
-
-def register_with_mujoco() -> None:
-    """The ``mujoco.plugins`` entry point: MuJoCo calls it when it is imported, so that any program
-    using MuJoCo in this environment (its viewer: ``python -m mujoco.viewer --mjcf=FILE``) knows the
-    plugin. Loads an already compiled library only; never compiles, never raises."""
-    name = library_name()
-    for path in (Path(__file__).with_name(name), _user_dir() / name):
-        if path.is_file() and "path" not in _LOADED:
-            try:
-                mujoco.mj_loadPluginLibrary(str(path))
-                _LOADED["path"] = path
-            except Exception:  # noqa: BLE001 - an entry point must not break `import mujoco`
-                pass
-            return

@@ -101,16 +101,17 @@ def plugin_edit_for(chain: Chain, *, gradient: bool = False, ctrl_range: float |
 
 
 def build_native_chain(design, *, timestep: float = 1e-3, gravity: bool = True, insertion: bool = False,
-                       spec_edits: Sequence = (), gradient: bool = False, ctrl_range: float | None = None) -> Chain:
+                       spec_edits: Sequence = (), gradient: bool = False, ctrl_range: float | None = None,
+                       links_per_twist: int = 1) -> Chain:
     """`builder.build_chain` with the m x B load inside MuJoCo (see the module docstring).
 
     Raises:
         OSError: the plugin is unavailable (no compiler; see `tentacle_sim.native.build`).
     """
-    reference = build_chain(design, timestep=timestep, gravity=gravity, insertion=insertion, spec_edits=spec_edits)
+    options = dict(timestep=timestep, gravity=gravity, insertion=insertion, links_per_twist=links_per_twist)
+    reference = build_chain(design, spec_edits=spec_edits, **options)
     edit = plugin_edit_for(reference, gradient=gradient, ctrl_range=ctrl_range)
-    chain = build_chain(design, timestep=timestep, gravity=gravity, insertion=insertion,
-                        spec_edits=[*spec_edits, edit])
+    chain = build_chain(design, spec_edits=[*spec_edits, edit], **options)
     assert np.array_equal(chain.body_ids, reference.body_ids)  # the edit adds no bodies
     return chain
 
@@ -130,7 +131,8 @@ def viewer_mjcf(chain: Chain, field=None) -> str:
 
     edit = plugin_edit_for(chain, gradient=False, ctrl_range=VIEWER_FIELD_RANGE)
     spec = build_spec(chain.design, chain.layout, timestep=chain.model.opt.timestep,
-                      gravity=bool(chain.model.opt.gravity.any()), insertion=chain.carriage_mocap >= 0)
+                      gravity=bool(chain.model.opt.gravity.any()), insertion=chain.carriage_mocap >= 0,
+                      links_per_twist=getattr(chain, "links_per_twist", 1))
     edit(spec)
     model = spec.compile()
     if field is not None:

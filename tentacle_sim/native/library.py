@@ -1,0 +1,56 @@
+"""Where the plugin library lives, and MuJoCo's entry point that loads it.
+
+No module-level import of mujoco: MuJoCo calls `register_with_mujoco` while it is itself being
+imported (the ``mujoco.plugins`` entry point), and `tentacle_sim.native.build` imports mujoco.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+__all__ = ["SOURCE", "LOADED", "library_name", "packaged_library", "user_library", "register_with_mujoco"]
+
+SOURCE = Path(__file__).with_name("magnetic_plugin.c")
+LOADED: dict = {}
+"""``path``: the library registered in this process; ``error``: why loading failed."""
+
+
+def library_name(mujoco_version: str | None = None) -> str:
+    """File name of the plugin built against `mujoco_version` (default: the running one)."""
+    if mujoco_version is None:
+        import mujoco
+
+        mujoco_version = mujoco.__version__
+    return f"libtentacle_magnetic-mujoco{mujoco_version}.so"
+
+
+def packaged_library() -> Path:
+    """Where ``pip install`` puts it (beside this file)."""
+    return Path(__file__).with_name(library_name())
+
+
+def user_library() -> Path:
+    """Where it is compiled on first use: the user cache, one folder per source version."""
+    import platformdirs
+
+    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]  # a changed source is a new build
+    return platformdirs.user_cache_path("tentacle_sim", appauthor=False) / "native" / digest / library_name()
+
+
+def register_with_mujoco() -> None:
+    """The ``mujoco.plugins`` entry point: MuJoCo calls it when it is imported, so that any program
+    using MuJoCo in this environment (its viewer: ``python -m mujoco.viewer --mjcf=FILE``) knows the
+    plugin. Loads an already compiled library only; never compiles, never raises."""
+    if "path" in LOADED:
+        return
+    try:
+        import mujoco
+
+        for path in (packaged_library(), user_library()):
+            if path.is_file():
+                mujoco.mj_loadPluginLibrary(str(path))
+                LOADED["path"] = path
+                return
+    except Exception:  # noqa: BLE001 - an entry point must never break `import mujoco`
+        pass
