@@ -11,6 +11,9 @@ F = G(p) m. A new kind of load is one new class with `apply`.
 
 from __future__ import annotations
 
+import functools
+import math
+
 from typing import Protocol, runtime_checkable
 
 import mujoco
@@ -18,7 +21,7 @@ import numpy as np
 
 from tentacle_sim.builder import Chain
 from tentacle_sim.dipole_reach import too_close
-from tentacle_sim.dipoles import pair_wrench
+from tentacle_sim.dipoles import K_DIPOLE
 from tentacle_sim.errors import SimulationDiverged
 from tentacle_sim.external_magnets import ExternalMagnets
 from tentacle_sim.fields import FieldSource
@@ -61,6 +64,10 @@ class MagneticWrench:
         self.external = external
         points = magnet_points(chain) if interaction_active(chain) else None
         self.interacting: MagneticPoints | None = points if points is not None and len(points.pairs) else None
+        if self.interacting is not None:
+            self._pair_list = [(int(a), int(b)) for a, b in self.interacting.pairs]
+            self._pair_carriers = [int(i) if body >= 0 else -1
+                                   for i, body in zip(self.interacting.body_ids, self.interacting.body)]
         self.field_points: MagneticPoints | None = field_points(chain) if len(external) else None
         self._all_body_ids = chain.body_ids
         self._radii = np.array([b.radius for b in chain.layout.bodies])
@@ -109,21 +116,37 @@ class MagneticWrench:
         moving = pts.body >= 0  # the clamp is welded: a wrench on it does nothing
         ids = pts.body_ids[moving]
         torque = torque[moving] + np.cross(at[moving] - data.xipos[ids], force[moving])
-        np.add.at(data.xfrc_applied, (ids, slice(0, 3)), force[moving])
-        np.add.at(data.xfrc_applied, (ids, slice(3, 6)), torque)
+        bodies, carrier = _carriers(ids)  # several points may share a body: sum per body
+        data.xfrc_applied[bodies, :3] += carrier @ force[moving]
+        data.xfrc_applied[bodies, 3:] += carrier @ torque
 
     def _apply_interaction(self, data: mujoco.MjData) -> None:
+        # a handful of magnets: plain floats are ~10x faster than numpy on (npair, 3) arrays
         pts = self.interacting
         pos, mom = pts.world(data)
-        a, b = pts.pairs[:, 0], pts.pairs[:, 1]
-        f_ab, tau_a, tau_b = pair_wrench(pos[a] - pos[b], mom[a], mom[b])
-        force = np.zeros_like(pos)
-        torque = np.zeros_like(pos)
-        np.add.at(force, a, f_ab)
-        np.add.at(force, b, -f_ab)
-        np.add.at(torque, a, tau_a)
-        np.add.at(torque, b, tau_b)
-        self._add_point_wrenches(data, pts, pos, force, torque)
+        p, m = pos.tolist(), mom.tolist()
+        force = [[0.0, 0.0, 0.0] for _ in p]
+        torque = [[0.0, 0.0, 0.0] for _ in p]
+        for a, b in self._pair_list:
+            f, ta, tb = _pair_wrench_floats(p[a], p[b], m[a], m[b])
+            for i in range(3):
+                force[a][i] += f[i]
+                force[b][i] -= f[i]
+                torque[a][i] += ta[i]
+                torque[b][i] += tb[i]
+        xipos, xfrc = data.xipos, data.xfrc_applied
+        for k, body in enumerate(self._pair_carriers):
+            if body < 0:  # carried by the welded clamp: moves nothing
+                continue
+            c = xipos[body]
+            f, t, q = force[k], torque[k], p[k]
+            r = (q[0] - c[0], q[1] - c[1], q[2] - c[2])
+            xfrc[body, 0] += f[0]
+            xfrc[body, 1] += f[1]
+            xfrc[body, 2] += f[2]
+            xfrc[body, 3] += t[0] + r[1] * f[2] - r[2] * f[1]
+            xfrc[body, 4] += t[1] + r[2] * f[0] - r[0] * f[2]
+            xfrc[body, 5] += t[2] + r[0] * f[1] - r[1] * f[0]
 
     def _apply_external(self, data: mujoco.MjData, t: float) -> None:
         pts = self.field_points
@@ -142,3 +165,39 @@ class MagneticWrench:
             raise SimulationDiverged(f"an external magnet's field became non-finite at t = {t:.6g} s "
                                      "(a magnet at a dipole's centre)")
         self._add_point_wrenches(data, pts, pos, force, np.cross(mom, b))
+
+
+@functools.lru_cache(maxsize=64)
+def _incidence(n: int, index: tuple[int, ...]) -> np.ndarray:
+    """(n, len(index)) 0/1 matrix summing rows `index` into n slots (np.add.at costs ~10 us a call)."""
+    out = np.zeros((n, len(index)))
+    out[list(index), np.arange(len(index))] = 1.0
+    return out
+
+
+def _carriers(ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct body ids, incidence matrix summing each point into its body)."""
+    bodies, inverse = np.unique(ids, return_inverse=True)
+    return bodies, _incidence(len(bodies), tuple(int(i) for i in inverse))
+
+
+def _pair_wrench_floats(pa, pb, ma, mb):
+    """Force on a [N] and the torques on a and b [N m] of two point dipoles (`dipoles.pair_wrench`
+    in plain floats): with r = p_a - p_b, u = r/|r| and k = mu0/(4 pi),
+    F_a = 3k/|r|^4 [(m_a.u) m_b + (m_b.u) m_a + (m_a.m_b - 5 (m_a.u)(m_b.u)) u], tau_a = m_a x B_b."""
+    rx, ry, rz = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
+    dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+    ux, uy, uz = rx / dist, ry / dist, rz / dist
+    au = ma[0] * ux + ma[1] * uy + ma[2] * uz
+    bu = mb[0] * ux + mb[1] * uy + mb[2] * uz
+    ab = ma[0] * mb[0] + ma[1] * mb[1] + ma[2] * mb[2]
+    c = 3.0 * K_DIPOLE / dist**4
+    s = ab - 5.0 * au * bu
+    f = (c * (au * mb[0] + bu * ma[0] + s * ux), c * (au * mb[1] + bu * ma[1] + s * uy),
+         c * (au * mb[2] + bu * ma[2] + s * uz))
+    k3 = K_DIPOLE / dist**3
+    bb = (k3 * (3.0 * bu * ux - mb[0]), k3 * (3.0 * bu * uy - mb[1]), k3 * (3.0 * bu * uz - mb[2]))  # B_b at a
+    ba = (k3 * (3.0 * au * ux - ma[0]), k3 * (3.0 * au * uy - ma[1]), k3 * (3.0 * au * uz - ma[2]))  # B_a at b
+    ta = (ma[1] * bb[2] - ma[2] * bb[1], ma[2] * bb[0] - ma[0] * bb[2], ma[0] * bb[1] - ma[1] * bb[0])
+    tb = (mb[1] * ba[2] - mb[2] * ba[1], mb[2] * ba[0] - mb[0] * ba[2], mb[0] * ba[1] - mb[1] * ba[0])
+    return f, ta, tb
