@@ -51,7 +51,7 @@ def check_outside_rest_body(field_table, external, design, simulation, insertion
         distance = segment_distance(positions, base, tip)
         k = int(np.argmin(distance))
         if distance[k] < radius:
-            raise InputError(field_table.source, f"{field_table.key('dipole')}[{i}].keyframes",
+            raise InputError(field_table.source, magnet.key or f"{field_table.key('dipole')}[{i}].keyframes",
                              f"a magnet path at least the section radius ({radius * 1e3:g} mm) from the "
                              "rest centreline (the point-dipole model breaks down inside the tentacle)",
                              f"<{distance[k] * 1e3:.3g} mm from it at t = {ts[k]:g} s, at "

@@ -1,7 +1,8 @@
 """External permanent magnets as field sources: point dipoles that move along keyframes.
 
-An `ExternalMagnet` (a scenario's ``[[field.dipole]]``) has its position and moment keyframed in
-the world frame; each is interpolated per component like a `field_sequence.KeyframeField` (so a
+An `ExternalMagnet` (a scenario's ``[[field.dipole]]``, or one coil of a ``[[field.coil]]`` array:
+a fixed dipole whose moment is its calibration times its keyframed current) has its position and
+moment keyframed in the world frame; each is interpolated per component like a `field_sequence.KeyframeField` (so a
 moment turned by linear keyframes shrinks between them: give keyframes close enough, or "cubic").
 `DipoleSet` is the set of magnets at one instant, with the analytic field, gradient and second
 gradient at any points (`tentacle_sim.dipoles`); `ExternalMagnets.at(t)` gives it. They add to the
@@ -31,6 +32,8 @@ class ExternalMagnet:
         positions: Centre at each keyframe [m], world frame, shape (n, 3).
         moments: Dipole moment at each keyframe [A m^2], world frame, shape (n, 3).
         interpolation: ``"step"``, ``"linear"`` or ``"cubic"``, as `KeyframeField`.
+        key: The input key its path came from, for messages (``field.dipole[0].keyframes``,
+            ``field.coil[1].position``), or "" (the i-th dipole's keyframes).
     """
 
     name: str
@@ -38,6 +41,7 @@ class ExternalMagnet:
     positions: np.ndarray
     moments: np.ndarray
     interpolation: str = "linear"
+    key: str = ""
 
     def __post_init__(self):
         object.__setattr__(self, "_position", KeyframeField(self.times, self.positions, self.interpolation))

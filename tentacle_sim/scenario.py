@@ -37,6 +37,12 @@ Schema (every key other than those marked *required* is optional)::
     keyframes = [[0.0, 0.05, 0, -0.03, 0, 0, 10.0]]   # rows [t s, x m, y m, z m, mx, my, mz A m^2],
                                   # world frame, t >= 0 strictly increasing, moments non-zero
     interpolation = "linear"      # as [field].interpolation (default: [field]'s)
+    [[field.coil]]                # electromagnets of a coil array, any number: a linear calibration
+    name = "coil_x"               # B(p) = sum over coils of I_c(t) * b_c(p), each coil a point dipole
+    position = [0.1, 0, -0.02]    # at `position` [m] with moment I_c * moment_per_ampere [A m^2/A];
+    moment_per_ampere = [-0.5, 0, 0]  # required, non-zero; name default "coil_<index>", unique
+    currents = [[0.0, 0.0], [1.0, 8.0]]   # rows [t s, I A], t >= 0 strictly increasing, |I| <= 1e4
+    interpolation = "linear"      # as [field].interpolation (default: [field]'s)
     [field.error]                 # -> fields.FieldError; default: no error (the homogeneous part only)
     relative = 0.02               # [-] >= 0
     noise = 0.0                   # [-] >= 0
@@ -98,8 +104,12 @@ _TOP_KEYS = ("scenario", "design", "simulation", "field", "insertion", "obstacle
 _SCENARIO_KEYS = ("name", "description", "design")
 _SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg",
                     "link_length", "magnet_interaction", "links_per_twist")
-_FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error", "dipole")
+_FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error", "dipole", "coil")
 _DIPOLE_KEYS = ("name", "keyframes", "interpolation")
+_COIL_KEYS = ("name", "position", "moment_per_ampere", "currents", "interpolation")
+
+MAX_COIL_CURRENT = 1e4
+"""Largest coil current [A] accepted (an electromagnet of a navigation system carries tens of A)."""
 
 MAX_DIPOLE_MOMENT = 1e4
 """Largest external magnet moment [A m^2]: a 10 cm N52 cube is about 1.2e3 A m^2."""
@@ -440,16 +450,7 @@ def _read_dipoles(t: TableReader, default_interpolation: str) -> ExternalMagnets
     """The ``[[field.dipole]]`` tables: keyframed external point dipoles."""
     out, names = [], {}
     for i, d in enumerate(t.tables("dipole")):
-        d.check_keys(_DIPOLE_KEYS)
-        name = d.string("name", f"dipole_{i}")
-        if not _NAME.fullmatch(name):
-            raise d.error("name", "a name of 1 to 100 characters without slashes or control characters", name)
-        if name in names:
-            raise d.error("name", f"a name not used by field.dipole[{names[name]}]", name)
-        names[name] = i
-        interpolation = d.string("interpolation", default_interpolation)
-        if interpolation not in INTERPOLATIONS:
-            raise d.error("interpolation", "one of " + ", ".join(f'"{v}"' for v in INTERPOLATIONS), interpolation)
+        name, interpolation = _source_header(d, _DIPOLE_KEYS, f"dipole_{i}", names, default_interpolation)
         _require(d, "keyframes", "rows [t s, x m, y m, z m, mx A m^2, my A m^2, mz A m^2]")
         rows = _rows(d, "keyframes", 7, ("t s", "x m", "y m", "z m", "mx A m^2", "my A m^2", "mz A m^2"))
         _check_times(d, "keyframes", rows[:, 0])
@@ -462,8 +463,58 @@ def _read_dipoles(t: TableReader, default_interpolation: str) -> ExternalMagnets
                 raise InputError(t.source, f"{d.key('keyframes')}[{k}]",
                                  f"a non-zero moment of at most {MAX_DIPOLE_MOMENT:g} A m^2 (columns 5-7)",
                                  row.tolist())
-        out.append(ExternalMagnet(name, rows[:, 0], rows[:, 1:4], rows[:, 4:], interpolation))
+        out.append(ExternalMagnet(name, rows[:, 0], rows[:, 1:4], rows[:, 4:], interpolation,
+                                  d.key("keyframes")))
+    out += _read_coils(t, default_interpolation, names)
     return ExternalMagnets(tuple(out))
+
+
+def _source_header(t: TableReader, keys: tuple, default_name: str, names: dict, default_interpolation: str):
+    """Keys, a unique name (recorded in `names`) and the interpolation of a dipole or coil table."""
+    t.check_keys(keys)
+    name = t.string("name", default_name)
+    if not _NAME.fullmatch(name):
+        raise t.error("name", "a name of 1 to 100 characters without slashes or control characters", name)
+    if name in names:
+        raise t.error("name", f"a name not used by {names[name]}", name)
+    names[name] = t.key("name").rsplit(".", 1)[0]
+    interpolation = t.string("interpolation", default_interpolation)
+    if interpolation not in INTERPOLATIONS:
+        raise t.error("interpolation", "one of " + ", ".join(f'"{v}"' for v in INTERPOLATIONS), interpolation)
+    return name, interpolation
+
+
+def _read_coils(t: TableReader, default_interpolation: str, names: dict) -> list:
+    """The ``[[field.coil]]`` tables: fixed point dipoles with moment = calibration x current.
+
+    The field and its gradient at any point are then linear in the currents (the calibration of an
+    electromagnetic navigation system, to its dipole term); interpolating the current or the
+    moment is the same, since every interpolation here is homogeneous in the data.
+    """
+    out = []
+    for i, c in enumerate(t.tables("coil")):
+        name, interpolation = _source_header(c, _COIL_KEYS, f"coil_{i}", names, default_interpolation)
+        for key, what in (("position", "the coil's centre [m], world frame"),
+                          ("moment_per_ampere", "the coil's dipole moment per ampere [A m^2/A], world frame"),
+                          ("currents", "rows [t s, I A]")):
+            _require(c, key, what)
+        position = c.vector("position", 3)
+        if not within_reach(position):
+            raise c.error("position", f"a position within {MAX_POSITION:g} m of the origin", position.tolist())
+        per_ampere = c.vector("moment_per_ampere", 3, nonzero=True)
+        rows = _rows(c, "currents", 2, ("t s", "I A"))
+        _check_times(c, "currents", rows[:, 0])
+        worst = int(np.argmax(np.abs(rows[:, 1])))
+        if abs(rows[worst, 1]) > MAX_COIL_CURRENT:
+            raise InputError(t.source, f"{c.key('currents')}[{worst}]", f"a current of at most {MAX_COIL_CURRENT:g} A",
+                             rows[worst].tolist())
+        moments = rows[:, 1:2] * per_ampere[None, :]
+        if np.abs(moments).max() > MAX_DIPOLE_MOMENT:
+            raise c.error("moment_per_ampere", f"a calibration whose moment stays at most {MAX_DIPOLE_MOMENT:g} A m^2 "
+                          "at the largest current", per_ampere.tolist())
+        out.append(ExternalMagnet(name, rows[:, 0], np.repeat(position[None, :], len(rows), axis=0), moments,
+                                  interpolation, c.key("position")))
+    return out
 
 
 def _seed(t: TableReader) -> int:
