@@ -114,6 +114,9 @@ def pair_derivatives(r: np.ndarray, ma: np.ndarray, mb: np.ndarray):
     """
     ma, mb = np.atleast_2d(ma), np.atleast_2d(mb)
     n = ma.shape[0]
+    if n == 1:  # the common case (two magnets): 3-vector arithmetic, ~8x faster than the batched forms
+        g, h = _one_pair_derivatives(np.asarray(r, dtype=float).reshape(3), ma[0], mb[0])
+        return g[None], h[None]
     ga, gb = dipole_gradient(r, ma), dipole_gradient(r, mb)
     dp = -np.einsum("nij,ni->nj", gb, ma)  # dU/dp_a; dU/dp_b = -dp
     grad = np.concatenate([dp, -dipole_field(r, mb), -dp, -dipole_field(r, ma)], axis=1)
@@ -137,4 +140,55 @@ def pair_derivatives(r: np.ndarray, ma: np.ndarray, mb: np.ndarray):
     hess[:, mb_, pb] = ga
     hess[:, ma_, mb_] = d
     hess[:, mb_, ma_] = np.transpose(d, (0, 2, 1))
+    return grad, hess
+
+
+def _one_gradient(r: np.ndarray, m: np.ndarray, inv2: float, mr: float, k5: float) -> np.ndarray:
+    """dB_i/dx_j of one dipole (the module docstring's formula), (3, 3)."""
+    rm = np.outer(r, m)
+    return k5 * (3.0 * (rm + rm.T + mr * _EYE) - 15.0 * mr * inv2 * np.outer(r, r))
+
+
+def _one_pair_derivatives(r: np.ndarray, ma: np.ndarray, mb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`pair_derivatives` for one pair: gradient (12,) and Hessian (12, 12).
+
+    d2U/dp_a dp_a = -sum_i m_a,i d2B_b,i/dx_j dx_k, contracted by hand:
+    -k [3 ((m_a.m_b) d_jk + m_b,j m_a,k + m_a,j m_b,k) / r^5
+        - 15 ((m_a.m_b) r_j r_k + (m_a.r)(m_b,j r_k + m_b,k r_j)
+              + (m_b.r)(m_a,j r_k + m_a,k r_j + (m_a.r) d_jk)) / r^7
+        + 105 (m_a.r)(m_b.r) r_j r_k / r^9].
+    """
+    inv2 = 1.0 / float(r @ r)
+    inv = np.sqrt(inv2)
+    k3 = K_DIPOLE * inv * inv2
+    k5 = k3 * inv2
+    ar, br, ab = float(ma @ r), float(mb @ r), float(ma @ mb)
+    gb = _one_gradient(r, mb, inv2, br, k5)
+    ga = _one_gradient(r, ma, inv2, ar, k5)
+    field_b = k5 * 3.0 * br * r - k3 * mb
+    field_a = k5 * 3.0 * ar * r - k3 * ma
+    dp = -(ma @ gb)  # dU/dp_a
+    grad = np.concatenate([dp, -field_b, -dp, -field_a])
+    rr = np.outer(r, r)
+    mab = np.outer(mb, ma)
+    mbr, mar = np.outer(mb, r), np.outer(ma, r)
+    k = -K_DIPOLE * (3.0 * inv * inv2 * inv2 * (ab * _EYE + mab + mab.T)
+                     - 15.0 * inv * inv2**3 * (ab * rr + ar * (mbr + mbr.T) + br * (mar + mar.T + ar * _EYE))
+                     + 105.0 * inv * inv2**4 * ar * br * rr)
+    d = -(3.0 * k5 * rr - k3 * _EYE)  # d2U/dm_a dm_b = -coupling_matrix(r)
+    hess = np.zeros((12, 12))
+    hess[0:3, 0:3] = k
+    hess[6:9, 6:9] = k
+    hess[0:3, 6:9] = -k
+    hess[6:9, 0:3] = -k
+    hess[0:3, 3:6] = -gb.T
+    hess[3:6, 0:3] = -gb
+    hess[6:9, 3:6] = gb.T
+    hess[3:6, 6:9] = gb
+    hess[0:3, 9:12] = -ga.T
+    hess[9:12, 0:3] = -ga
+    hess[6:9, 9:12] = ga.T
+    hess[9:12, 6:9] = ga
+    hess[3:6, 9:12] = d
+    hess[9:12, 3:6] = d.T
     return grad, hess

@@ -145,14 +145,18 @@ def _point_terms(state: ChainState, order: int):
             g12, h12 = pair_derivatives(r, mom[a], mom[b])
             n = len(pts)
             grad = np.zeros((n, 6))
-            np.add.at(grad, a, g12[:, :6])
-            np.add.at(grad, b, g12[:, 6:])
-            hess = None
-            if order >= 2:
-                idx = np.concatenate([6 * a[:, None] + np.arange(6), 6 * b[:, None] + np.arange(6)], axis=1)
-                hess = np.zeros((6 * n, 6 * n))
-                np.add.at(hess, (idx[:, :, None], idx[:, None, :]), h12)
-            out.append((pts, float(np.sum(pair_energy(r, mom[a], mom[b]))), grad, hess))
+            hess = np.zeros((6 * n, 6 * n)) if order >= 2 else None
+            for k, (i, j) in enumerate(pts.pairs):  # a few pairs: plain slices beat np.add.at
+                grad[i] += g12[k, :6]
+                grad[j] += g12[k, 6:]
+                if hess is not None:
+                    si, sj = slice(6 * i, 6 * i + 6), slice(6 * j, 6 * j + 6)
+                    hess[si, si] += h12[k, :6, :6]
+                    hess[si, sj] += h12[k, :6, 6:]
+                    hess[sj, si] += h12[k, 6:, :6]
+                    hess[sj, sj] += h12[k, 6:, 6:]
+            value = float(np.einsum("ki,ki->", mom[a], g12[:, 3:6]))  # U = -m_a . B_b, dU/dm_a = -B_b
+            out.append((pts, value, grad, hess))
     if len(state.external):
         pts = state.field_points
         pos, mom = pts.world(state.data)
@@ -178,8 +182,8 @@ def _point_terms(state: ChainState, order: int):
 def _points_jacobian(state: ChainState, pts: MagneticPoints, pos, mom, axes, anchors) -> np.ndarray:
     """dx/dq, x = (p_a, m_a) stacked per point, shape (6n, nv_hinge)."""
     moves = (state.chain.dof_body[None, :] <= pts.body[:, None]) & (pts.body[:, None] >= 0)
-    jp = np.cross(axes[None, :, :], pos[:, None, :] - anchors[None, :, :]) * moves[:, :, None]
-    jm = np.cross(axes[None, :, :], mom[:, None, :]) * moves[:, :, None]
+    jp = _cross(axes[None, :, :], pos[:, None, :] - anchors[None, :, :]) * moves[:, :, None]
+    jm = _cross(axes[None, :, :], mom[:, None, :]) * moves[:, :, None]
     return np.concatenate([jp, jm], axis=2).transpose(0, 2, 1).reshape(6 * len(pts), -1)
 
 
@@ -224,6 +228,16 @@ def _points_hessian(state: ChainState, axes, anchors, terms) -> np.ndarray:
     return out
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (broadcast): np.cross's axis handling costs more than the products."""
+    a, b = np.broadcast_arrays(a, b)
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def _rev_cumsum(x: np.ndarray) -> np.ndarray:
     return np.flip(np.cumsum(np.flip(x, axis=0), axis=0), axis=0)
 
@@ -235,10 +249,10 @@ def _beyond(state: ChainState, b: np.ndarray):
     jids = c.model.dof_jntid[c.hinge_dofs]
     axes = d.xaxis[jids]
     anchors = d.xanchor[jids]
-    per_body = np.cross(ld.moments, b) + np.cross(ld.points, ld.forces)
+    per_body = _cross(ld.moments, b) + _cross(ld.points, ld.forces)
     torque = _rev_cumsum(per_body)[c.dof_body]
     force = _rev_cumsum(ld.forces)[c.dof_body]
-    torque = torque - np.cross(anchors, force)  # moments about each joint's anchor
+    torque = torque - _cross(anchors, force)  # moments about each joint's anchor
     return ld, axes, anchors, torque, force
 
 
@@ -263,7 +277,7 @@ def hessian(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
     cf = cf - np.einsum("ji,jk->jik", anchors, force)  # C_j = sum r_b f_b^T
     s = _rev_cumsum(np.einsum("bi,bi->b", ld.points, ld.forces))[c.dof_body]
     s = s - np.einsum("ji,ji->j", anchors, force)
-    w = (-np.cross(axes, torque) - np.einsum("ji,ji->j", axes, moment_sum)[:, None] * b[None, :]
+    w = (-_cross(axes, torque) - np.einsum("ji,ji->j", axes, moment_sum)[:, None] * b[None, :]
          - np.einsum("jik,ji->jk", cf, axes))
     sigma = moment_sum @ b + s
     aa = axes @ axes.T

@@ -120,3 +120,16 @@ def test_pair_derivatives_match_finite_differences_and_the_wrench(seed):
     for w in np.eye(3):
         assert _rel(np.einsum("ni,ni->n", grad[:, 3:6], np.cross(w, ma)), -ta @ w) < 1e-12
         assert _rel(np.einsum("ni,ni->n", grad[:, 9:12], np.cross(w, mb)), -tb @ w) < 1e-12
+
+
+def test_one_pair_fast_path_equals_the_batched_derivatives():
+    """pair_derivatives takes a hand-contracted path for a single pair; it must equal the batched one."""
+    from tentacle_sim.dipoles import pair_derivatives
+
+    rng = np.random.default_rng(5)
+    r, ma, mb = rng.normal(0, 0.01, (3, 3)), rng.normal(0, 0.02, (3, 3)), rng.normal(0, 0.02, (3, 3))
+    g_all, h_all = pair_derivatives(r, ma, mb)  # n = 3: the batched forms
+    for i in range(3):
+        g, h = pair_derivatives(r[i:i + 1], ma[i:i + 1], mb[i:i + 1])
+        np.testing.assert_allclose(g[0], g_all[i], rtol=1e-13, atol=1e-13 * np.abs(g_all[i]).max())
+        np.testing.assert_allclose(h[0], h_all[i], rtol=1e-13, atol=1e-13 * np.abs(h_all[i]).max())
