@@ -51,8 +51,14 @@ def _canonical(value):
     return value
 
 
+TRUSS_SILENT = ("fiber_model", "fiber_poisson")
+"""Fields a truss design leaves out of its key: a truss has no use for nu_f, and the keys (and
+files) of truss results stay those of METHOD_VERSION 2."""
+
+
 def _key_payload(design: HelixDesign, mesh) -> dict:
-    inputs = {k: _canonical(v) for k, v in sorted(design.to_dict().items()) if k not in LABELS}
+    silent = LABELS + (TRUSS_SILENT if design.fiber_model == "truss" else ())
+    inputs = {k: _canonical(v) for k, v in sorted(design.to_dict().items()) if k not in silent}
     return {"inputs": inputs, "mesh": mesh, "method_version": METHOD_VERSION}
 
 
@@ -116,7 +122,8 @@ def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
         source, keys: For error messages (see ``make_design``).
         progress: Solver stage callback.
         **design_kwargs: ``diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
-            helix_radius, ring_spacing, layout`` as for ``homogenize``.
+            helix_radius, ring_spacing, layout, fiber_model, fiber_poisson`` as for
+            ``homogenize``.
     """
     from tentacle_sim.homogenization.section import _check_mesh
 
@@ -145,7 +152,8 @@ def section_stiffness_for(elastomer: Elastomer, reinforcement: Mapping | None = 
         reinforcement: Mapping with ``helices`` and, when N > 0, ``angle`` [rad] or
             ``angle_deg`` [deg], ``fiber_diameter`` [m], ``fiber_modulus`` [Pa] and/or
             ``fiber`` (name), optional ``helix_radius`` [m], ``ring_spacing`` [m], ``layout``
-            ("nested" or "coincident"). None or
+            ("nested" or "coincident"), ``fiber_model`` ("truss" or "beam"),
+            ``fiber_poisson`` [-]. None or
             ``helices = 0``: unreinforced.
         diameter: Section diameter [m] (default 6 mm).
         mesh: Mesh level.
@@ -160,7 +168,7 @@ def section_stiffness_for(elastomer: Elastomer, reinforcement: Mapping | None = 
 
     r = dict(reinforcement or {})
     allowed = {"helices", "angle", "angle_deg", "fiber_diameter", "fiber_modulus", "fiber",
-               "helix_radius", "ring_spacing", "layout"}
+               "helix_radius", "ring_spacing", "layout", "fiber_model", "fiber_poisson"}
     for k in r:
         if k not in allowed:
             raise InputError(source, f"{prefix}.{k}", f"one of {sorted(allowed)}", k)

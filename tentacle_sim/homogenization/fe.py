@@ -5,7 +5,9 @@ Model (small strain, linear elastic):
 * Elastomer: isotropic solid, shear modulus ``mu``, bulk modulus ``kappa``, triquadratic hexahedra
   (skfem ``ElementHex2``, 3x3x3 Gauss points): quadratic elements do not lock in bending at
   nu = 0.445.
-* Fibres: chains of two-node truss members (axial stiffness ``E_f*A_f`` only). Each truss node is
+* Fibres: chains of two-node truss members (axial stiffness ``E_f*A_f`` only), or beam members
+  that also carry shear, torsion and bending (``FiberPath.is_beam``; ``beam`` module: the node
+  rotation is the ring's least-squares rigid rotation). Each fibre node is
   bonded to the solid over the fibre's circumference: its displacement is the average of the solid
   displacement over a ring of points at the fibre radius around its axis, in the fibre's normal
   plane. The ring's points are no farther apart than a third of the local element (and at least
@@ -71,11 +73,22 @@ class FiberPath:
             number of cell lengths, possibly zero for a closed ring).
         axial_stiffness: E_f * A_f [N].
         radius: Fibre radius a = d/2 [m].
+        bending_stiffness: E_f I_f [N m^2]; 0 for a truss (then torsion and shear are 0 too).
+        torsional_stiffness: G_f J_f [N m^2] of a beam fibre.
+        shear_stiffness: k G_f A_f [N] of a beam fibre (Timoshenko).
     """
 
     points: np.ndarray
     axial_stiffness: float
     radius: float
+    bending_stiffness: float = 0.0
+    torsional_stiffness: float = 0.0
+    shear_stiffness: float = 0.0
+
+    @property
+    def is_beam(self) -> bool:
+        """True for a beam fibre (bending, torsion and shear), False for a truss."""
+        return self.bending_stiffness > 0.0
 
 
 @dataclass(frozen=True)
@@ -105,31 +118,29 @@ class CellSolution:
 
 @dataclass(frozen=True)
 class _FiberCoupling:
-    """One fibre's part of the coupled system; its n nodes start n truss members (k -> k + 1).
+    """One fibre's part of the coupled system; its n nodes start n members (k -> k + 1), each
+    with one row (truss: its elongation) or six (beam: elongation, then ``beam.SHEAR_ROWS``).
 
     Attributes:
-        Bw: ``(n, 3 N)`` sparse: member elongation [m] per unit solid fluctuation dof [m]
-            (``N`` scalar nodes of the solid, before the periodic reduction).
-        BE: ``(n, 4)``: member elongation [m] per unit generalized strain (macro field).
-        axial: ``(n,)`` member stiffnesses E_f A_f / l [N/m].
-        slip_entries: ``(member, slip, value)`` triplets, numbered within this fibre: member
-            elongation [m] per unit slip [m].
+        Bw: ``(n_rows, 3 N)`` sparse: generalized member elongation [m or rad] per unit solid
+            fluctuation dof [m] (``N`` scalar nodes of the solid, before the periodic reduction).
+        BE: ``(n_rows, 4)``: generalized member elongation per unit generalized strain.
+        stiffness: ``(n_rows,)`` row stiffnesses [N/m or N m/rad]: E_f A_f / l, and for a beam
+            S / l (shear), C / l (twist), B / l (bending).
+        Bs: ``(n_rows, n_slip)`` sparse: generalized member elongation per unit slip [m].
         springs: ``(n_slip,)`` slip spring stiffnesses [N/m], three per slipping node (axial,
             two normal directions).
         ring_points: Points on each of this fibre's bond rings.
+        n_members: Members (= nodes) of the fibre.
     """
 
     Bw: object
     BE: np.ndarray
-    axial: np.ndarray
-    slip_entries: list
+    stiffness: np.ndarray
+    Bs: object
     springs: np.ndarray
     ring_points: int
-
-    @property
-    def n_members(self) -> int:
-        """Truss members (= nodes) of the fibre."""
-        return self.axial.size
+    n_members: int
 
     @property
     def n_slip(self) -> int:
@@ -334,12 +345,65 @@ def _couple_fiber(fib: FiberPath, cell: CellMesh, basis, mapping, mu: float, kap
     Rw = _ring_average(cell, basis, ring)
     Gm = _ring_macro_field(ring, pts[n] - pts[0])
     te, length, Tm = _truss_members(pts)
-    entries, springs = _slip_springs(rho_eff, fib.radius, np.stack([tang, n1, n2], axis=1), te,
-                                     length, mu, kappa)
-    return _FiberCoupling(
-        Bw=Tm @ Rw, BE=np.einsum("ec,cje->ej", te, Gm[:, :, 1:] - Gm[:, :, :-1]),
-        axial=fib.axial_stiffness / length, slip_entries=entries, springs=springs,
-        ring_points=n_ring)
+    S, springs = _slip_springs(rho_eff, fib.radius, np.stack([tang, n1, n2], axis=1), length,
+                               mu, kappa)
+    Bw, Bs = Tm @ Rw, Tm @ S
+    BE = np.einsum("ec,cje->ej", te, Gm[:, :, 1:] - Gm[:, :, :-1])
+    stiffness = fib.axial_stiffness / length
+    if fib.is_beam:
+        Bw, BE, Bs, stiffness = _with_beam_rows(fib, cell, basis, ring, (n1, n2, tang), Gm,
+                                                pts[n] - pts[0], te, length, Rw, S,
+                                                (Bw, BE, Bs, stiffness))
+    return _FiberCoupling(Bw=Bw, BE=BE, stiffness=stiffness, Bs=Bs, springs=springs,
+                          ring_points=n_ring, n_members=n)
+
+
+def _with_beam_rows(fib: FiberPath, cell: CellMesh, basis, ring: np.ndarray, frame, Gm,
+                    period: np.ndarray, te: np.ndarray, length: np.ndarray, Rw, S, truss):
+    """A truss coupling's rows with each member's five beam rows appended (``beam`` module).
+
+    Args:
+        fib: The (beam) fibre.
+        cell: Meshed cell.
+        basis: Vector Hex2 basis of the solid.
+        ring: ``(n, n_ring, 3)`` unwrapped ring points [m].
+        frame: ``(n1, n2, t)``, each ``(n, 3)``: the nodes' normal frame and tangents.
+        Gm: ``(3, 4, n + 1)`` ring average of the macro field (``_ring_macro_field``).
+        period: ``(3,)`` offset [m] of the fibre's last point from its first.
+        te: ``(n, 3)`` unit member directions.
+        length: ``(n,)`` member lengths [m].
+        Rw: ``(3 n, 3 N)`` ring-average operator (``_ring_average``).
+        S: ``(3 n, n_slip)`` node translation per unit slip (``_slip_springs``).
+        truss: ``(Bw, BE, Bs, stiffness)`` of the axial rows.
+
+    Returns:
+        ``(Bw, BE, Bs, stiffness)`` with 6 n rows: the n axial ones, then 5 per member.
+    """
+    import scipy.sparse as sp
+    from skfem import ElementHex2
+
+    from tentacle_sim.homogenization import beam
+
+    n, n_ring = ring.shape[:2]
+    n1, n2, tang = frame
+    W = beam.ring_rotation_weights(n1, n2, tang, fib.radius, n_ring)
+    rc, rX = cell.locate(_wrap_z(ring.reshape(-1, 3), cell.length))
+    elem = ElementHex2()
+    phi = np.array([elem.lbasis(rX, k)[0] for k in range(27)])
+    Tw = beam.ring_rotation_operator(phi, _scalar_element_dofs(basis, rc), W, basis.N)
+    ring_all = np.concatenate([ring, (ring[0] + period)[None]], axis=0)
+    macro = macro_field(ring_all.reshape(-1, 3).T).reshape(3, 4, n + 1, n_ring)
+    Tm_ = beam.ring_rotation_macro(macro, W)  # (3, 4, n + 1)
+    Tu, Tt = beam.beam_rows(te, length, n, wrap=True)
+    Tu_open, Tt_open = beam.beam_rows(te, length, n + 1, wrap=False)
+    as_rows = lambda g: g.transpose(2, 0, 1).reshape(3 * (n + 1), 4)  # noqa: E731
+    BE_beam = Tu_open @ as_rows(Gm) + Tt_open @ as_rows(Tm_)
+    k_rows = np.array([fib.shear_stiffness, fib.shear_stiffness, fib.torsional_stiffness,
+                       fib.bending_stiffness, fib.bending_stiffness])
+    Bw, BE, Bs, stiffness = truss
+    return (sp.vstack([Bw, Tu @ Rw + Tt @ Tw]).tocsr(), np.vstack([BE, BE_beam]),
+            sp.vstack([Bs, Tu @ S]).tocsr(),
+            np.concatenate([stiffness, (k_rows[None, :] / length[:, None]).ravel()]))
 
 
 def _wrap_z(points: np.ndarray, length: float) -> np.ndarray:
@@ -481,8 +545,8 @@ def _truss_members(pts: np.ndarray):
     return te, length, sp.csr_matrix((vv, (rr, cc)), shape=(n, 3 * n))
 
 
-def _slip_springs(rho_eff: np.ndarray, radius: float, dirs: np.ndarray, te: np.ndarray,
-                  length: np.ndarray, mu: float, kappa: float) -> tuple[list, np.ndarray]:
+def _slip_springs(rho_eff: np.ndarray, radius: float, dirs: np.ndarray, length: np.ndarray,
+                  mu: float, kappa: float):
     """Near-field slips of a fibre's nodes where the bond ring is finer than the mesh.
 
     A node slips (along its tangent and its two normals) where ``rho_eff`` exceeds the fibre
@@ -492,31 +556,28 @@ def _slip_springs(rho_eff: np.ndarray, radius: float, dirs: np.ndarray, te: np.n
         rho_eff: ``(n,)`` resolved radius max(a, alpha*h) [m] at each node.
         radius: Fibre radius a [m].
         dirs: ``(n, 3, 3)`` slip directions of each node (tangent, n1, n2).
-        te: ``(n, 3)`` unit member directions.
-        length: ``(n,)`` member lengths [m].
+        length: ``(n,)`` member lengths [m] (member k runs from node k to k + 1).
         mu: Elastomer shear modulus [Pa].
         kappa: Elastomer bulk modulus [Pa].
 
     Returns:
-        ``(entries, springs)``: ``(member, slip, value)`` triplets of the member elongation [m]
-        per unit slip [m], numbered within the fibre, and the ``(3 n_slip_nodes,)`` spring
-        stiffnesses [N/m].
+        ``(S, springs)``: the ``(3 n, 3 n_slip_nodes)`` sparse node translation [m] per unit
+        slip [m] and the ``(3 n_slip_nodes,)`` spring stiffnesses [N/m].
     """
-    n = te.shape[0]
-    k0, k1 = _member_ends(n)
+    import scipy.sparse as sp
+
+    n = dirs.shape[0]
     has_slip = rho_eff > radius * (1.0 + 1e-9)
-    slip_id = -np.ones(n, dtype=int)
-    slip_id[has_slip] = 3 * np.arange(has_slip.sum())
-    entries = []
-    for e in range(n):
-        for kk, sgn in ((k1[e], 1.0), (k0[e], -1.0)):
-            if slip_id[kk] >= 0:
-                proj = dirs[kk] @ te[e]
-                for q in range(3):
-                    entries.append((e, slip_id[kk] + q, sgn * float(proj[q])))
+    nodes = np.nonzero(has_slip)[0]
+    slip = 3 * np.arange(nodes.size)[:, None, None] + np.arange(3)[None, :, None]  # (m, q, c)
+    rows = 3 * nodes[:, None, None] + np.arange(3)[None, None, :]
+    shape = (nodes.size, 3, 3)
+    S = sp.csr_matrix((dirs[nodes].ravel(), (np.broadcast_to(rows, shape).ravel(),
+                                             np.broadcast_to(slip, shape).ravel())),
+                      shape=(3 * n, 3 * nodes.size))
     trib = 0.5 * (length + np.roll(length, 1))
     comp = _annulus_compliance(np.log(rho_eff[has_slip] / radius), mu, kappa)
-    return entries, (trib[has_slip][:, None] / comp).ravel()
+    return S, (trib[has_slip][:, None] / comp).ravel()
 
 
 def _annulus_compliance(logr: np.ndarray, mu: float, kappa: float) -> np.ndarray:
@@ -537,20 +598,14 @@ def _annulus_compliance(logr: np.ndarray, mu: float, kappa: float) -> np.ndarray
     return np.stack([c_axial, c_lateral, c_lateral], axis=1)
 
 
-def _slip_matrix(couplings: list[_FiberCoupling], n_truss: int, n_slip: int):
-    """``(n_truss, n_slip)`` sparse Bs of all fibres: member elongation [m] per unit slip [m]."""
+def _slip_matrix(couplings: list[_FiberCoupling], n_rows: int):
+    """``(n_rows, n_slip)`` sparse Bs of all fibres: member elongation per unit slip [m]."""
     import scipy.sparse as sp
 
-    entries = []
-    seg_offset = slip_offset = 0
-    for c in couplings:
-        entries += [(seg_offset + e, slip_offset + s, v) for e, s, v in c.slip_entries]
-        seg_offset += c.n_members
-        slip_offset += c.n_slip
-    if not entries:
-        return sp.csr_matrix((n_truss, 0))
-    e_, s_, v_ = zip(*entries)
-    return sp.csr_matrix((v_, (e_, s_)), shape=(n_truss, n_slip))
+    blocks = [c.Bs for c in couplings]
+    if not any(b.shape[1] for b in blocks):
+        return sp.csr_matrix((n_rows, 0))
+    return sp.block_diag(blocks, format="csr")
 
 
 def _coupled_system(K, M, P, couplings: list[_FiberCoupling]):
@@ -574,13 +629,14 @@ def _coupled_system(K, M, P, couplings: list[_FiberCoupling]):
     Cw = P.T @ (K @ M)
     KEE = M.T @ (K @ M)
     n_truss = sum(c.n_members for c in couplings)
+    n_rows = sum(c.stiffness.size for c in couplings)
     ns = sum(c.n_slip for c in couplings)
     if not couplings:
         return Kw, Cw, KEE, n_truss, ns
     Bw = (sp.vstack([c.Bw for c in couplings]) @ P).tocsr()
     BE = np.vstack([c.BE for c in couplings])
-    D = sp.diags(np.concatenate([c.axial for c in couplings]))
-    Bs = _slip_matrix(couplings, n_truss, ns)
+    D = sp.diags(np.concatenate([c.stiffness for c in couplings]))
+    Bs = _slip_matrix(couplings, n_rows)
     S = sp.diags(np.concatenate([c.springs for c in couplings])) if ns else sp.csr_matrix((0, 0))
     A = sp.bmat([[Kw + Bw.T @ D @ Bw, Bw.T @ D @ Bs],
                  [Bs.T @ D @ Bw, Bs.T @ D @ Bs + S]]).tocsc()

@@ -25,6 +25,8 @@ __all__ = [
     "DEFAULT_RING_SPACING",
     "DEFAULT_LAYOUT",
     "LAYOUTS",
+    "DEFAULT_FIBER_MODEL",
+    "FIBER_MODELS",
     "HelixDesign",
     "HomogenizationResult",
     "make_design",
@@ -58,6 +60,19 @@ LAYOUTS = {
 
 DEFAULT_LAYOUT = "nested"
 
+FIBER_MODELS = {
+    "truss": "axial force only (the paper's COMSOL truss fibres); METHOD_VERSION 2 results",
+    "beam": "Timoshenko beam chains: axial force, shear, torsion and bending of the fibre, its "
+            "section rotating with the elastomer ring around it (fe, beam)",
+}
+"""How a fibre carries load."""
+
+DEFAULT_FIBER_MODEL = "truss"
+
+DEFAULT_FIBER_POISSON = 0.4
+"""Fibre Poisson ratio [-] where no named fibre gives one (the paper's PLA value, Section 3);
+only a beam fibre uses it (its shear modulus)."""
+
 DEFAULT_RING_SPACING = 1e-3
 """Axial spacing of the theta_H = 90 deg rings [m] (paper, Fig. 4A: rings at 1 mm centres), for
 N = 2; N helices at 90 deg give N/2 rings per spacing."""
@@ -72,7 +87,8 @@ _DEFAULT_KEYS = {
     "helices": "helices", "angle": "angle", "fiber_diameter": "fiber_diameter",
     "fiber_modulus": "fiber_modulus", "fiber": "fiber", "helix_radius": "helix_radius",
     "diameter": "diameter", "mesh": "mesh", "elastomer": "elastomer",
-    "ring_spacing": "ring_spacing", "layout": "layout",
+    "ring_spacing": "ring_spacing", "layout": "layout", "fiber_model": "fiber_model",
+    "fiber_poisson": "fiber_poisson",
 }
 
 
@@ -97,6 +113,8 @@ class HelixDesign:
         elastomer: Elastomer name (provenance).
         fiber: Fibre name or "" (provenance).
         layout: Radial arrangement of the hands, a key of ``LAYOUTS``.
+        fiber_model: How the fibres carry load, a key of ``FIBER_MODELS``.
+        fiber_poisson: Fibre Poisson ratio nu_f [-] (a beam fibre's shear modulus).
     """
 
     shear_modulus: float
@@ -111,6 +129,8 @@ class HelixDesign:
     elastomer: str = ""
     fiber: str = ""
     layout: str = DEFAULT_LAYOUT
+    fiber_model: str = DEFAULT_FIBER_MODEL
+    fiber_poisson: float = DEFAULT_FIBER_POISSON
 
     @property
     def youngs_modulus(self) -> float:
@@ -127,6 +147,13 @@ class HelixDesign:
     def fiber_axial_stiffness(self) -> float:
         """E_f * A_f [N]."""
         return self.fiber_modulus * math.pi * self.fiber_diameter**2 / 4.0
+
+    @property
+    def fiber_beam_stiffness(self) -> tuple[float, float, float]:
+        """(E_f I_f [N m^2], G_f J_f [N m^2], k G_f A_f [N]) of one fibre (``beam.beam_section``)."""
+        from tentacle_sim.homogenization.beam import beam_section
+
+        return beam_section(self.fiber_modulus, self.fiber_poisson, self.fiber_diameter)
 
     @property
     def is_rings(self) -> bool:
@@ -184,7 +211,8 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
                 angle: float | None = None, fiber_diameter: float | None = None,
                 fiber_modulus: float | None = None, fiber: str | None = None,
                 helix_radius: float | None = None, ring_spacing: float = DEFAULT_RING_SPACING,
-                layout: str = DEFAULT_LAYOUT, source: str = "homogenize",
+                layout: str = DEFAULT_LAYOUT, fiber_model: str = DEFAULT_FIBER_MODEL,
+                fiber_poisson: float | None = None, source: str = "homogenize",
                 keys: Mapping[str, str] | None = None) -> HelixDesign:
     """Validate inputs into a ``HelixDesign``.
 
@@ -200,6 +228,8 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
             ``DEFAULT_HELIX_RADIUS`` scaled with the section (2.25 mm in a 6 mm section).
         ring_spacing: Axial spacing of rings at 90 deg [m].
         layout: Radial arrangement of the two hands, a key of ``LAYOUTS`` (default "nested").
+        fiber_model: "truss" (default) or "beam" (``FIBER_MODELS``).
+        fiber_poisson: Fibre nu_f [-] in (-1, 0.5); default the named fibre's, else 0.4.
         source: Origin of the values, named in error messages (a file name, "command line").
         keys: Display name of each argument in error messages (e.g. ``{"helices":
             "reinforcement.helices"}``).
@@ -212,6 +242,7 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     diameter = _finite_positive(diameter, "diameter", source, keys)
     helices = _helix_count(helices, source, keys)
     _check_layout(layout, source, keys)
+    _check_fiber_model(fiber_model, source, keys)
     if helices == 0:  # no hands to arrange: one normalized layout, one cache entry
         return HelixDesign(mu, kappa, diameter, 0, 0.0, 0.0, 0.0, 0.0, ring_spacing,
                            elastomer.name, "", DEFAULT_LAYOUT)
@@ -222,8 +253,9 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
     if abs(angle_v - math.pi / 2) < 1e-12:
         layout = "coincident"  # rings sit on the helix radius whatever the layout
+    nu_f = _fiber_poisson(fiber_poisson, fiber_name, source, keys)
     design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
-                         elastomer.name, fiber_name, layout)
+                         elastomer.name, fiber_name, layout, fiber_model, nu_f)
     # a helix_radius given by the user is the likelier culprit than the fibre diameter
     _check_radial_fit(design, "helix_radius" if helix_radius is not None else "fiber_diameter",
                       source, keys)
@@ -267,6 +299,30 @@ def _check_layout(layout, source, keys) -> None:
     """Raise ``InputError`` (key "layout") unless ``layout`` is a key of ``LAYOUTS``."""
     if not isinstance(layout, str) or layout not in LAYOUTS:
         raise _bad(source, keys, "layout", f"one of {sorted(LAYOUTS)}", layout)
+
+
+def _check_fiber_model(fiber_model, source, keys) -> None:
+    """Raise ``InputError`` (key "fiber_model") unless it is a key of ``FIBER_MODELS``."""
+    if not isinstance(fiber_model, str) or fiber_model not in FIBER_MODELS:
+        raise _bad(source, keys, "fiber_model", f"one of {sorted(FIBER_MODELS)}", fiber_model)
+
+
+def _fiber_poisson(fiber_poisson, fiber_name: str, source, keys) -> float:
+    """nu_f [-]: the given one, else the named fibre's, else ``DEFAULT_FIBER_POISSON``.
+
+    Raises:
+        InputError: under key "fiber_poisson" unless a finite number in (-1, 0.5).
+    """
+    if fiber_poisson is None:
+        return FIBERS[fiber_name].poisson_ratio if fiber_name else DEFAULT_FIBER_POISSON
+    what = "a fibre Poisson ratio in (-1, 0.5)"
+    try:
+        v = float(fiber_poisson)
+    except (TypeError, ValueError):
+        raise _bad(source, keys, "fiber_poisson", what, fiber_poisson) from None
+    if isinstance(fiber_poisson, bool) or not math.isfinite(v) or not -1.0 < v < 0.5:
+        raise _bad(source, keys, "fiber_poisson", what, fiber_poisson)
+    return v
 
 
 def _fiber_angle(angle, source, keys) -> float:
@@ -456,6 +512,7 @@ def helix_fibers(design: HelixDesign, segment_length: float):
     from tentacle_sim.homogenization.fe import FiberPath
 
     a, ea = design.fiber_diameter / 2.0, design.fiber_axial_stiffness
+    beam = design.fiber_beam_stiffness if design.fiber_model == "beam" else (0.0, 0.0, 0.0)
     L = design.cell_length
     nf = design.helices // 2
     fibers = []
@@ -467,7 +524,7 @@ def helix_fibers(design: HelixDesign, segment_length: float):
             z0 = (j + 0.5) * L / nf
             pts = np.stack([R * np.cos(phi), R * np.sin(phi), np.full_like(phi, z0)], axis=1)
             pts[-1] = pts[0]
-            fibers.append(FiberPath(pts, ea, a))
+            fibers.append(FiberPath(pts, ea, a, *beam))
         return L, fibers
     p = design.pitch  # both hands advance one pitch per turn, whatever their radius
     for hand, R in zip((+1.0, -1.0), design.hand_radii()):
@@ -477,7 +534,7 @@ def helix_fibers(design: HelixDesign, segment_length: float):
         z = hand * p * phi / (2 * math.pi) + (0.0 if hand > 0 else nf * L)
         pts = np.stack([R * np.cos(phi), R * np.sin(phi), z], axis=1)
         pts[-1, :2] = pts[0, :2]
-        fibers.append(FiberPath(pts, ea, a))
+        fibers.append(FiberPath(pts, ea, a, *beam))
     return L, fibers
 
 
@@ -571,7 +628,8 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
                angle: float | None = None, fiber_diameter: float | None = None,
                fiber_modulus: float | None = None, fiber: str | None = None,
                helix_radius: float | None = None, ring_spacing: float = DEFAULT_RING_SPACING,
-               layout: str = DEFAULT_LAYOUT, mesh: str | int = "default",
+               layout: str = DEFAULT_LAYOUT, fiber_model: str = DEFAULT_FIBER_MODEL,
+               fiber_poisson: float | None = None, mesh: str | int = "default",
                source: str = "homogenize",
                keys: Mapping[str, str] | None = None,
                progress: Callable[[str], None] | None = None) -> HomogenizationResult:
@@ -589,6 +647,8 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
             section).
         ring_spacing: Ring spacing at 90 deg [m].
         layout: Radial arrangement of the two hands (``LAYOUTS``; default "nested").
+        fiber_model: "truss" or "beam" (``FIBER_MODELS``; default "truss").
+        fiber_poisson: Fibre nu_f [-] (default: the named fibre's, else 0.4).
         mesh: "coarse", "default", "fine", "finer", "finest" or an int (radial elements across
             the outer ring of the section, ``mesh.MESH_LEVELS``).
         source: Origin named in error messages.
@@ -601,7 +661,8 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
     design = make_design(elastomer, diameter=diameter, helices=helices, angle=angle,
                          fiber_diameter=fiber_diameter, fiber_modulus=fiber_modulus, fiber=fiber,
                          helix_radius=helix_radius, ring_spacing=ring_spacing, layout=layout,
-                         source=source, keys=keys)
+                         fiber_model=fiber_model, fiber_poisson=fiber_poisson, source=source,
+                         keys=keys)
     _check_mesh(mesh, source, keys)
     return homogenize_design(design, mesh=mesh, progress=progress)
 
