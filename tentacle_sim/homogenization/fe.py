@@ -104,6 +104,8 @@ class CellSolution:
         timings: Seconds spent per stage.
         solver: Sparse direct solver used.
         ring_points: Most points on any fibre's bond rings.
+        fields: With ``keep_fields``: the solved system (``basis``, ``K``, ``M``, ``P``,
+            ``couplings``, ``Y``: unknowns per unit generalized strain), else None.
     """
 
     stiffness: np.ndarray
@@ -114,6 +116,7 @@ class CellSolution:
     timings: dict = field(default_factory=dict)
     solver: str = ""
     ring_points: int = 0
+    fields: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,11 @@ class _FiberCoupling:
             two normal directions).
         ring_points: Points on each of this fibre's bond rings.
         n_members: Members (= nodes) of the fibre.
+        node_average: ``(3 n, 3 N)`` sparse ring average of the solid fluctuation at each node
+            (``_ring_average``).
+        node_slip: ``(3 n, n_slip)`` sparse node translation per unit slip.
+        points: ``(n + 1, 3)`` the fibre's unwrapped points [m].
+        radius: Fibre radius a [m].
     """
 
     Bw: object
@@ -141,6 +149,10 @@ class _FiberCoupling:
     springs: np.ndarray
     ring_points: int
     n_members: int
+    node_average: object = None
+    node_slip: object = None
+    points: np.ndarray | None = None
+    radius: float = 0.0
 
     @property
     def n_slip(self) -> int:
@@ -174,7 +186,8 @@ def _normal_frame(points: np.ndarray, tangents: np.ndarray) -> tuple[np.ndarray,
 
 def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath], *,
                ring_points: int = 8, alpha: float = 0.25, solver: str = "auto",
-               progress: Callable[[str], None] | None = None) -> CellSolution:
+               progress: Callable[[str], None] | None = None,
+               keep_fields: bool = False) -> CellSolution:
     """Section stiffness of one periodic cell by kinematic loading.
 
     Args:
@@ -188,6 +201,7 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
         alpha: Ring radius floor as a fraction of the local element size (see module doc).
         solver: "auto", "pardiso" or "superlu" (see ``solve_spd``).
         progress: Called with a stage name after each stage (for a progress bar).
+        keep_fields: Keep the solved system in ``CellSolution.fields`` (``finite_strain``).
 
     Returns:
         The ``CellSolution``.
@@ -216,8 +230,10 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     Kbeam = _section_stiffness(KEE, C, Y, cell.length)
     timings["total"] = time.perf_counter() - tic
     most_ring_points = max([c.ring_points for c in couplings], default=0)
+    fields = (dict(basis=basis, K=K, M=M, P=P, couplings=couplings, Y=Y) if keep_fields
+              else None)
     return CellSolution(Kbeam, int(A.shape[0]), cell.n_elements, int(n_truss), int(n_slip),
-                        timings, solver, most_ring_points)
+                        timings, solver, most_ring_points, fields)
 
 
 def _assemble_solid(cell: CellMesh, mu: float, kappa: float):
@@ -355,7 +371,8 @@ def _couple_fiber(fib: FiberPath, cell: CellMesh, basis, mapping, mu: float, kap
                                                 pts[n] - pts[0], te, length, Rw, S,
                                                 (Bw, BE, Bs, stiffness))
     return _FiberCoupling(Bw=Bw, BE=BE, stiffness=stiffness, Bs=Bs, springs=springs,
-                          ring_points=n_ring, n_members=n)
+                          ring_points=n_ring, n_members=n, node_average=Rw, node_slip=S,
+                          points=pts, radius=fib.radius)
 
 
 def _with_beam_rows(fib: FiberPath, cell: CellMesh, basis, ring: np.ndarray, frame, Gm,
