@@ -21,7 +21,7 @@ section stiffness of both segments replaced by the row's:
 
 Homogenizations come from the cache: the shipped ``models/stiffness`` is read (never written);
 new entries go to ``--cache-dir`` (default ``$TENTACLE_SIM_STIFFNESS_CACHE``, else a folder in
-the system's temporary directory). Cost on one idle core: about 3 min without ``--full``, about
+the system's temporary directory). Cost on one idle core: about 5 min without ``--full``, about
 35 min with it (levels 16 dominate); a warm cache prints in seconds.
 """
 
@@ -121,9 +121,9 @@ def rows(cache_dir: Path, full: bool):
     gj_b, ei_b = finite_strain_bounds(cache_dir, "beam")
     out.append(("finite strain, estimate (beam)", beam, ei_b, gj_b,
                 "beam rows linear: an estimate, not a bound"))
-    lo = homogenized(cache_dir, mesh="coarse", angle=math.radians(84.5))
-    hi = homogenized(cache_dir, mesh="coarse", angle=math.radians(85.5))
-    mid = homogenized(cache_dir, mesh="coarse")
+    lo = homogenized(cache_dir, angle=math.radians(84.5))
+    hi = homogenized(cache_dir, angle=math.radians(85.5))
+    mid = base
     design = make_design(ECO, **PROTOTYPE)
     shift = np.mean([math.radians(85) - a for a in design.hand_angles()])  # [rad]
     dgj = (hi.GJ - lo.GJ) / math.radians(1.0) * shift / mid.GJ
