@@ -104,6 +104,7 @@ def rows(cache_dir: Path, full: bool):
     base = homogenized(cache_dir)
     beam = homogenized(cache_dir, fiber_model="beam")
     out = [("baseline: truss, nested, default mesh", base, 1.0, 1.0, "METHOD_VERSION 2")]
+    beam_limit = None
     if full:
         for label, model in (("mesh limit (truss)", "truss"), ("beam fibres, mesh limit", "beam")):
             res = [homogenized(cache_dir, mesh=n, fiber_model=model) for n in LEVELS]
@@ -113,6 +114,7 @@ def rows(cache_dir: Path, full: bool):
             ref = base if model == "truss" else beam
             out.append((label, ref, ei / ref.EI, gj / ref.GJ,
                         f"levels {LEVELS}: order GJ {p_gj:.2f}, EI {p_ei:.2f}"))
+        beam_limit = out[-1]
     out.append(("beam fibres (default mesh)", beam, 1.0, 1.0, 'fiber_model = "beam"'))
     gj_t, ei_t = finite_strain_bounds(cache_dir, "truss")
     out.append(("finite strain, upper bound (truss)", base, ei_t, gj_t,
@@ -121,6 +123,9 @@ def rows(cache_dir: Path, full: bool):
     gj_b, ei_b = finite_strain_bounds(cache_dir, "beam")
     out.append(("finite strain, estimate (beam)", beam, ei_b, gj_b,
                 "beam rows linear: an estimate, not a bound"))
+    if beam_limit is not None:
+        out.append(("beam fibres, mesh limit, finite strain (combined)", beam,
+                    beam_limit[2] * ei_b, beam_limit[3] * gj_b, "product of the two rows' factors"))
     lo = homogenized(cache_dir, angle=math.radians(84.5))
     hi = homogenized(cache_dir, angle=math.radians(85.5))
     mid = base
