@@ -122,7 +122,7 @@ def test_truss_keys_and_results_are_unchanged_by_the_option(tmp_path):
                                                     **kw))
 
 
-def test_beam_fibres_stiffen_the_prototype_between_truss_and_voigt():
+def test_beam_fibres_stiffen_the_prototype_beyond_the_truss():
     """Minimum potential energy: adding the fibres' bending, torsion and shear energy to the
     truss model's can only stiffen the cell (same mesh, same fibre nodes)."""
     kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA", mesh="coarse")
