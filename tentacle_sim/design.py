@@ -75,6 +75,8 @@ class Reinforcement:
             `tentacle_sim.homogenization.section.DEFAULT_HELIX_RADIUS`).
         layout: Radial arrangement of the two hands ("nested" or "coincident"), or None for
             the default ("nested": the prototype's build).
+        fiber_model: How the fibres carry load in the homogenization: "truss" (axial only, the
+            default) or "beam" (they also bend and twist; docs/torsional_stiffness.md), or None.
     """
 
     helices: int
@@ -84,6 +86,7 @@ class Reinforcement:
     fiber_modulus: float
     helix_radius: float | None = None
     layout: str | None = None
+    fiber_model: str | None = None
 
 
 @dataclass(frozen=True)
@@ -287,8 +290,9 @@ _ELASTOMER_KEYS = ("name", "yeoh", "bulk_modulus", "density")
 _SEGMENT_KEYS = ("length", "diameter", "elastomer", "stiffness", "reinforcement", "magnetization")
 _MAGNET_KEYS = ("name", "position", "direction", "diameter", "length", "grade", "remanence", "density")
 _REINFORCEMENT_KEYS = ("helices", "angle_deg", "fiber", "fiber_diameter", "fiber_modulus", "helix_radius",
-                       "layout")
+                       "layout", "fiber_model")
 _LAYOUTS = ("nested", "coincident")
+_FIBER_MODELS = ("truss", "beam")
 
 
 def load_design(path: str | Path) -> Design:
@@ -348,9 +352,12 @@ def _parse_reinforcement(t: TableReader) -> Reinforcement:
     layout = t.string("layout", None) if t.has("layout") else None
     if layout is not None and layout not in _LAYOUTS:
         raise t.error("layout", "one of " + ", ".join(_LAYOUTS), layout)
+    fiber_model = t.string("fiber_model", None) if t.has("fiber_model") else None
+    if fiber_model is not None and fiber_model not in _FIBER_MODELS:
+        raise t.error("fiber_model", "one of " + ", ".join(_FIBER_MODELS), fiber_model)
     return Reinforcement(helices, math.radians(angle_deg), fiber,
                          _length(t, "fiber_diameter", what="a fibre diameter"), modulus, helix_radius,
-                         layout)
+                         layout, fiber_model)
 
 
 def _parse_stiffness(t: TableReader) -> Stiffness:

@@ -36,10 +36,10 @@ def segment_stiffness(segment: SegmentSpec, source: str = "") -> Stiffness:
     r = segment.reinforcement
     prefix = f"segment[{segment.index}].reinforcement"
     keys = {name: f"{prefix}.{name}" for name in ("helices", "fiber", "fiber_diameter", "fiber_modulus",
-                                                   "helix_radius", "layout")}
+                                                   "helix_radius", "layout", "fiber_model")}
     keys.update(angle=f"{prefix}.angle_deg", diameter=f"segment[{segment.index}].diameter")
     # the parsed, typed values straight to the solver's validation: no table round trip
-    optional = {"helix_radius": r.helix_radius, "layout": r.layout}
+    optional = {"helix_radius": r.helix_radius, "layout": r.layout, "fiber_model": r.fiber_model}
     result = cached_homogenize(segment.elastomer, source=source, keys=keys, diameter=segment.diameter,
                                helices=r.helices, angle=r.angle, fiber=r.fiber, fiber_diameter=r.fiber_diameter,
                                fiber_modulus=r.fiber_modulus,

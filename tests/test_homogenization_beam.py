@@ -147,3 +147,29 @@ def test_bad_beam_input_names_key(change, key, tmp_path):
         cached_homogenize(ECO, cache_dir=tmp_path, source="design.toml",
                           keys={k: f"reinforcement.{k}" for k in change}, **kw, **change)
     assert str(err.value).startswith("design.toml: ") and f"reinforcement.{key}" in str(err.value)
+
+
+def test_design_files_and_the_cli_select_the_fibre_model(tmp_path, capsys):
+    """`reinforcement.fiber_model` in a design file and `homogenize --fiber-model` reach the solver."""
+    import tomllib
+
+    from tentacle_sim.cli import main
+    from tentacle_sim.design import parse_design
+    from tentacle_sim.errors import InputError
+    from test_replay import ROOT
+
+    table = tomllib.loads((ROOT / "models" / "designs" / "two_segment_reinforced.toml").read_text())
+    for seg in table["segment"]:
+        if "reinforcement" in seg:
+            seg["reinforcement"]["fiber_model"] = "beam"
+    design = parse_design(table, "beam.toml")
+    assert {s.reinforcement.fiber_model for s in design.segments if s.reinforcement} == {"beam"}
+    for seg in table["segment"]:
+        if "reinforcement" in seg:
+            seg["reinforcement"]["fiber_model"] = "shell"
+    with pytest.raises(InputError, match=r"reinforcement\.fiber_model.*truss, beam"):
+        parse_design(table, "bad.toml")
+    with pytest.raises(SystemExit) as stop:  # argparse's choices: exit 2 with the usage line
+        main(["homogenize", "--helices", "2", "--angle-deg", "85", "--fiber", "PLA", "--fiber-diameter",
+              "400e-6", "--fiber-model", "shell"])
+    assert stop.value.code == 2 and "--fiber-model" in capsys.readouterr().err

@@ -17,7 +17,7 @@ _KEYS = {
     "helices": "--helices", "angle": "--angle-deg", "fiber_diameter": "--fiber-diameter",
     "fiber_modulus": "--fiber-modulus", "fiber": "--fiber", "helix_radius": "--helix-radius",
     "diameter": "--diameter", "mesh": "--mesh", "elastomer": "--elastomer",
-    "ring_spacing": "--ring-spacing", "layout": "--layout",
+    "ring_spacing": "--ring-spacing", "layout": "--layout", "fiber_model": "--fiber-model",
 }
 
 
@@ -46,6 +46,9 @@ def register(subparsers) -> None:
                    help="section diameter [m] (default 6e-3)")
     p.add_argument("--ring-spacing", type=float, default=1e-3, metavar="S",
                    help="axial spacing of 90 deg rings [m] (default 1e-3)")
+    p.add_argument("--fiber-model", default="truss", choices=["truss", "beam"],
+                   help="truss: fibres carry axial load only (default); beam: they also bend and twist, "
+                        "bonded to the elastomer's rotation (docs/torsional_stiffness.md)")
     p.add_argument("--layout", default="nested", choices=["nested", "coincident"],
                    help="radial arrangement of the two hands: nested (default; right-handed "
                         "inside the helix radius at R - d/2, left-handed outside at R + d/2, as "
@@ -110,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     kwargs = dict(diameter=args.diameter, helices=args.helices, angle=angle,
                   fiber_diameter=args.fiber_diameter, fiber_modulus=args.fiber_modulus,
                   fiber=args.fiber, helix_radius=args.helix_radius, ring_spacing=args.ring_spacing,
-                  layout=args.layout)
+                  layout=args.layout, fiber_model=args.fiber_model)
     bar, step = _progress_bar()
     try:
         res = cached_homogenize(

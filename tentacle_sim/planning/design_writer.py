@@ -85,6 +85,8 @@ def _reinforcement(r: Reinforcement) -> dict:
         out["helix_radius"] = float(r.helix_radius)
     if r.layout is not None:
         out["layout"] = r.layout
+    if getattr(r, "fiber_model", None) is not None:
+        out["fiber_model"] = r.fiber_model
     return out
 
 
