@@ -353,9 +353,7 @@ class RerunRecorder(Recorder):
                     colors=np.tile(np.array(_MAGNET_COLOR, dtype=np.uint8), (n * nmag, 1)),
                 ).partition(np.full(n, nmag)),
             )
-            moments = np.concatenate([f[5] for f in frames])
-            norm = np.linalg.norm(moments, axis=1, keepdims=True)
-            unit = np.divide(moments, norm, out=np.zeros_like(moments), where=norm > 0)
+            unit = _unit_rows(np.concatenate([f[5] for f in frames]))
             rec.send_columns(
                 "world/magnets/moments",
                 indexes=index,
@@ -380,9 +378,7 @@ class RerunRecorder(Recorder):
         next_ = len(info.external_magnets)
         if next_:  # external magnets (field sources): a ball at each centre and its moment's direction
             epos = np.concatenate([f[9] for f in frames])
-            emom = np.concatenate([f[10] for f in frames])
-            enorm = np.linalg.norm(emom, axis=1, keepdims=True)
-            eunit = np.divide(emom, enorm, out=np.zeros_like(emom), where=enorm > 0)
+            eunit = _unit_rows(np.concatenate([f[10] for f in frames]))
             rec.send_columns(
                 "world/external_magnets",
                 indexes=index,
@@ -430,3 +426,9 @@ class RerunRecorder(Recorder):
         if first == 0:
             rtf[0] = rtf[1]
         return rtf
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    """Each row of `v` scaled to unit length; zero rows stay zero (a moment drawn with fixed length)."""
+    norm = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
