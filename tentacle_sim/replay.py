@@ -223,14 +223,17 @@ def frame_from_state(chain: Chain, data: mujoco.MjData, stored: StoredFrame) -> 
     )
 
 
-def write_stored_frames(chain: Chain, data: mujoco.MjData, stored: Sequence[StoredFrame],
+def write_stored_frames(chain: Chain, data: mujoco.MjData, stored: list[StoredFrame],
                         recorders: Sequence[Recorder]) -> None:
-    """Hand stored frames to every recorder, in order; each frame reaches every recorder or none."""
-    for s in stored:
-        frame = frame_from_state(chain, data, s)
-        with deferred():
+    """Hand stored frames to every recorder, in order, removing each from `stored` once written:
+    a frame reaches every recorder or none, and after an interrupt `stored` holds exactly the
+    frames not written yet."""
+    while stored:
+        frame = frame_from_state(chain, data, stored[0])
+        with deferred():  # written everywhere and dropped together
             for rec in recorders:
                 rec.write(frame)
+            del stored[0]
 
 
 def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
@@ -292,12 +295,9 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
                                          dipoles.positions, dipoles.moments))
                 if len(block) >= RECORD_BLOCK:
                     write_stored_frames(chain, scratch, block, opened)
-                    block = []
             if progress is not None:
                 progress(t)
-        if block:
-            write_stored_frames(chain, scratch, block, opened)
-            block = []
+        write_stored_frames(chain, scratch, block, opened)
     except KeyboardInterrupt as exc:
         stopped_by = signal_of(exc)
     finally:

@@ -306,3 +306,29 @@ def test_frames_rebuilt_from_stored_states_equal_the_live_ones(name):
     if scenario.insertion is not None:  # the carriage (mocap) is off its model position: the state carries it
         carriage = chain.model.body("carriage")
         assert np.abs(sim.data.mocap_pos[0] - chain.model.body_pos[carriage.id]).max() > 1e-3
+
+
+def test_an_interrupt_while_stored_frames_are_written_writes_each_frame_once(tmp_path):
+    """Ctrl-C arriving while a block of stored frames is being handed to the recorders: every frame
+    reaches the files exactly once (the rest of the block, simulated already, is written on close)."""
+    from tentacle_sim.recorders.base import Recorder
+
+    class InterruptOnThirdFrame(Recorder):
+        def open(self, info):
+            self.n = 0
+
+        def write(self, frame):
+            self.n += 1
+            if self.n == 3:
+                os.kill(os.getpid(), signal.SIGINT)  # held back until this frame is written everywhere
+
+        def close(self):
+            pass
+
+    scenario = load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")
+    mcap = tmp_path / "once.mcap"
+    result = run_replay(scenario, [InterruptOnThirdFrame(), McapRecorder(str(mcap))], stop_signals=(signal.SIGINT,))
+    assert result.interrupted
+    times = [t for t, _ in read_mcap(mcap).topics["/metrics"]]
+    assert times == sorted(set(times)) and len(times) >= 3
+    assert times == [round(k * 0.04 * 1e9) for k in range(len(times))]
