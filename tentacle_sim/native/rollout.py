@@ -97,8 +97,7 @@ def rollout_replays(samples: Sequence, *, threads: int = 1,
         controls[i][:, field_ids] = [f.field(t) for t in times[:total]]
 
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    datas = [mujoco.MjData(m) for m in models[:1]] if shared else [mujoco.MjData(m) for m in models]
-    scratch = datas if not shared else [mujoco.MjData(models[0]) for _ in samples]
+    scratch = [mujoco.MjData(m) for m in models]  # one per sample: its metrics' kinematics
     state = np.empty((len(samples), mujoco.mj_stateSize(models[0], spec)))
     for i, (m, d) in enumerate(zip(models, scratch)):
         mujoco.mj_forward(m, d)
