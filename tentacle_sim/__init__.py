@@ -29,12 +29,15 @@ from __future__ import annotations
 
 import importlib
 import os as _os
+import sys as _sys
 from typing import TYPE_CHECKING
 
 # The matrices here are small (a few hundred rows): BLAS threads only fight each other and the
-# other core. Set before numpy loads; a user who imported numpy first keeps their own setting.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    _os.environ.setdefault(_var, "1")
+# other core. Set before numpy loads; a user who imported numpy first (or MuJoCo, whose plugin
+# entry point imports this package) keeps their own setting, and so do their child processes.
+if "numpy" not in _sys.modules:
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        _os.environ.setdefault(_var, "1")
 
 __version__ = "0.2.0"
 
