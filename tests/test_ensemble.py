@@ -123,3 +123,14 @@ def test_rollout_refuses_what_needs_python_every_step():
 
     assert "insertion" in rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "insertion.toml"))
     assert rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")) is None
+
+
+def test_unknown_plot_metric_is_refused_before_any_replay(short_fig7, capsys, monkeypatch):
+    import tentacle_sim.ensemble as ensemble
+
+    def no_replays(*a, **k):
+        raise AssertionError("replayed before checking --metric")
+
+    monkeypatch.setattr(ensemble, "run_ensemble", no_replays)
+    assert main(["ensemble", str(short_fig7), "--seeds", "2", "--metric", "nope"]) == 2
+    assert "--metric" in capsys.readouterr().err

@@ -62,10 +62,13 @@ def run(args) -> int:
             raise InputError("command line", option, "at least 1", value)
     outputs = {o: Path(p) for o, p in (("--csv", args.csv), ("--plot", args.plot)) if p is not None}
     check_outputs(outputs, {s: "a scenario file" for s in args.scenarios})
-    for s in args.scenarios:  # every input checked before the first replay
-        from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.scenario import load_scenario
 
-        load_scenario(s)
+    for s in args.scenarios:  # every input checked before the first replay
+        known = load_scenario(s).metric_names
+        for name in args.metric:
+            if name not in known:
+                raise InputError("command line", "--metric", f"one of {sorted(known)}", name)
 
     client = None
     if args.scheduler:
@@ -113,14 +116,7 @@ def _run_all(args, variations, field_error, client) -> list:
 
 
 def _report(args, results, outputs) -> int:
-    from tentacle_sim.errors import InputError
-
     metrics = args.metric or None
-    for r in results:
-        known = r.samples[0].end_metrics
-        for name in args.metric:
-            if name not in known:
-                raise InputError("command line", "--metric", f"one of {sorted(known)}", name)
     summaries = [r.summary() for r in results]
     if "--csv" in outputs:
         write_text_atomically(outputs["--csv"], samples_csv(results))
