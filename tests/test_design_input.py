@@ -205,11 +205,17 @@ BOUND_CASES = [
 
 @pytest.mark.parametrize("name,edit,key,words", BOUND_CASES, ids=[c[0] for c in BOUND_CASES])
 def test_degenerate_sizes_and_magnitudes_are_refused_naming_the_key(name, edit, key, words):
-    with pytest.raises(InputError) as info:
-        parse_design(broken(edit), "bad.toml")
-    message = str(info.value)
-    assert message.startswith(f"bad.toml: {key}: expected "), message
+    message = _refusal(edit, "bad.toml", key)
     assert words in message and "found" in message, message
+
+
+def _refusal(edit, source: str, key: str) -> str:
+    """The message `parse_design` refuses the edited design with, checked to name `source` and `key`."""
+    with pytest.raises(InputError) as info:
+        parse_design(broken(edit), source)
+    message = str(info.value)
+    assert message.startswith(f"{source}: {key}: expected "), message
+    return message
 
 
 RESERVED = ["clamp", "clamped", "carriage", "introducer", "tip", "world", "field", "tentacle",
@@ -284,11 +290,7 @@ BODY_CASES = [
 
 @pytest.mark.parametrize("name,edit,key,words", BODY_CASES, ids=[c[0] for c in BODY_CASES])
 def test_designs_with_too_many_bodies_are_refused(name, edit, key, words):
-    with pytest.raises(InputError) as info:
-        parse_design(broken(edit), "big.toml")
-    message = str(info.value)
-    assert message.startswith(f"big.toml: {key}: expected "), message
-    assert words in message
+    assert words in _refusal(edit, "big.toml", key)
 
 
 def test_body_count_matches_the_layout_and_the_suggested_link_length_fits():

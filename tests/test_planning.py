@@ -386,11 +386,16 @@ def test_cli_plan_refuses_to_overwrite_its_inputs(tmp_path, capsys):
     ('[path]\npoints = [[0, 0, 0], [0, 0, nan]]\n', "path.points[1][2]"),
 ])
 def test_cli_plan_bad_path_exits_2_naming_the_key(tmp_path, capsys, text, key):
+    _plan_refuses_path(tmp_path, capsys, text, key)
+
+
+def _plan_refuses_path(tmp_path, capsys, text, key):
+    """`plan` on a path file with `text`: exit 2, one message naming the file and `key`."""
     path = tmp_path / "bad.toml"
     path.write_text(text)
     code = main(["plan", str(TWO_SEGMENT), str(path), "--out", str(tmp_path / "o.toml")])
     err = capsys.readouterr().err
-    assert code == 2 and f": {key}:" in err and str(path) in err
+    assert code == 2 and f": {key}:" in err and str(path) in err and "Traceback" not in err
 
 
 # -- robustness -----------------------------------------------------------------------------------------
@@ -429,11 +434,7 @@ def test_robust_plan_holds_the_fig2_navigation_under_field_errors(two_segment):
     ('[path]\npoints = [[0, 0, 0], [0, 0, -0.05], [1e300, 1e300, 1e300]]\n', "path.points"),
 ])
 def test_cli_plan_absurd_paths_exit_2(tmp_path, capsys, text, key):
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
-    code = main(["plan", str(TWO_SEGMENT), str(path), "--out", str(tmp_path / "o.toml")])
-    err = capsys.readouterr().err
-    assert code == 2 and f": {key}:" in err and "Traceback" not in err
+    _plan_refuses_path(tmp_path, capsys, text, key)
 
 
 def test_cli_plan_refuses_a_scenario_too_long_to_replay(tmp_path, capsys):
