@@ -6,11 +6,15 @@ Prints, for the paper's prototype (PLA, d = 400 um, theta_H = 85 deg, N = 2) and
 time, the Voigt (iso-strain) estimate vs FE, and an estimate of the fibre's own bending stiffness
 left out of a truss model.
 
-Levels are the named ones (``coarse`` 4, ``default`` 10, ``fine`` 13, ``finer`` 16, ``finest`` 20
+Levels are the named ones (``coarse`` 4, ``default`` 12, ``fine`` 14, ``finer`` 16, ``finest`` 20
 radial elements across the fibre ring) or plain integers; h is the radial element size.
 
 Run: OMP_NUM_THREADS=1 python scripts/homogenization_convergence.py
-         [--levels coarse 7 default fine finer] [--layout nested|coincident] [--design prototype]
+         [--levels coarse 8 default finer] [--fiber-model beam|truss] [--layout nested|coincident]
+         [--design prototype] [--cache-dir DIR]
+
+With ``--cache-dir`` each level's result is read from (or written to) that cache, so a rerun
+prints at once (level 16 of the prototype takes about 5 min and 14 GB).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from tentacle_sim.homogenization import (  # noqa: E402
     voigt_estimate,
 )
 from tentacle_sim.homogenization.mesh import INNER_FRACTION, MESH_LEVELS  # noqa: E402
+from tentacle_sim.homogenization.section import DEFAULT_FIBER_MODEL  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 
 ECO = ELASTOMERS["ecoflex-00-30"]
@@ -90,6 +95,9 @@ def main():
     ap.add_argument("--levels", nargs="+", default=["coarse", "7", "default"],
                     help=f"named levels {list(MESH_LEVELS)} or integers (radial elements)")
     ap.add_argument("--layout", default="nested", choices=["nested", "coincident"])
+    ap.add_argument("--fiber-model", default=DEFAULT_FIBER_MODEL, choices=["beam", "truss"])
+    ap.add_argument("--cache-dir", default=None,
+                    help="read and write each level's result in this stiffness cache")
     ap.add_argument("--design", nargs="+", default=["prototype", "optimum"],
                     choices=["prototype", "optimum"])
     args = ap.parse_args()
@@ -101,16 +109,19 @@ def main():
     for name, kw in DESIGNS.items():
         if name.split()[0] not in args.design:
             continue
-        kw = {**kw, "layout": args.layout}
-        print(f"\n== {name}, {args.layout} hands")
+        kw = {**kw, "layout": args.layout, "fiber_model": args.fiber_model}
+        print(f"\n== {name}, {args.layout} hands, {args.fiber_model} fibres")
         print(f"{'level':<8} {'n_r':>4} {'n_c':>4} {'n_z':>4} {'h [mm]':>7} {'elements':>8} "
               f"{'unknowns':>8} {'EI1/EI0':>8} {'EI2/EI0':>8} {'GJ/GJ0':>8} {'EA/EA0':>8} "
               f"{'time [s]':>8}")
         rows = []
         for lvl in levels:
             t0 = time.perf_counter()
-            res = homogenize(ECO, mesh=lvl, **kw)
-            dt = time.perf_counter() - t0
+            if args.cache_dir:
+                res = cached_homogenize(ECO, mesh=lvl, cache_dir=args.cache_dir, **kw)
+            else:
+                res = homogenize(ECO, mesh=lvl, **kw)
+            dt = res.runtime_s if res.from_cache else time.perf_counter() - t0
             m = res.mesh
             h = r * (1 - INNER_FRACTION) / m["n_r"]
             rows.append((h, res))
@@ -142,10 +153,11 @@ def main():
               f"{(v.EI - v.EI0) / max(default.EI - default.EI0, 1e-30):.0f}x, torsion "
               f"{(v.GJ - v.GJ0) / max(default.GJ - default.GJ0, 1e-30):.0f}x")
         d_ei, d_gj, B = fibre_bending_estimate(design)
-        print(f"  fibre's own bending stiffness E_f*pi*d^4/64 = {B:.3g} N m^2 per fibre; wound as a "
-              f"coil the N fibres would add ~{d_ei:.3g} N m^2 to EI ({100 * d_ei / default.EI:.2f} "
-              f"% of the FE EI) and ~{d_gj:.3g} N m^2 to GJ ({100 * d_gj / default.GJ:.2f} % of the"
-              f" FE GJ): left out of the truss model")
+        if args.fiber_model == "truss":
+            print(f"  fibre's own bending stiffness E_f*pi*d^4/64 = {B:.3g} N m^2 per fibre; wound "
+                  f"as a free coil the N fibres would add ~{d_ei:.3g} N m^2 to EI "
+                  f"({100 * d_ei / default.EI:.2f} % of the FE EI) and ~{d_gj:.3g} N m^2 to GJ "
+                  f"({100 * d_gj / default.GJ:.2f} % of the FE GJ): left out of the truss model")
     # cost of a cached lookup
     with tempfile.TemporaryDirectory() as tmp:
         kw = DESIGNS["prototype (PLA 400 um, 85 deg, N=2)"]

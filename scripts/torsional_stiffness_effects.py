@@ -2,15 +2,15 @@
 
     python scripts/torsional_stiffness_effects.py [--full] [--cache-dir DIR]
 
-For each effect taken separately on top of the baseline (METHOD_VERSION 2: truss fibres, nested
-hands, default mesh): GJ/GJ0 and EI/EI0 of the prototype section (PLA, d = 400 um, 85 deg,
+For each effect taken separately on top of the baseline (truss fibres, nested hands, default mesh:
+the model of METHOD_VERSION 2, at today's default mesh): GJ/GJ0 and EI/EI0 of the prototype section (PLA, d = 400 um, 85 deg,
 N = 2) and the lower magnet's twist and bend of the shipped two-segment design at |B| = 20 mT
 (static, 2 % out-of-plane field error with seed 1, as scripts/paper_two_segment.py), with the
 section stiffness of both segments replaced by the row's:
 
 * mesh limit: Richardson extrapolation from levels 8, 12, 16 (``--full``; truss and beam);
 * beam fibres: ``fiber_model = "beam"`` (fibre shear, torsion and bending, section rotating with
-  the elastomer ring around it);
+  the elastomer ring around it): the shipped default since METHOD_VERSION 3;
 * finite strain: upper bound on the secant stiffness at the twist reached (100 deg over one
   20 mm segment) and the bend (24 deg over 20 mm), from the Yeoh energy of the linear solution
   (``homogenization.finite_strain``);
@@ -101,9 +101,10 @@ def finite_strain_bounds(cache_dir: Path, fiber_model: str) -> tuple[float, floa
 
 def rows(cache_dir: Path, full: bool):
     """(label, EI1, EI2, GJ, EI0, GJ0, note) of every row."""
-    base = homogenized(cache_dir)
+    base = homogenized(cache_dir, fiber_model="truss")
     beam = homogenized(cache_dir, fiber_model="beam")
-    out = [("baseline: truss, nested, default mesh", base, 1.0, 1.0, "METHOD_VERSION 2")]
+    out = [("baseline: truss, nested, default mesh", base, 1.0, 1.0,
+            "the METHOD_VERSION 2 model")]
     beam_limit = None
     if full:
         for label, model in (("mesh limit (truss)", "truss"), ("beam fibres, mesh limit", "beam")):
@@ -115,7 +116,8 @@ def rows(cache_dir: Path, full: bool):
             out.append((label, ref, ei / ref.EI, gj / ref.GJ,
                         f"levels {LEVELS}: order GJ {p_gj:.2f}, EI {p_ei:.2f}"))
         beam_limit = out[-1]
-    out.append(("beam fibres (default mesh)", beam, 1.0, 1.0, 'fiber_model = "beam"'))
+    out.append(("beam fibres (default mesh)", beam, 1.0, 1.0,
+                'fiber_model = "beam": the shipped default'))
     gj_t, ei_t = finite_strain_bounds(cache_dir, "truss")
     out.append(("finite strain, upper bound (truss)", base, ei_t, gj_t,
                 f"secant at {math.degrees(TWIST_RATE * 0.02):.0f} deg / 20 mm twist, "
@@ -126,8 +128,8 @@ def rows(cache_dir: Path, full: bool):
     if beam_limit is not None:
         out.append(("beam fibres, mesh limit, finite strain (combined)", beam,
                     beam_limit[2] * ei_b, beam_limit[3] * gj_b, "product of the two rows' factors"))
-    lo = homogenized(cache_dir, angle=math.radians(84.5))
-    hi = homogenized(cache_dir, angle=math.radians(85.5))
+    lo = homogenized(cache_dir, angle=math.radians(84.5), fiber_model="truss")
+    hi = homogenized(cache_dir, angle=math.radians(85.5), fiber_model="truss")
     mid = base
     design = make_design(ECO, **PROTOTYPE)
     shift = np.mean([math.radians(85) - a for a in design.hand_angles()])  # [rad]
@@ -137,7 +139,8 @@ def rows(cache_dir: Path, full: bool):
     out.append(("as built: 85 deg per hand", base, 1.0 + dei, 1.0 + dgj,
                 f"hands now at {hands} deg; mean change {math.degrees(shift):+.3f} deg"))
     out.append(("hands coincident (on R = 2.25 mm)",
-                homogenized(cache_dir, layout="coincident"), 1.0, 1.0, "crossings merged"))
+                homogenized(cache_dir, layout="coincident", fiber_model="truss"), 1.0, 1.0,
+                "crossings merged"))
     return out
 
 
@@ -157,6 +160,18 @@ def main() -> None:
         print(f"| {label} | {GJ / res.GJ0:.3f} | {0.5 * (EI1 + EI2) / res.EI0:.3f} | "
               f"{twist:.1f} deg | {bend:.1f} deg | {note} |", flush=True)
     print("paper, experiment: twist 49 ± 5 deg, bend 40 ± 7 deg (unreinforced 145 ± 12, 6 ± 5)")
+    steepness(cache_dir)
+
+
+def steepness(cache_dir: Path) -> None:
+    """How the twist and bend at 20 mT respond to GJ alone, at the default section's EI."""
+    base = homogenized(cache_dir)
+    print(f"\nresponse to GJ alone (EI/EI0 = {base.EI / base.EI0:.3f}, the default's):")
+    print("| GJ/GJ0 | twist at 20 mT | bend at 20 mT |")
+    print("|---|---|---|")
+    for ratio in (1.8, 1.9, 2.0, 2.1, 2.2, 2.25, 2.3):
+        twist, bend = two_segment(base.EI1, ratio * base.GJ0, base.EI2)
+        print(f"| {ratio:.2f} | {twist:.1f} deg | {bend:.1f} deg |")
 
 
 if __name__ == "__main__":

@@ -25,13 +25,14 @@ DESIGNS = Path(__file__).resolve().parents[1] / "models" / "designs"
 FIELD = np.array([0.02, 0.0, 0.0])
 
 GOLDEN = {  # lower magnet at 20 mT, 2 % field error seed 1: twist [deg], bend [deg]; critical |B| [T]
-    # with the magnet-magnet interaction (on by default); without it they were (133.8410401243208,
-    # 20.69896886929707, 0.006559047698974609) and (102.6276052313483, 24.01330585188173,
-    # 0.012141170501708987): scripts/interaction_table.py prints both
+    # with the magnet-magnet interaction (on by default); scripts/interaction_table.py prints them
+    # with it off too. The reinforced values are those of homogenization METHOD_VERSION 3 (beam
+    # fibres, mesh level 12); version 2 (truss, level 10) gave (103.82357817236597,
+    # 23.225529044031394, 0.011951236724853515) and GJ/GJ0 1.672
     "two_segment_unreinforced": (134.4920138628065, 20.895133505938645, 0.00646425247192383),
-    "two_segment_reinforced": (103.82357817236597, 23.225529044031394, 0.011951236724853515),
+    "two_segment_reinforced": (69.07511042050987, 38.57006848369443, 0.017340602874755858),
 }
-GJ_RATIO_REINFORCED = 7.233702177128154e-06 / section_torsional_stiffness(34e3, 0.006)  # 1.672
+GJ_RATIO_REINFORCED = 9.216600366314144e-06 / section_torsional_stiffness(34e3, 0.006)  # 2.131
 
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
@@ -52,4 +53,4 @@ def test_reinforced_torsional_stiffness_ratio():
     design = load_design(DESIGNS / "two_segment_reinforced.toml")
     s = segment_stiffness(design.segments[0], design.source)
     assert s.GJ / section_torsional_stiffness(34e3, 0.006) == pytest.approx(GJ_RATIO_REINFORCED, rel=1e-12)
-    assert round(GJ_RATIO_REINFORCED, 2) == 1.67  # the README's figure
+    assert round(GJ_RATIO_REINFORCED, 2) == 2.13  # the README's figure

@@ -58,13 +58,17 @@ def test_straight_axial_fibres_closed_form():
     assert abs(dk[3, 3]) < 1e-6 * ea * R**2
 
 
-def test_rings_leave_torsion_unchanged():
-    """Pure twist of a circular rod is a rigid rotation of every plane ring: GJ = GJ0 exactly,
-    while bending stiffens (the rings resist the Poisson contraction)."""
-    res = homogenize(ECO, helices=2, angle=math.pi / 2, fiber_diameter=4e-4, fiber="PLA",
-                     mesh="coarse")
+def test_truss_rings_leave_torsion_unchanged():
+    """Pure twist of a circular rod is a rigid rotation of every plane ring: an axial-only (truss)
+    ring is not strained, so GJ = GJ0 exactly, while bending stiffens (the rings resist the Poisson
+    contraction). A bonded beam ring is not free: the twist shears the elastomer across the ring's
+    section (gamma = tau R in the (phi, z) plane), which turns that section, so beam rings do stiffen
+    torsion."""
+    kw = dict(helices=2, angle=math.pi / 2, fiber_diameter=4e-4, fiber="PLA", mesh="coarse")
+    res = homogenize(ECO, fiber_model="truss", **kw)
     assert res.GJ == pytest.approx(MU * math.pi * R_SEC**4 / 2, rel=CLOSED_FORM_REL)
     assert res.EI1 > 1.01 * res.EI0
+    assert homogenize(ECO, fiber_model="beam", **kw).GJ > 1.05 * res.GJ0
 
 
 def test_fe_below_voigt_bound_and_above_unreinforced():
@@ -181,16 +185,16 @@ def test_cli_table_json_and_errors(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_mesh_convergence_of_reinforced_section():
-    """Prototype (PLA 400 um, 85 deg, N = 2, nested hands) at three mesh levels (4, 7, 10 radial
-    elements; 10 = default): refinement lowers every stiffness (a conforming displacement FE is
-    stiffer than the exact solution), the changes shrink level to level, and the observed order
-    from np.polyfit(log h, log |Q_h - Q_10|) is positive. The default vs the finer levels (13, 16)
-    is measured by scripts/homogenization_convergence.py (too slow for the suite)."""
+    """Prototype (PLA 400 um, 85 deg, N = 2, nested hands, beam fibres) at three mesh levels (4, 8,
+    12 radial elements; 12 = default): refinement lowers every stiffness (a conforming
+    displacement FE is stiffer than the exact solution), the changes shrink level to level, and the
+    observed order from np.polyfit(log h, log |Q_h - Q_12|) is positive. The default vs level 16
+    (14 GB) is measured by scripts/homogenization_convergence.py (too slow for the suite)."""
     kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA")
-    levels = [4, 7, "default"]
+    levels = [4, 8, "default"]
     res = [homogenize(ECO, mesh=n, **kw) for n in levels]
-    assert res[-1].mesh["n_r"] == 10
-    h = 1.0 / np.array([4, 7, 10])
+    assert res[-1].mesh["n_r"] == 12 and res[-1].inputs["fiber_model"] == "beam"
+    h = 1.0 / np.array([4, 8, 12])
     for q in ("EI1", "EI2", "GJ", "EA"):
         vals = np.array([getattr(r, q) for r in res])
         assert vals[0] > vals[1] > vals[2], q
@@ -214,7 +218,8 @@ def test_fibres_at_the_neutral_angle_add_no_axial_or_bending_stiffness(tmp_path)
 
     eco = ELASTOMERS["ecoflex-00-30"]
     neutral = math.atan(1.0 / math.sqrt(eco.poisson_ratio))
-    kw = dict(helices=2, fiber_modulus=1e9, fiber_diameter=200e-6, mesh="coarse", cache_dir=tmp_path)
+    kw = dict(helices=2, fiber_modulus=1e9, fiber_diameter=200e-6, mesh="coarse", cache_dir=tmp_path,
+              fiber_model="truss")  # a truss fibre's strain; a beam fibre still bends as a coil there
     at = cached_homogenize(eco, angle=neutral, **kw)
     assert at.EA / at.EA0 == pytest.approx(1.0, abs=0.01)
     assert at.EI / at.EI0 == pytest.approx(1.0, abs=0.01)

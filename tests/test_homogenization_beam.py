@@ -107,17 +107,18 @@ def test_straight_beam_fibres_closed_form():
     assert 2 * C < dk[3, 3] < 2 * (C + S * R**2)
 
 
-def test_truss_keys_and_results_are_unchanged_by_the_option(tmp_path):
-    """fiber_model = "truss" is the METHOD_VERSION 2 model: same key (nu_f plays no part), and a
-    beam design is another entry."""
+def test_beam_is_the_default_and_the_truss_key_ignores_nu_f(tmp_path):
+    """Beam fibres are the default (METHOD_VERSION 3); a truss is another entry whose key leaves
+    nu_f out (it plays no part in a truss), while a beam's key carries it."""
     kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA")
     plain = make_design(ECO, **kw)
-    assert plain.fiber_model == "truss"
-    assert cache_key(plain) == cache_key(make_design(ECO, fiber_model="truss", fiber_poisson=0.3,
+    assert plain.fiber_model == "beam"
+    truss = make_design(ECO, fiber_model="truss", **kw)
+    assert cache_key(truss) == cache_key(make_design(ECO, fiber_model="truss", fiber_poisson=0.3,
                                                      **kw))
     beam = make_design(ECO, fiber_model="beam", **kw)
     assert beam.fiber_poisson == 0.4  # PLA's, from materials.FIBERS
-    assert cache_key(beam) != cache_key(plain)
+    assert cache_key(beam) == cache_key(plain) != cache_key(truss)
     assert cache_key(beam) != cache_key(make_design(ECO, fiber_model="beam", fiber_poisson=0.3,
                                                     **kw))
 
@@ -126,7 +127,7 @@ def test_beam_fibres_stiffen_the_prototype_beyond_the_truss():
     """Minimum potential energy: adding the fibres' bending, torsion and shear energy to the
     truss model's can only stiffen the cell (same mesh, same fibre nodes)."""
     kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA", mesh="coarse")
-    truss = homogenize(ECO, **kw)
+    truss = homogenize(ECO, fiber_model="truss", **kw)
     beam = homogenize(ECO, fiber_model="beam", **kw)
     for q in ("EI1", "EI2", "GJ", "EA"):
         assert getattr(beam, q) > getattr(truss, q), q
@@ -161,9 +162,9 @@ def test_design_files_and_the_cli_select_the_fibre_model(tmp_path, capsys):
     table = tomllib.loads((ROOT / "models" / "designs" / "two_segment_reinforced.toml").read_text())
     for seg in table["segment"]:
         if "reinforcement" in seg:
-            seg["reinforcement"]["fiber_model"] = "beam"
-    design = parse_design(table, "beam.toml")
-    assert {s.reinforcement.fiber_model for s in design.segments if s.reinforcement} == {"beam"}
+            seg["reinforcement"]["fiber_model"] = "truss"
+    design = parse_design(table, "truss.toml")
+    assert {s.reinforcement.fiber_model for s in design.segments if s.reinforcement} == {"truss"}
     for seg in table["segment"]:
         if "reinforcement" in seg:
             seg["reinforcement"]["fiber_model"] = "shell"

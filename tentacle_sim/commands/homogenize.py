@@ -46,9 +46,10 @@ def register(subparsers) -> None:
                    help="section diameter [m] (default 6e-3)")
     p.add_argument("--ring-spacing", type=float, default=1e-3, metavar="S",
                    help="axial spacing of 90 deg rings [m] (default 1e-3)")
-    p.add_argument("--fiber-model", default="truss", choices=["truss", "beam"],
-                   help="truss: fibres carry axial load only (default); beam: they also bend and twist, "
-                        "bonded to the elastomer's rotation (docs/torsional_stiffness.md)")
+    p.add_argument("--fiber-model", default="beam", choices=["beam", "truss"],
+                   help="beam (default): fibres carry axial load, bend and twist, bonded to the "
+                        "elastomer's rotation; truss: axial load only, the paper's FE model "
+                        "(docs/torsional_stiffness.md)")
     p.add_argument("--layout", default="nested", choices=["nested", "coincident"],
                    help="radial arrangement of the two hands: nested (default; right-handed "
                         "inside the helix radius at R - d/2, left-handed outside at R + d/2, as "

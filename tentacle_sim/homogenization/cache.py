@@ -69,8 +69,8 @@ def _canonical(value):
 
 
 TRUSS_SILENT = ("fiber_model", "fiber_poisson")
-"""Fields a truss design leaves out of its key: a truss has no use for nu_f, and the keys (and
-files) of truss results stay those of METHOD_VERSION 2."""
+"""Fields a truss design leaves out of its key: a truss has no use for nu_f (and its model is
+named by the rest of the key being that of a truss: METHOD_VERSION 2 keys carried neither)."""
 
 
 def _key_payload(design: HelixDesign, mesh) -> dict:

@@ -18,8 +18,11 @@ import numpy as np
 
 __all__ = ["CellMesh", "build_cell_mesh", "MESH_LEVELS", "mesh_divisions"]
 
-MESH_LEVELS: dict[str, int] = {"coarse": 4, "default": 10, "fine": 13, "finer": 16, "finest": 20}
+MESH_LEVELS: dict[str, int] = {"coarse": 4, "default": 12, "fine": 14, "finer": 16, "finest": 20}
 """Radial elements across the outer ring of the section (``n_r``) for each named level.
+
+"default" (12) is the coarsest level whose prototype GJ (beam fibres) lies within 2 % of
+level 16, the finest one 24 GiB of memory affords (docs/torsional_stiffness.md, section 2).
 
 The fibres' near field lives in their normal plane, which at the paper's 85 deg is the (r, z)
 plane: the radial count and the z layers (sized to match, see ``section``) are what converge GJ,

@@ -35,11 +35,14 @@ __all__ = [
     "homogenize_design",
 ]
 
-METHOD = ("periodic-cell FE: triquadratic hex elastomer (skfem), truss fibres bonded over their "
-          "circumference (ring average), analytic shear-lag near field below mesh resolution, "
-          "kinematic loading (axial, 2 curvatures, twist)")
-METHOD_VERSION = 2
-"""Bump when the numbers a given input produces change (invalidates the cache)."""
+METHOD = ("periodic-cell FE: triquadratic hex elastomer (skfem), fibres as Timoshenko beam chains "
+          "(or trusses) bonded over their circumference (ring average and ring rotation), "
+          "analytic shear-lag near field below mesh resolution, kinematic loading (axial, "
+          "2 curvatures, twist)")
+METHOD_VERSION = 3
+"""Version 3: beam fibres and mesh level 12 by default (version 2: truss fibres, level 10).
+
+Bump when the numbers a given input produces change (invalidates the cache)."""
 
 DEFAULT_DIAMETER = 6e-3
 """Finished section diameter of the paper's tentacle [m]."""
@@ -61,13 +64,16 @@ LAYOUTS = {
 DEFAULT_LAYOUT = "nested"
 
 FIBER_MODELS = {
-    "truss": "axial force only (the paper's COMSOL truss fibres); METHOD_VERSION 2 results",
+    "truss": "axial force only (the paper's COMSOL truss fibres; the METHOD_VERSION 2 default)",
     "beam": "Timoshenko beam chains: axial force, shear, torsion and bending of the fibre, its "
             "section rotating with the elastomer ring around it (fe, beam)",
 }
 """How a fibre carries load."""
 
-DEFAULT_FIBER_MODEL = "truss"
+DEFAULT_FIBER_MODEL = "beam"
+"""A bonded PLA fibre is about 7e4 times stiffer than the elastomer around it: its section cannot
+tilt with the elastomer's shear as a truss's does, and that (with its own bending) is a large
+part of the reinforced section's GJ (docs/torsional_stiffness.md)."""
 
 DEFAULT_FIBER_POISSON = 0.4
 """Fibre Poisson ratio [-] where no named fibre gives one (the paper's PLA value, Section 3);
@@ -228,7 +234,7 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
             ``DEFAULT_HELIX_RADIUS`` scaled with the section (2.25 mm in a 6 mm section).
         ring_spacing: Axial spacing of rings at 90 deg [m].
         layout: Radial arrangement of the two hands, a key of ``LAYOUTS`` (default "nested").
-        fiber_model: "truss" (default) or "beam" (``FIBER_MODELS``).
+        fiber_model: "beam" (default) or "truss" (``FIBER_MODELS``).
         fiber_poisson: Fibre nu_f [-] in (-1, 0.5); default the named fibre's, else 0.4.
         source: Origin of the values, named in error messages (a file name, "command line").
         keys: Display name of each argument in error messages (e.g. ``{"helices":
@@ -647,7 +653,7 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
             section).
         ring_spacing: Ring spacing at 90 deg [m].
         layout: Radial arrangement of the two hands (``LAYOUTS``; default "nested").
-        fiber_model: "truss" or "beam" (``FIBER_MODELS``; default "truss").
+        fiber_model: "beam" or "truss" (``FIBER_MODELS``; default "beam").
         fiber_poisson: Fibre nu_f [-] (default: the named fibre's, else 0.4).
         mesh: "coarse", "default", "fine", "finer", "finest" or an int (radial elements across
             the outer ring of the section, ``mesh.MESH_LEVELS``).
