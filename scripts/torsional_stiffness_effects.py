@@ -21,7 +21,7 @@ section stiffness of both segments replaced by the row's:
 
 Homogenizations come from the cache: the shipped ``models/stiffness`` is read (never written);
 new entries go to ``--cache-dir`` (default ``$TENTACLE_SIM_STIFFNESS_CACHE``, else a folder in
-the system's temporary directory). Cost on one idle core: about 5 min without ``--full``, about
+the system's temporary directory). Cost on one idle core: about 10 min without ``--full``, about
 35 min with it (levels 16 dominate); a warm cache prints in seconds.
 """
 
