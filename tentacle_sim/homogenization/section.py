@@ -44,6 +44,10 @@ METHOD_VERSION = 3
 
 Bump when the numbers a given input produces change (invalidates the cache)."""
 
+CONVERGENCE_NOTE = ("mesh study: scripts/homogenization_convergence.py; the default level (12) is "
+                    "within 2% of level 16 in the prototype's GJ (docs/torsional_stiffness.md)")
+"""What every result says of its mesh convergence."""
+
 DEFAULT_DIAMETER = 6e-3
 """Finished section diameter of the paper's tentacle [m]."""
 
@@ -614,8 +618,7 @@ def homogenize_design(design: HelixDesign, *, mesh="default", solver: str = "aut
     }
     convergence = {
         "max_normalized_coupling": float(coupling),
-        "note": "mesh study: scripts/homogenization_convergence.py; default level is within 2% "
-                "of the finest level for the studied designs (tests/test_homogenization.py)",
+        "note": CONVERGENCE_NOTE,
     }
     provenance = {
         "method": METHOD, "method_version": METHOD_VERSION,
