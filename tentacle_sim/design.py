@@ -75,8 +75,9 @@ class Reinforcement:
             `tentacle_sim.homogenization.section.DEFAULT_HELIX_RADIUS`).
         layout: Radial arrangement of the two hands ("nested" or "coincident"), or None for
             the default ("nested": the prototype's build).
-        fiber_model: How the fibres carry load in the homogenization: "truss" (axial only, the
-            default) or "beam" (they also bend and twist; docs/torsional_stiffness.md), or None.
+        fiber_model: How the fibres carry load in the homogenization: "beam" (axial force,
+            shear, torsion and bending, bonded to the elastomer: the default) or "truss" (axial
+            only, the paper's FE model; docs/torsional_stiffness.md), or None for the default.
     """
 
     helices: int

@@ -79,12 +79,12 @@ class Elastomer:
 
 @dataclass(frozen=True)
 class Fiber:
-    """A reinforcing fibre material, modelled as a truss (axial stiffness only).
+    """A reinforcing fibre material (a bonded beam in the homogenization, or a truss).
 
     Attributes:
         name: Label.
         youngs_modulus: E_f [Pa].
-        poisson_ratio: nu_f [-] (unused by a truss; kept for provenance).
+        poisson_ratio: nu_f [-] (a beam fibre's shear modulus; unused by a truss).
     """
 
     name: str

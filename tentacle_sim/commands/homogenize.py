@@ -27,7 +27,7 @@ def register(subparsers) -> None:
         "homogenize",
         help="section stiffness EI, GJ, EA of a helix-reinforced section (3D FE, cached)",
         description="Homogenize a fibre-reinforced elastomer section by a periodic-cell 3D FE "
-                    "model (fibres as bonded trusses). SI units; angles in degrees.")
+                    "model (fibres as bonded beams, or trusses). SI units; angles in degrees.")
     p.add_argument("--helices", type=int, default=0, metavar="N",
                    help="number of helices N (even: N/2 right-, N/2 left-handed; 0 = none)")
     p.add_argument("--angle-deg", type=float, default=None, metavar="A",

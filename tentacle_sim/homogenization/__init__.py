@@ -1,13 +1,15 @@
 """Offline homogenization of helix-reinforced elastomer sections (EI1, EI2, GJ, EA).
 
 A periodic cell of the rod (one helix period) is solved by small-strain 3D FE: the elastomer in
-triquadratic hexahedra, the fibres as truss chains bonded to the solid over their circumference,
+triquadratic hexahedra, the fibres as Timoshenko beam chains (or trusses) bonded to the solid over
+their circumference,
 loaded kinematically by axial strain, two curvatures and a twist rate. Results are cached as JSON:
 the shipped ones in ``models/stiffness/``, new ones in the user cache (see cache.py). See README.md in this folder for the model, its checks and numbers.
 
 Public API:
     homogenize(elastomer, *, diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
-               helix_radius, ring_spacing, layout, mesh, source, keys, progress)
+               helix_radius, ring_spacing, layout, fiber_model, fiber_poisson, mesh, source,
+               keys, progress)
         -> HomogenizationResult
     cached_homogenize(elastomer, *, mesh, cache_dir, use_cache, source, keys, **design)
     section_stiffness_for(elastomer, reinforcement, *, diameter, mesh, cache_dir, source)
