@@ -2,11 +2,11 @@
 
     python scripts/torsional_stiffness_effects.py [--full] [--cache-dir DIR]
 
-For each effect taken separately on top of the baseline (truss fibres, nested hands, default mesh:
-the model of METHOD_VERSION 2, at today's default mesh): GJ/GJ0 and EI/EI0 of the prototype section (PLA, d = 400 um, 85 deg,
-N = 2) and the lower magnet's twist and bend of the shipped two-segment design at |B| = 20 mT
-(static, 2 % out-of-plane field error with seed 1, as scripts/paper_two_segment.py), with the
-section stiffness of both segments replaced by the row's:
+For each effect taken separately on top of the baseline (truss fibres, nested hands: the model of
+METHOD_VERSION 2, at today's default mesh): GJ/GJ0 and EI/EI0 of the prototype section (PLA,
+d = 400 um, 85 deg, N = 2) and the lower magnet's twist and bend of the shipped two-segment design
+at |B| = 20 mT (static, 2 % out-of-plane field error with seed 1, as scripts/paper_two_segment.py),
+with the section stiffness of both segments replaced by the row's:
 
 * mesh limit: Richardson extrapolation from levels 8, 12, 16 (``--full``; truss and beam);
 * beam fibres: ``fiber_model = "beam"`` (fibre shear, torsion and bending, section rotating with
