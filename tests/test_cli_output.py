@@ -155,7 +155,7 @@ def test_homogenize_json_gives_the_angle_in_degrees(stiffness_cache, capsys):
     assert data["cache_file"] and Path(data["cache_file"]).parent == stiffness_cache
     _plain_json(data)
     code, out, _ = _run(capsys, *args)
-    assert code == 0 and "theta_H = 85 deg" in out and "PLA fibre E_f = 2.4 GPa, d = 0.4 mm" in out
+    assert code == 0 and "theta_H = 85 deg" in out and "PLA fibre E_f = 2.4 GPa, d = 0.4 mm, beam fibres" in out
     assert f"cache file: {data['cache_file']}" in out and not NUMPY_REPR.search(out)
 
 

@@ -173,8 +173,8 @@ def _heading(inp: dict) -> str:
     where = (f", rings every {inp['ring_spacing'] * 1e3:.4g} mm" if rings
              else f", helix radius {inp['helix_radius'] * 1e3:.4g} mm ({inp['layout']} hands)")
     return (f"N = {inp['helices']}, theta_H = {math.degrees(inp['angle']):.4g} deg, {fibre} "
-            f"E_f = {inp['fiber_modulus'] / 1e9:.4g} GPa, d = {inp['fiber_diameter'] * 1e3:.4g} mm{where}, "
-            f"section diameter {inp['diameter'] * 1e3:.4g} mm")
+            f"E_f = {inp['fiber_modulus'] / 1e9:.4g} GPa, d = {inp['fiber_diameter'] * 1e3:.4g} mm"
+            f", {inp['fiber_model']} fibres{where}, section diameter {inp['diameter'] * 1e3:.4g} mm")
 
 
 def _cache_file(elastomer, args, kwargs):
