@@ -126,6 +126,53 @@ def test_moment_coupling_and_point_jacobian_match_finite_differences(two_segment
         np.testing.assert_allclose(jac[:, :, j], (plus - minus) / 2e-7, atol=1e-9)
 
 
+def test_magnetization_sensitivity_with_the_interaction_matches_solved_equilibria(two_segment):
+    """dq*/dp from the field term (moment_coupling) and the magnet-magnet interaction's term
+    (interaction_coupling) against central differences of solved equilibria whose magnets (field
+    moments and interacting dipoles alike) point as p +- eps says. Without the interaction's term
+    the same comparison is off by far more than the tolerance: the term matters."""
+    from tentacle_sim.energy import hessian
+    from tentacle_sim.planning.sensitivity import interaction_coupling
+
+    b = np.array([0.004, -0.003, 0.002])
+    dep, q = _bent_state(two_segment, 0.040, b)
+    assert dep.state.interacting is not None
+    chain, free = dep.chain, dep.free()
+    params = DirectionParameters(magnetization_groups(two_segment))
+    p0 = params.initial.copy()
+
+    def design_at(p):
+        return params.design(two_segment, p)
+
+    set_hinges(dep.state, q)
+    field_term = moment_coupling(dep.state, b, params.moments_jacobian(p0))
+    pair_term = interaction_coupling(dep.state, q, design_at, p0)
+    h = hessian(dep.state, q, b)[np.ix_(free, free)]
+    full = equilibrium_sensitivity(h, (field_term + pair_term)[free])
+    field_only = equilibrium_sensitivity(h, field_term[free])
+    eps = 1e-6
+    moving = []
+    for i in range(params.size):
+        solved = []
+        for sign in (1, -1):
+            p = p0.copy()
+            p[i] += sign * eps
+            chain.moments_local[:] = params.moments_local(p)
+            dep.state.redirect_magnets(design_at(p))
+            solved.append(dep.solve(b, q).q[free])
+        fd = (solved[0] - solved[1]) / (2 * eps)
+        scale = np.max(np.abs(fd))
+        assert np.max(np.abs(fd - full[:, i])) <= 1e-5 * scale, i
+        moving.append(scale > 0)
+        if scale > 0:
+            assert np.max(np.abs(fd - field_only[:, i])) > 1e-3 * scale, i
+    # p holds both magnets' direction vectors, normalized: only the upper magnet's component along
+    # its own direction (0, 0, 1) moves nothing
+    assert moving == [True, True, False, True, True, True]
+    chain.moments_local[:] = params.moments_local(p0)
+    dep.state.redirect_magnets(design_at(p0))
+
+
 def test_magnetization_strengths_are_the_magnets_moments():
     design = parse_design({"segment": [{"length": 0.02, "diameter": 0.006,
                                         "magnetization": {"remanence": 0.1, "direction": [0, 0, 1]}},

@@ -15,6 +15,7 @@ from rest, with a stability check of each equilibrium.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -27,8 +28,8 @@ from tentacle_sim.fields import FieldError
 from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.least_squares import Ball, Damping, damped_step
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
-from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, moment_coupling,
-                                               point_jacobian)
+from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, interaction_coupling,
+                                               moment_coupling, point_jacobian)
 from tentacle_sim.planning.steps import StepResult, continuation, follow, overall_error
 
 __all__ = ["PlanSettings", "Plan", "Planner", "default_insertions", "ROBUST_PLANNING_FIRST_SEED"]
@@ -132,8 +133,11 @@ class Planner:
         self.solves += 1
         return self.dep.solve(b, q)
 
-    def _linearize(self, eq, b, dmoments=None):
-        """Residual r (|r|^2 = mean squared FTL error) and dr/dB (and dr/dp) at equilibrium `eq`."""
+    def _linearize(self, eq, b, dmoments=None, interaction=None):
+        """Residual r (|r|^2 = mean squared FTL error) and dr/dB (and dr/dp) at equilibrium `eq`.
+
+        `dmoments` (d m_b/dp, local frames) and `interaction` (the interaction's d2U/dq dp) add the
+        magnetization columns."""
         dep = self.dep
         sigma = dep.sigma()
         pts = dep.points(eq.q, sigma)
@@ -143,7 +147,10 @@ class Planner:
         h = hessian(dep.state, eq.q, b)[np.ix_(free, free)]
         coupling = field_coupling(dep.state)[free]
         if dmoments is not None:
-            coupling = np.hstack([coupling, moment_coupling(dep.state, b, dmoments)[free]])
+            moments = moment_coupling(dep.state, b, dmoments)
+            if interaction is not None:
+                moments = moments + interaction
+            coupling = np.hstack([coupling, moments[free]])
         jp = point_jacobian(dep.state, dep.length - dep.insertion + sigma, pts)
         jp = jp.reshape(-1, jp.shape[-1])[:, free]
         if not free.any():
@@ -254,13 +261,15 @@ class Planner:
         self.chain.moments_local[:] = params.moments_local(p)
         self.dep.state.redirect_magnets(params.design(self.chain.design, p))  # the interaction too
         dmoments = params.moments_jacobian(p)
+        design_at = functools.partial(params.design, self.chain.design)
         n_steps = len(insertions)
         rows, jacs = [], []
         ok = True
         for k, eq in continuation(self.dep, insertions, fields, substeps=self.settings.substeps, solve=self._solve):
             b = fields[k]
             ok = ok and eq.stable
-            r, jac = self._linearize(eq, b, dmoments)
+            interaction = interaction_coupling(self.dep.state, eq.q, design_at, p)
+            r, jac = self._linearize(eq, b, dmoments, interaction)
             full = np.zeros((r.size, 3 * n_steps + params.size))
             full[:, 3 * k:3 * k + 3] = jac[:, :3]
             full[:, 3 * n_steps:] = jac[:, 3:]

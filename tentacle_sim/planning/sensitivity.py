@@ -11,8 +11,10 @@ hinge j turning every body beyond it about its axis a_j (dm_b/dq_j = a_j x m_b):
     d2U/dq_j dp  = -a_j . (dM_j/dp x B)          p: magnetization parameters
 
 and a centreline point x_i on body b moves with every hinge j at or before b:
-dx_i/dq_j = a_j x (x_i - p_j). These functions assume the kinematics are those of `q`
-(`energy.set_hinges`).
+dx_i/dq_j = a_j x (x_i - p_j). The magnet-magnet interaction adds its own d2U/dq dp
+(`interaction_coupling`): it is bilinear in the magnets' moments, so a central difference of its
+generalized force in p is exact to O(eps^2) in p. These functions assume the kinematics are
+those of `q` (`energy.set_hinges`).
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from tentacle_sim.energy import ChainState, loads
+from tentacle_sim.energy import ChainState, gradient, loads
 
-__all__ = ["field_coupling", "moment_coupling", "point_jacobian", "equilibrium_sensitivity"]
+__all__ = ["field_coupling", "moment_coupling", "interaction_coupling", "point_jacobian",
+           "equilibrium_sensitivity"]
 
 
 def _rev_cumsum(x: np.ndarray) -> np.ndarray:
@@ -57,6 +60,36 @@ def moment_coupling(state: ChainState, b: np.ndarray, dmoments_local: np.ndarray
     summed = _rev_cumsum(dm_world)[c.dof_body]
     # a . (dM x B) = dM . (B x a)
     return -np.einsum("ji,jip->jp", np.cross(b[None, :], axes), summed)
+
+
+def interaction_coupling(state: ChainState, q: np.ndarray, design_at, p: np.ndarray,
+                         eps: float = 1e-6) -> np.ndarray:
+    """d2U/dq dp of the magnet-magnet interaction [N m/rad per unit p], shape (n_hinges, n_params).
+
+    Args:
+        state: Chain state; its interacting magnets follow ``design_at(p)`` on return.
+        q: Hinge angles [rad].
+        design_at: p -> a design with the magnets pointing as p says (``DirectionParameters.design``).
+        p: Magnetization parameters.
+        eps: Central-difference step in p.
+
+    Zero without an interaction. Only the interaction's points move with p here: the field term is
+    ``moment_coupling``'s, and everything else in U does not depend on p, so it cancels exactly.
+    """
+    p = np.asarray(p, dtype=float)
+    out = np.zeros((state.chain.hinge_dofs.size, p.size))
+    if state.interacting is None:
+        return out
+    zero = np.zeros(3)
+    for k in range(p.size):
+        step = np.zeros_like(p)
+        step[k] = eps
+        state.redirect_magnets(design_at(p + step))
+        plus = gradient(state, q, zero)
+        state.redirect_magnets(design_at(p - step))
+        out[:, k] = (plus - gradient(state, q, zero)) / (2.0 * eps)
+    state.redirect_magnets(design_at(p))
+    return out
 
 
 def point_jacobian(state: ChainState, arcs: np.ndarray, points: np.ndarray) -> np.ndarray:
