@@ -54,7 +54,7 @@ def _solve(path: str, cache_dir: str) -> tuple[str, str, float, float]:
     return path, new.name, res.GJ / res.GJ0, res.runtime_s
 
 
-def main() -> None:
+def main() -> int:
     from tentacle_sim.homogenization.cache import cache_path
     from tentacle_sim.homogenization.section import METHOD_VERSION
     from tentacle_sim.paths import SHIPPED_STIFFNESS_DIR
@@ -65,9 +65,19 @@ def main() -> None:
     ap.add_argument("--max-big", type=int, default=1)
     args = ap.parse_args()
     folder = Path(args.cache_dir)
+    if not folder.is_dir():
+        print(f"{folder}: not a folder (expected a stiffness cache folder)", file=sys.stderr)
+        return 2
     stale, done = [], 0
     for path in sorted(folder.glob("*.json")):
-        data = json.loads(path.read_text())
+        try:
+            data = json.loads(path.read_text())
+            inputs = data["inputs"]
+            _design(inputs)
+        except (OSError, ValueError, KeyError, TypeError) as err:  # left as it is, never deleted
+            print(f"skip {path.name}: expected a stiffness-cache entry with valid inputs, found "
+                  f"{type(err).__name__}: {err}", file=sys.stderr)
+            continue
         if data.get("method_version") == METHOD_VERSION:
             continue
         target = cache_path(_design(data["inputs"]), "default", folder)
@@ -106,6 +116,7 @@ def main() -> None:
             print(f"[{finished}/{total}] {Path(old).name} -> {new}: GJ/GJ0 {ratio:.4f} "
                   f"({secs:.0f} s; {time.perf_counter() - tic:.0f} s elapsed)", flush=True)
     print(f"done: {total} recomputed in {time.perf_counter() - tic:.0f} s")
+    return 0
 
 
 if __name__ == "__main__":

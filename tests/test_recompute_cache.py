@@ -65,3 +65,18 @@ def test_a_rerun_after_an_interruption_only_removes_the_stale_file(tmp_path, mon
     _script(monkeypatch).main()
     assert not stale.exists() and done.exists()
     assert "0 entries to recompute (1 already done)" in capsys.readouterr().out
+
+
+def test_bad_files_are_named_and_left_alone_and_a_missing_folder_is_refused(tmp_path, monkeypatch, capsys):
+    broken = tmp_path / "N2-broken.json"
+    broken.write_text("{not json")
+    foreign = tmp_path / "N2-foreign.json"
+    foreign.write_text(json.dumps({"inputs": {"colour": "red"}}))
+    monkeypatch.setattr("sys.argv", ["recompute", str(tmp_path), "--workers", "1"])
+    assert _script(monkeypatch).main() == 0
+    err = capsys.readouterr().err
+    assert "skip N2-broken.json" in err and "skip N2-foreign.json" in err and "Traceback" not in err
+    assert broken.read_text() == "{not json" and foreign.exists()
+    monkeypatch.setattr("sys.argv", ["recompute", str(tmp_path / "nowhere")])
+    assert _script(monkeypatch).main() == 2
+    assert "nowhere: not a folder" in capsys.readouterr().err
