@@ -152,8 +152,8 @@ def main():
               f"{v.GJ / v.GJ0:.1f}; fibre contribution over FE's: bending "
               f"{(v.EI - v.EI0) / max(default.EI - default.EI0, 1e-30):.0f}x, torsion "
               f"{(v.GJ - v.GJ0) / max(default.GJ - default.GJ0, 1e-30):.0f}x")
-        d_ei, d_gj, B = fibre_bending_estimate(design)
         if args.fiber_model == "truss":
+            d_ei, d_gj, B = fibre_bending_estimate(design)
             print(f"  fibre's own bending stiffness E_f*pi*d^4/64 = {B:.3g} N m^2 per fibre; wound "
                   f"as a free coil the N fibres would add ~{d_ei:.3g} N m^2 to EI "
                   f"({100 * d_ei / default.EI:.2f} % of the FE EI) and ~{d_gj:.3g} N m^2 to GJ "

@@ -72,21 +72,20 @@ def main() -> int:
     for path in sorted(folder.glob("*.json")):
         try:
             data = json.loads(path.read_text())
-            inputs = data["inputs"]
-            _design(inputs)
+            design = _design(data["inputs"])
         except (OSError, ValueError, KeyError, TypeError) as err:  # left as it is, never deleted
             print(f"skip {path.name}: expected a stiffness-cache entry with valid inputs, found "
                   f"{type(err).__name__}: {err}", file=sys.stderr)
             continue
         if data.get("method_version") == METHOD_VERSION:
             continue
-        target = cache_path(_design(data["inputs"]), "default", folder)
+        target = cache_path(design, "default", folder)
         if target.exists():  # done by an earlier, interrupted run
             path.unlink()
             done += 1
             continue
-        first = data["inputs"].get("fiber", "") != ""  # named fibres: the shipped designs'
-        stale.append((path, _dofs(_design(data["inputs"])), first))
+        first = design.fiber != ""  # named fibres: the shipped designs'
+        stale.append((path, _dofs(design), first))
     print(f"{folder}: {len(stale)} entries to recompute ({done} already done)", flush=True)
     # the shipped designs' entries first, then big cells first (the other worker takes small ones)
     stale.sort(key=lambda e: (not e[2], -e[1]))
