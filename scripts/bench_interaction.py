@@ -14,10 +14,10 @@ import time
 
 import mujoco
 
-from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.paths import SCENARIOS_DIR
-from tentacle_sim.replay import build_scenario_chain, run_replay
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.chain.wrench import MagneticWrench
+from tentacle_sim.shipped import SCENARIOS_DIR
+from tentacle_sim.runs.replay import build_scenario_chain, run_replay
+from tentacle_sim.scenario.model import load_scenario
 
 
 def _with_interaction(scenario, on: bool):

@@ -40,13 +40,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from helpers import magnetized_rod_design, n52_moment, tip_magnet_design  # noqa: E402
 from test_core_physics import EI0, ELASTIC_LENGTH, GJ0, closed_form_angle, elastica_tip_angle  # noqa: E402
 
-from tentacle_sim.builder import Chain, build_chain  # noqa: E402
+from tentacle_sim.chain.builder import Chain, build_chain  # noqa: E402
 from tentacle_sim.errors import SimulationDiverged  # noqa: E402
-from tentacle_sim.fields import ConstantField  # noqa: E402
-from tentacle_sim.magnetics import MagneticWrench  # noqa: E402
+from tentacle_sim.magnetics.sources import ConstantField  # noqa: E402
+from tentacle_sim.chain.wrench import MagneticWrench  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
-from tentacle_sim.metrics import magnet_poses, quat_of_matrix, swing_twist  # noqa: E402
-from tentacle_sim.simulator import Simulator  # noqa: E402
+from tentacle_sim.chain.metrics import magnet_poses, quat_of_matrix, swing_twist  # noqa: E402
+from tentacle_sim.chain.simulator import Simulator  # noqa: E402
 
 TIMESTEP = 5e-3  # [s], the shipped scenarios' step
 FIELD = 0.010  # [T]
@@ -219,12 +219,12 @@ def profile(chain: Chain, repeats: int, steps: int) -> None:
 
 
 FINE_LINKS = 320
-"""Links of the 3D reference: the default chain's static equilibrium (tentacle_sim.analysis)."""
+"""Links of the 3D reference: the default chain's static equilibrium (tentacle_sim.statics.field_response)."""
 
 
 def fine_pose() -> tuple[float, float]:
     """(bend, twist) [rad] of the tip magnet under `OUT_OF_PLANE`: static solver, `FINE_LINKS` links."""
-    from tentacle_sim.analysis import static_equilibrium
+    from tentacle_sim.statics.field_response import static_equilibrium
 
     magnet = static_equilibrium(build_chain(tip_design(FINE_LINKS), gravity=False), OUT_OF_PLANE).magnets[0]
     return magnet.bend, magnet.twist

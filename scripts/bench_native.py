@@ -19,14 +19,14 @@ import time
 import mujoco
 import numpy as np
 
-from tentacle_sim.ensemble import run_ensemble
-from tentacle_sim.insertion import Introducer
-from tentacle_sim.magnetics import MagneticWrench
+from tentacle_sim.runs.ensemble import run_ensemble
+from tentacle_sim.chain.insertion import Introducer
+from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.native.plugin import PluginField
-from tentacle_sim.paths import SCENARIOS_DIR
-from tentacle_sim.replay import build_scenario_chain
-from tentacle_sim.scenario import load_scenario
-from tentacle_sim.simulator import Simulator
+from tentacle_sim.shipped import SCENARIOS_DIR
+from tentacle_sim.runs.replay import build_scenario_chain
+from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.chain.simulator import Simulator
 
 
 def _per_step(make, steps: int, repeats: int) -> float:
@@ -76,7 +76,7 @@ def main() -> None:
     print(f"  numpy loop / native loop: {costs['loop, numpy m x B'] / costs['loop, native plugin']:.2f}; "
           f"numpy loop / bare step: {costs['loop, numpy m x B'] / costs['bare mj_step (native model)']:.2f}")
 
-    from tentacle_sim.native.rollout import rollout_unsupported
+    from tentacle_sim.runs.rollout import rollout_unsupported
 
     reason = rollout_unsupported(scenario)
     if reason:

@@ -13,10 +13,10 @@ from __future__ import annotations
 import argparse
 import time
 
-from tentacle_sim.builder import build_chain
-from tentacle_sim.design import load_design
-from tentacle_sim.desired_path import load_path
-from tentacle_sim.paths import DESIGNS_DIR, PATHS_DIR
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.design.model import load_design
+from tentacle_sim.geometry.path import load_path
+from tentacle_sim.shipped import DESIGNS_DIR, PATHS_DIR
 from tentacle_sim.planning import Planner, default_insertions, plan_navigation
 from tentacle_sim.threads import single_threaded_blas
 

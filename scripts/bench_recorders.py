@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.obstacles import Obstacle
+from tentacle_sim.chain.obstacles import Obstacle
 from tentacle_sim.recorders import Frame, MagnetInfo, McapRecorder, RecordingInfo, RerunRecorder
 
 METRICS = ("bend_magnet_1", "twist_magnet_1", "bend_magnet_2", "twist_magnet_2", "field_norm", "real_time_factor")

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.paths import SCENARIOS_DIR
+from tentacle_sim.shipped import SCENARIOS_DIR
 from tentacle_sim.recorders import McapRecorder, RerunRecorder
-from tentacle_sim.replay import run_replay
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.runs.replay import run_replay
+from tentacle_sim.scenario.model import load_scenario
 
 
 def main() -> None:
@@ -39,7 +39,7 @@ def main() -> None:
             on.append(r.wall_seconds)
         sizes = {p.suffix: p.stat().st_size for p in (mcap, rrd)}
     sim = r.sim_seconds
-    chain_links = len(__import__("tentacle_sim.replay", fromlist=["x"]).build_scenario_chain(scenario).layout.bodies)
+    chain_links = len(__import__("tentacle_sim.runs.replay", fromlist=["x"]).build_scenario_chain(scenario).layout.bodies)
     print(f"{scenario.name}: {sim:g} s simulated, {chain_links} links, timestep "
           f"{scenario.simulation.timestep:g} s, {len(r.times)} frames; median of {args.repeats}")
     print(f"  recorders off: {np.median(off):.3f} s wall -> {sim / np.median(off):6.1f}x real time")

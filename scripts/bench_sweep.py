@@ -12,11 +12,11 @@ import time
 
 import numpy as np
 
-from tentacle_sim.analysis import field_sweep
-from tentacle_sim.builder import build_chain
-from tentacle_sim.design import load_design
-from tentacle_sim.fields import FieldError
-from tentacle_sim.paths import DEFAULT_DESIGN
+from tentacle_sim.statics.field_response import field_sweep
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.design.model import load_design
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.shipped import DEFAULT_DESIGN
 
 
 def main() -> None:

@@ -36,8 +36,8 @@ def clock(fn, items) -> tuple[float, float]:
 
 def frames_of(scenario_path: str):
     from tentacle_sim.recorders.base import Recorder
-    from tentacle_sim.replay import run_replay
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.runs.replay import run_replay
+    from tentacle_sim.scenario.model import load_scenario
 
     class Keep(Recorder):
         def __init__(self):

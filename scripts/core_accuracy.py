@@ -17,8 +17,8 @@ from helpers import n52_moment, tip_magnet_design  # noqa: E402
 from test_core_physics import (EI0, ELASTIC_LENGTH, GJ0, closed_form_angle,  # noqa: E402
                                elastica_tip_angle, rod_tip_bend)
 
-from tentacle_sim.analysis import static_equilibrium  # noqa: E402
-from tentacle_sim.builder import build_chain  # noqa: E402
+from tentacle_sim.statics.field_response import static_equilibrium  # noqa: E402
+from tentacle_sim.chain.builder import build_chain  # noqa: E402
 
 
 def main() -> None:

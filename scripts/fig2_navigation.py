@@ -19,15 +19,15 @@ import math
 
 import numpy as np
 
-from tentacle_sim.builder import build_chain
-from tentacle_sim.design import load_design
-from tentacle_sim.desired_path import load_path
-from tentacle_sim.fields import FieldError
-from tentacle_sim.paths import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.design.model import load_design
+from tentacle_sim.geometry.path import load_path
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.shipped import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR
 from tentacle_sim.planning import Planner, PlanSettings, plan_navigation
 from tentacle_sim.planning.scenario_writer import plan_scenario_toml, schedule_times
-from tentacle_sim.replay import run_replay
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.runs.replay import run_replay
+from tentacle_sim.scenario.model import load_scenario
 
 ERROR = FieldError(relative=0.02, seed=1)
 DWELL = 1.0  # [s]

@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from tentacle_sim.analysis import critical_field, field_sweep
-from tentacle_sim.design import load_design
-from tentacle_sim.fields import FieldError
-from tentacle_sim.paths import DESIGNS_DIR, LOGS_DIR
+from tentacle_sim.statics.field_response import critical_field, field_sweep
+from tentacle_sim.design.model import load_design
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.shipped import DESIGNS_DIR, LOGS_DIR
 
 PAPER_20MT = {  # lower-magnet twist at 20 mT [deg]: (FE, experiment mean, experiment sd)
     "two_segment_unreinforced": (161.0, 145.0, 12.0),

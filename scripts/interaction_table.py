@@ -15,13 +15,13 @@ import math
 
 import numpy as np
 
-from tentacle_sim.analysis import critical_field, static_equilibrium
-from tentacle_sim.builder import build_chain
-from tentacle_sim.design import load_design
-from tentacle_sim.dipoles import dipole_field
-from tentacle_sim.fields import FieldError
-from tentacle_sim.paths import DESIGNS_DIR
-from tentacle_sim.stiffness import resolve_stiffness
+from tentacle_sim.statics.field_response import critical_field, static_equilibrium
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.design.model import load_design
+from tentacle_sim.magnetics.dipoles import dipole_field
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.shipped import DESIGNS_DIR
+from tentacle_sim.design.stiffness import resolve_stiffness
 
 FIELD = np.array([0.02, 0.0, 0.0])
 

@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from tentacle_sim.paths import DESIGNS_DIR, SCENARIOS_DIR
+from tentacle_sim.shipped import DESIGNS_DIR, SCENARIOS_DIR
 from tentacle_sim.recorders.base import partial_path
 from tentacle_sim.recorders.readback import read_mcap
 

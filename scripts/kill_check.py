@@ -29,7 +29,7 @@ import time
 import warnings
 from pathlib import Path
 
-from tentacle_sim.paths import DESIGNS_DIR, SCENARIOS_DIR
+from tentacle_sim.shipped import DESIGNS_DIR, SCENARIOS_DIR
 from tentacle_sim.recorders.base import partial_path
 from tentacle_sim.recorders.readback import mcap_log_times, read_mcap, read_rrd
 

@@ -15,12 +15,12 @@ import math
 
 import numpy as np
 
-from tentacle_sim.analysis import critical_field, static_equilibrium
-from tentacle_sim.builder import build_chain
-from tentacle_sim.design import load_design
-from tentacle_sim.fields import FieldError
-from tentacle_sim.paths import DESIGNS_DIR, SCENARIOS_DIR
-from tentacle_sim.stiffness import segment_stiffness
+from tentacle_sim.statics.field_response import critical_field, static_equilibrium
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.design.model import load_design
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.shipped import DESIGNS_DIR, SCENARIOS_DIR
+from tentacle_sim.design.stiffness import segment_stiffness
 
 PAPER = {  # lower magnet at 20 mT: (twist, bend) [deg]
     "two_segment_unreinforced": {"FE": (161, 10), "experiment": ("145 ± 12", "6 ± 5")},
@@ -57,8 +57,8 @@ def main() -> None:
                   f"bend {math.degrees(r.magnets[-1].bend):5.1f} deg")
         scenario = SCENARIOS_DIR / f"fig7_{name.removeprefix('two_segment_')}.toml"
         if scenario.exists():
-            from tentacle_sim.replay import run_replay
-            from tentacle_sim.scenario import load_scenario
+            from tentacle_sim.runs.replay import run_replay
+            from tentacle_sim.scenario.model import load_scenario
 
             rr = run_replay(load_scenario(scenario))
             print(f"  replay {scenario.name} (dynamic, {rr.real_time_factor:.0f}x real time): lower twist "

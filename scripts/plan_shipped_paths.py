@@ -16,13 +16,13 @@ import argparse
 
 import numpy as np
 
-from tentacle_sim.design import load_design
-from tentacle_sim.desired_path import load_path
-from tentacle_sim.paths import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR
+from tentacle_sim.design.model import load_design
+from tentacle_sim.geometry.path import load_path
+from tentacle_sim.shipped import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR
 from tentacle_sim.planning import PlanSettings, plan_navigation
 from tentacle_sim.planning.scenario_writer import plan_scenario_toml
-from tentacle_sim.replay import run_replay
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.runs.replay import run_replay
+from tentacle_sim.scenario.model import load_scenario
 
 CASES = [  # path, design, steps, optimize magnetization, scenario written with --write
     ("j_curve", "two_segment_unreinforced", 20, False, "ftl_j_curve"),

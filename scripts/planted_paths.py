@@ -9,8 +9,8 @@ within 0.2 %) and the field it found.
 
 from __future__ import annotations
 
-from tentacle_sim.design import load_design
-from tentacle_sim.paths import DESIGNS_DIR
+from tentacle_sim.design.model import load_design
+from tentacle_sim.shipped import DESIGNS_DIR
 from tentacle_sim.planning import plan_navigation
 from tentacle_sim.planning.planted import equilibrium_path
 

@@ -57,7 +57,7 @@ def _solve(path: str, cache_dir: str) -> tuple[str, str, float, float]:
 def main() -> int:
     from tentacle_sim.homogenization.cache import cache_path
     from tentacle_sim.homogenization.section import METHOD_VERSION
-    from tentacle_sim.paths import SHIPPED_STIFFNESS_DIR
+    from tentacle_sim.shipped import SHIPPED_STIFFNESS_DIR
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("cache_dir", nargs="?", default=str(SHIPPED_STIFFNESS_DIR))

@@ -66,10 +66,10 @@ def richardson(h, q):
 
 def two_segment(EI1: float, GJ: float, EI2: float) -> tuple[float, float]:
     """Lower magnet's (twist, bend) [deg] at 20 mT with both segments' stiffness replaced."""
-    from tentacle_sim.analysis import static_equilibrium
-    from tentacle_sim.design import Stiffness, load_design
-    from tentacle_sim.fields import FieldError
-    from tentacle_sim.paths import DESIGNS_DIR
+    from tentacle_sim.statics.field_response import static_equilibrium
+    from tentacle_sim.design.model import Stiffness, load_design
+    from tentacle_sim.magnetics.sources import FieldError
+    from tentacle_sim.shipped import DESIGNS_DIR
 
     design = load_design(DESIGNS_DIR / "two_segment_reinforced.toml")
     segs = tuple(dataclasses.replace(s, stiffness=Stiffness(EI1, GJ, EI2, "effects table"))

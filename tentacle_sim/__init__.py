@@ -43,33 +43,33 @@ __version__ = "0.2.0"
 
 _SOURCES = {
     # designs and models
-    "Design": "design",
-    "load_design": "design",
-    "shipped_model": "paths",
-    "DESIGNS_DIR": "paths",
-    "SCENARIOS_DIR": "paths",
-    "PATHS_DIR": "paths",
-    "build_chain": "builder",
-    "Chain": "builder",
+    "Design": "design.model",
+    "load_design": "design.model",
+    "shipped_model": "shipped",
+    "DESIGNS_DIR": "shipped",
+    "SCENARIOS_DIR": "shipped",
+    "PATHS_DIR": "shipped",
+    "build_chain": "chain.builder",
+    "Chain": "chain.builder",
     # fields
-    "ConstantField": "fields",
-    "FieldError": "fields",
-    "PerturbedField": "fields",
+    "ConstantField": "magnetics.sources",
+    "FieldError": "magnetics.sources",
+    "PerturbedField": "magnetics.sources",
     # quasi-static analysis
-    "StaticResult": "analysis",
-    "static_equilibrium": "analysis",
-    "field_sweep": "analysis",
-    "critical_field": "analysis",
+    "StaticResult": "statics.field_response",
+    "static_equilibrium": "statics.field_response",
+    "field_sweep": "statics.field_response",
+    "critical_field": "statics.field_response",
     # dynamics and scenarios
-    "Simulator": "simulator",
-    "MagneticWrench": "magnetics",
-    "Scenario": "scenario",
-    "load_scenario": "scenario",
-    "ReplayResult": "replay",
-    "run_replay": "replay",
+    "Simulator": "chain.simulator",
+    "MagneticWrench": "chain.wrench",
+    "Scenario": "scenario.model",
+    "load_scenario": "scenario.model",
+    "ReplayResult": "runs.replay",
+    "run_replay": "runs.replay",
     # planning
-    "DesiredPath": "desired_path",
-    "load_path": "desired_path",
+    "DesiredPath": "geometry.path",
+    "load_path": "geometry.path",
     "PlanSettings": "planning",
     "NavigationReport": "planning",
     "plan_navigation": "planning",
@@ -91,20 +91,20 @@ _SOURCES = {
 __all__ = ["__version__", *_SOURCES]
 
 if TYPE_CHECKING:  # editors and type checkers see the real objects and their docstrings
-    from tentacle_sim.analysis import StaticResult, critical_field, field_sweep, static_equilibrium
-    from tentacle_sim.builder import Chain, build_chain
-    from tentacle_sim.design import Design, load_design
-    from tentacle_sim.desired_path import DesiredPath, load_path
+    from tentacle_sim.statics.field_response import StaticResult, critical_field, field_sweep, static_equilibrium
+    from tentacle_sim.chain.builder import Chain, build_chain
+    from tentacle_sim.design.model import Design, load_design
+    from tentacle_sim.geometry.path import DesiredPath, load_path
     from tentacle_sim.errors import InputError, SimulationDiverged, TentacleSimError
-    from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
+    from tentacle_sim.magnetics.sources import ConstantField, FieldError, PerturbedField
     from tentacle_sim.homogenization import cached_homogenize, homogenize, section_stiffness_for
-    from tentacle_sim.magnetics import MagneticWrench
-    from tentacle_sim.paths import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR, shipped_model
+    from tentacle_sim.chain.wrench import MagneticWrench
+    from tentacle_sim.shipped import DESIGNS_DIR, PATHS_DIR, SCENARIOS_DIR, shipped_model
     from tentacle_sim.planning import NavigationReport, PlanSettings, plan_navigation
     from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap, read_rrd
-    from tentacle_sim.replay import ReplayResult, run_replay
-    from tentacle_sim.scenario import Scenario, load_scenario
-    from tentacle_sim.simulator import Simulator
+    from tentacle_sim.runs.replay import ReplayResult, run_replay
+    from tentacle_sim.scenario.model import Scenario, load_scenario
+    from tentacle_sim.chain.simulator import Simulator
 
 
 def __getattr__(name: str):

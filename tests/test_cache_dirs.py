@@ -8,7 +8,7 @@ import pytest
 from tentacle_sim.homogenization import cache
 from tentacle_sim.homogenization.section import make_design
 from tentacle_sim.materials import ELASTOMERS
-from tentacle_sim.paths import SHIPPED_STIFFNESS_DIR
+from tentacle_sim.shipped import SHIPPED_STIFFNESS_DIR
 
 ECO = ELASTOMERS["ecoflex-00-30"]
 PROTOTYPE = dict(diameter=6e-3, helices=2, angle=1.4835298641951802, fiber_diameter=400e-6, fiber="PLA")

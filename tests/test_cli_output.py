@@ -211,7 +211,7 @@ def test_check_says_one_keyframe(capsys):
 
 def _synthetic_sweep(vary="modulus"):
     """SweepPoints with numpy scalars, as the real grid makes them; ratios from a made-up curve."""
-    from tentacle_sim.design_space import DesignPoint, SweepPoint
+    from tentacle_sim.statics.design_sweep import DesignPoint, SweepPoint
 
     points = []
     for k, e in enumerate(np.logspace(7, 11, 7)):
@@ -224,7 +224,7 @@ def _synthetic_sweep(vary="modulus"):
 
 def test_design_sweep_findings_read_as_words():
     from tentacle_sim.commands.design_sweep import findings_text
-    from tentacle_sim.design_space import sweep_findings
+    from tentacle_sim.statics.design_sweep import sweep_findings
 
     points = _synthetic_sweep()
     findings = json_safe(sweep_findings(points, "modulus"))

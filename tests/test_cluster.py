@@ -8,8 +8,8 @@ import pytest
 distributed = pytest.importorskip("distributed", reason='the [cluster] extra (pip install "tentacle_sim[cluster]")')
 
 from tentacle_sim.cli import main  # noqa: E402
-from tentacle_sim.cluster import connect, ensemble_on_cluster  # noqa: E402
-from tentacle_sim.ensemble import Variation, run_ensemble  # noqa: E402
+from tentacle_sim.runs.cluster import connect, ensemble_on_cluster  # noqa: E402
+from tentacle_sim.runs.ensemble import Variation, run_ensemble  # noqa: E402
 from tentacle_sim.errors import InputError  # noqa: E402
 from test_ensemble import short_fig7  # noqa: E402,F401  (the fixture)
 

@@ -10,10 +10,10 @@ from scipy.integrate import solve_bvp
 from scipy.optimize import brentq
 
 from helpers import magnetized_rod_design, n52_moment, tip_magnet_design
-from tentacle_sim.analysis import static_equilibrium
-from tentacle_sim.builder import build_chain
-from tentacle_sim.energy import ChainState, energy, gradient, hessian
-from tentacle_sim.equilibrium import solve_equilibrium
+from tentacle_sim.statics.field_response import static_equilibrium
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
+from tentacle_sim.statics.equilibrium import solve_equilibrium
 from tentacle_sim.materials import ELASTOMERS, section_bending_stiffness, section_torsional_stiffness
 
 ECOFLEX = ELASTOMERS["ecoflex-00-30"]
@@ -89,8 +89,8 @@ def rod_tip_bend(lam, phi, link_length):
     field = b * np.array([math.sin(phi), 0.0, -math.cos(phi)])
     result = static_equilibrium(chain, field, ramp_steps=40)
     assert result.equilibrium.stable
-    from tentacle_sim.metrics import quat_of_matrix, swing_twist
-    from tentacle_sim.energy import set_hinges
+    from tentacle_sim.chain.metrics import quat_of_matrix, swing_twist
+    from tentacle_sim.chain.energy import set_hinges
 
     state = ChainState.create(chain)
     set_hinges(state, result.equilibrium.q)
@@ -120,7 +120,7 @@ def test_hard_magnetic_elastica_converges_with_link_length():
 
 @pytest.fixture
 def two_segment_state():
-    from tentacle_sim.design import load_design
+    from tentacle_sim.design.model import load_design
     from helpers import DESIGNS
 
     return ChainState.create(build_chain(load_design(DESIGNS / "two_segment_unreinforced.toml")))
@@ -162,11 +162,11 @@ def test_anti_aligned_tip_magnet_loses_stability_at_the_closed_form_field():
 
 
 def test_dynamics_settle_to_the_static_equilibrium():
-    from tentacle_sim.design import load_design
-    from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
-    from tentacle_sim.magnetics import MagneticWrench
-    from tentacle_sim.metrics import magnet_poses
-    from tentacle_sim.simulator import Simulator
+    from tentacle_sim.design.model import load_design
+    from tentacle_sim.magnetics.sources import ConstantField, FieldError, PerturbedField
+    from tentacle_sim.chain.wrench import MagneticWrench
+    from tentacle_sim.chain.metrics import magnet_poses
+    from tentacle_sim.chain.simulator import Simulator
     from helpers import DESIGNS
     import mujoco
 
@@ -184,7 +184,7 @@ def test_dynamics_settle_to_the_static_equilibrium():
 
 
 def test_critical_field_of_the_anti_aligned_tip_magnet_is_the_closed_form():
-    from tentacle_sim.analysis import critical_field
+    from tentacle_sim.statics.field_response import critical_field
 
     b_crit = GJ0 / (n52_moment() * ELASTIC_LENGTH)
     found, table = critical_field(build_chain(tip_magnet_design(), gravity=False), [-1.0, 0.0, 0.0],
@@ -203,7 +203,7 @@ def test_mjcf_written_out_compiles_to_the_same_model(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode in (0, 1), proc.stderr
     model = mujoco.MjModel.from_xml_path(str(path))
-    from tentacle_sim.design import load_design
+    from tentacle_sim.design.model import load_design
     from helpers import DESIGNS
 
     reference = build_chain(load_design(DESIGNS / "two_segment_unreinforced.toml")).model
@@ -217,7 +217,7 @@ def _two_segment_with_first_magnet_at(position, **tentacle):
     import tomllib
 
     from helpers import DESIGNS
-    from tentacle_sim.design import parse_design
+    from tentacle_sim.design.model import parse_design
 
     table = tomllib.loads((DESIGNS / "two_segment_unreinforced.toml").read_text())
     table = copy.deepcopy(table)
@@ -239,7 +239,7 @@ TILTED_BASE = {"base_euler_deg": [170.0, 10.0, 30.0], "base_position": [0.01, 0.
 
 @pytest.mark.parametrize("field", [[0.01, 0.005, -0.004], [0.02, 0.0, 0.0], [0.0, 0.015, 0.0]])
 def test_a_magnet_flush_with_the_clamp_is_part_of_the_clamp(field):
-    from tentacle_sim.builder import CLAMP
+    from tentacle_sim.chain.builder import CLAMP
 
     half = 0.0016  # the magnet is 3.2 mm long: centred at 1.6 mm it starts at the clamp
     flush = _two_segment_with_first_magnet_at(half, **TILTED_BASE)
@@ -268,10 +268,10 @@ def test_a_magnet_flush_with_the_clamp_is_part_of_the_clamp(field):
 def test_a_clamp_magnet_adds_no_torque_and_rides_on_the_insertion_carriage():
     import mujoco
 
-    from tentacle_sim.fields import ConstantField
-    from tentacle_sim.magnetics import MagneticWrench
-    from tentacle_sim.metrics import magnet_poses
-    from tentacle_sim.simulator import Simulator
+    from tentacle_sim.magnetics.sources import ConstantField
+    from tentacle_sim.chain.wrench import MagneticWrench
+    from tentacle_sim.chain.metrics import magnet_poses
+    from tentacle_sim.chain.simulator import Simulator
 
     design = _two_segment_with_first_magnet_at(0.0016)
     chain = build_chain(design, insertion=True, timestep=2e-3)

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from helpers import DESIGNS
-from tentacle_sim.design import load_design, parse_design
+from tentacle_sim.design.model import load_design, parse_design
 from tentacle_sim.errors import InputError
 
 GOOD = {
@@ -258,7 +258,7 @@ def test_good_magnet_names_pass_and_duplicates_are_refused():
 
 
 def test_magnets_flush_with_clamp_tip_boundaries_and_each_other_are_valid():
-    from tentacle_sim.builder import CLAMP, build_chain
+    from tentacle_sim.chain.builder import CLAMP, build_chain
 
     table = broken(lambda t: t.update(
         segment=[{"length": 0.01, "diameter": 0.006}, {"length": 0.0032, "diameter": 0.006},
@@ -294,8 +294,8 @@ def test_designs_with_too_many_bodies_are_refused(name, edit, key, words):
 
 
 def test_body_count_matches_the_layout_and_the_suggested_link_length_fits():
-    from tentacle_sim.builder import chain_layout
-    from tentacle_sim.design import MAX_BODIES, body_count
+    from tentacle_sim.chain.builder import chain_layout
+    from tentacle_sim.design.model import MAX_BODIES, body_count
 
     for table in (GOOD, broken(lambda t: t.update(segment=[{"length": 0.01, "diameter": 0.006}] * 3,
                                                   magnet=[_magnet(0.0016), _magnet(0.015), _magnet(0.0284)]))):
@@ -311,7 +311,7 @@ def test_body_count_matches_the_layout_and_the_suggested_link_length_fits():
 def test_a_link_length_given_after_parsing_is_refused_when_the_chain_is_built():
     import dataclasses
 
-    from tentacle_sim.builder import build_chain
+    from tentacle_sim.chain.builder import build_chain
 
     design = dataclasses.replace(parse_design(GOOD, "ok.toml"), link_length=1e-5)
     with pytest.raises(InputError) as info:
@@ -320,7 +320,7 @@ def test_a_link_length_given_after_parsing_is_refused_when_the_chain_is_built():
 
 
 def test_thin_designs_build_although_their_links_are_lighter_than_mujoco_allows():
-    from tentacle_sim.builder import MIN_BODY_MASS, build_chain
+    from tentacle_sim.chain.builder import MIN_BODY_MASS, build_chain
 
     for length, diameter, link in ((0.02, 3e-4, 1e-3), (1e-3, 1e-5, 1e-5), (1e-4, 1e-6, 1e-6)):
         design = parse_design({"tentacle": {"link_length": link},

@@ -7,14 +7,14 @@ import tomllib
 import numpy as np
 import pytest
 
-from tentacle_sim.stiffness import resolve_stiffness
+from tentacle_sim.design.stiffness import resolve_stiffness
 
 from helpers import DESIGNS
 from tentacle_sim.constants import MAGNET_GRADES
-from tentacle_sim.design import (Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness,
+from tentacle_sim.design.model import (Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness,
                                  euler_xyz_to_quat, load_design, parse_design)
 from tentacle_sim.materials import ELASTOMERS, Elastomer
-from tentacle_sim.planning.design_writer import design_table, design_toml, write_design
+from tentacle_sim.design.writer import design_table, design_toml, write_design
 
 
 def assert_same(a, b, path="design"):

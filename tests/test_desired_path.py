@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from tentacle_sim.design import euler_xyz_to_quat
-from tentacle_sim.desired_path import (
+from tentacle_sim.design.model import euler_xyz_to_quat
+from tentacle_sim.geometry.path import (
     arc_matched_error,
     check_path_for_insertion,
     load_path,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tentacle_sim.dipoles import (dipole_field, dipole_gradient, dipole_hessian, pair_derivatives, pair_energy,
+from tentacle_sim.magnetics.dipoles import (dipole_field, dipole_gradient, dipole_hessian, pair_derivatives, pair_energy,
                                   pair_wrench)
 
 MU0 = 4e-7 * math.pi
@@ -124,7 +124,7 @@ def test_pair_derivatives_match_finite_differences_and_the_wrench(seed):
 
 def test_one_pair_fast_path_equals_the_batched_derivatives():
     """pair_derivatives takes a hand-contracted path for a single pair; it must equal the batched one."""
-    from tentacle_sim.dipoles import pair_derivatives
+    from tentacle_sim.magnetics.dipoles import pair_derivatives
 
     rng = np.random.default_rng(5)
     r, ma, mb = rng.normal(0, 0.01, (3, 3)), rng.normal(0, 0.02, (3, 3)), rng.normal(0, 0.02, (3, 3))

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from tentacle_sim.builder import build_chain
+from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.cli import main
-from tentacle_sim.design import load_design
-from tentacle_sim.ensemble import Variation, parse_variation, perturb_design, run_ensemble, wilson_interval
+from tentacle_sim.design.model import load_design
+from tentacle_sim.runs.ensemble import Variation, parse_variation, perturb_design, run_ensemble, wilson_interval
 from tentacle_sim.errors import InputError
-from tentacle_sim.replay import run_replay
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.runs.replay import run_replay
+from tentacle_sim.scenario.model import load_scenario
 from test_replay import ROOT, shipped_text
 
 # 1.5 s of the Fig. 7 run: the twist has chosen its sign by then; the expectation asks for a positive one
@@ -119,14 +119,14 @@ def test_rollout_on_mujoco_threads_matches_the_per_step_path(short_fig7):
 
 
 def test_rollout_refuses_what_needs_python_every_step():
-    from tentacle_sim.native.rollout import rollout_unsupported
+    from tentacle_sim.runs.rollout import rollout_unsupported
 
     assert "insertion" in rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "insertion.toml"))
     assert rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")) is None
 
 
 def test_unknown_plot_metric_is_refused_before_any_replay(short_fig7, capsys, monkeypatch):
-    import tentacle_sim.ensemble as ensemble
+    import tentacle_sim.runs.ensemble as ensemble
 
     def no_replays(*a, **k):
         raise AssertionError("replayed before checking --metric")

@@ -54,8 +54,8 @@ def test_compare_designs_plot(tmp_path):
 def test_plan_navigation_writes_a_replayable_scenario(tmp_path):
     out = _run("plan_navigation.py", tmp_path, "plan.toml")
     assert out.count("stable True") == 10
-    from tentacle_sim.replay import run_replay
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.runs.replay import run_replay
+    from tentacle_sim.scenario.model import load_scenario
 
     result = run_replay(load_scenario(tmp_path / "plan.toml"))
     assert result.passed, [e.message for e in result.expectations if not e.passed]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tentacle_sim.expectations import Expectation, evaluate, evaluate_all, metric_names
+from tentacle_sim.scenario.expectations import Expectation, evaluate, evaluate_all, metric_names
 
 TIMES = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
 RAMP = np.array([0.0, 10.0, 20.0, 30.0, 40.0])  # 10 per second

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tentacle_sim.errors import InputError
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.scenario.model import load_scenario
 
 DESIGN = Path(__file__).resolve().parents[1] / "models" / "designs" / "single_segment_20mm.toml"
 BASE = ("[scenario]\ndesign = '{design}'\n[simulation]\nduration = 0.2\ngravity = false\n"
@@ -67,7 +67,7 @@ def test_bad_dipole_input_exits_2_without_a_traceback(tmp_path, capsys):
 
 def test_a_magnet_moving_into_the_bent_body_stops_the_run_with_a_message(tmp_path):
     """Outside the rest body but inside the body once the tentacle has bent towards it: refused at run time."""
-    from tentacle_sim.replay import run_replay
+    from tentacle_sim.runs.replay import run_replay
 
     # 4.5 mm from the rest centreline (radius 3 mm) beside the tip magnet: a strong pull bends the tip onto it
     text = BASE + "keyframes = [[0.0, 0.0045, 0.0, -0.018, 0.05, 0.0, 0.0]]\n"
@@ -79,7 +79,7 @@ def test_a_magnet_moving_into_the_bent_body_stops_the_run_with_a_message(tmp_pat
 def test_the_recordings_carry_the_external_magnets(tmp_path):
     """Each frame of the MCAP scene has the magnet at its keyframed place, its arrow along the moment."""
     from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap
-    from tentacle_sim.replay import run_replay
+    from tentacle_sim.runs.replay import run_replay
 
     out = tmp_path / "r.mcap"
     scenario = load_scenario(_write(tmp_path, BASE + GOOD))

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from tentacle_sim.field_sequence import (
+from tentacle_sim.magnetics.sequences import (
     KeyframeField,
     RotatingField,
     SumField,
     sample_field,
 )
-from tentacle_sim.fields import ConstantField, FieldError, PerturbedField
+from tentacle_sim.magnetics.sources import ConstantField, FieldError, PerturbedField
 
 TIMES = np.array([0.0, 1.0, 3.0, 4.0])
 VALUES = np.array([

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tentacle_sim.analysis import critical_field, static_equilibrium
-from tentacle_sim.design import load_design
-from tentacle_sim.fields import FieldError
+from tentacle_sim.statics.field_response import critical_field, static_equilibrium
+from tentacle_sim.design.model import load_design
+from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.materials import section_torsional_stiffness
-from tentacle_sim.stiffness import segment_stiffness
+from tentacle_sim.design.stiffness import segment_stiffness
 
 DESIGNS = Path(__file__).resolve().parents[1] / "models" / "designs"
 FIELD = np.array([0.02, 0.0, 0.0])

@@ -13,13 +13,13 @@ import pytest
 
 from helpers import n52_moment, tip_magnet_design
 from test_core_physics import EI0, ELASTIC_LENGTH, GJ0, closed_form_angle, elastica_tip_angle, rod_tip_bend
-from tentacle_sim.analysis import static_equilibrium
-from tentacle_sim.builder import MAX_LINKS_PER_TWIST, build_chain, chain_layout, twist_hinges
+from tentacle_sim.statics.field_response import static_equilibrium
+from tentacle_sim.chain.builder import MAX_LINKS_PER_TWIST, build_chain, chain_layout, twist_hinges
 from tentacle_sim.errors import InputError
-from tentacle_sim.fields import ConstantField
-from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.metrics import magnet_poses
-from tentacle_sim.simulator import Simulator
+from tentacle_sim.magnetics.sources import ConstantField
+from tentacle_sim.chain.wrench import MagneticWrench
+from tentacle_sim.chain.metrics import magnet_poses
+from tentacle_sim.chain.simulator import Simulator
 
 TIMESTEP = 5e-3  # [s], the shipped scenarios' step
 
@@ -79,7 +79,7 @@ def test_dynamic_tip_couple_settles_on_the_closed_forms_at_the_5ms_step(links, l
 
 def test_hard_magnetic_elastica_with_lumped_twist(monkeypatch):
     # the distributed load (planar) needs no twist: lumping it leaves the elastica's error unchanged
-    import tentacle_sim.builder as builder
+    import tentacle_sim.chain.builder as builder
     import test_core_physics
 
     lam, phi = 5.0, math.radians(90.0)
@@ -130,7 +130,7 @@ timestep = 5e-3
 
 def _scenario(tmp_path, line):
     from helpers import DESIGNS
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.scenario.model import load_scenario
 
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO.format(design=(DESIGNS / "single_segment_20mm.toml").as_posix(), line=line))
@@ -149,7 +149,7 @@ def test_scenario_refuses_a_bad_links_per_twist(tmp_path, value, found):
 
 
 def test_scenario_links_per_twist_reaches_the_chain(tmp_path):
-    from tentacle_sim.replay import build_scenario_chain
+    from tentacle_sim.runs.replay import build_scenario_chain
 
     path, load = _scenario(tmp_path, "links_per_twist = 4")
     scenario = load(path)

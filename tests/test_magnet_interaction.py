@@ -11,14 +11,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from tentacle_sim.analysis import static_equilibrium
-from tentacle_sim.builder import build_chain
-from tentacle_sim.design import load_design, parse_design
-from tentacle_sim.energy import ChainState, energy, gradient, hessian
-from tentacle_sim.external_magnets import DipoleSet, ExternalMagnet, ExternalMagnets
-from tentacle_sim.fields import ConstantField
-from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.stiffness import resolve_stiffness
+from tentacle_sim.statics.field_response import static_equilibrium
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.design.model import load_design, parse_design
+from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
+from tentacle_sim.magnetics.external import DipoleSet, ExternalMagnet, ExternalMagnets
+from tentacle_sim.magnetics.sources import ConstantField
+from tentacle_sim.chain.wrench import MagneticWrench
+from tentacle_sim.design.stiffness import resolve_stiffness
 
 from helpers import DESIGNS, n52_moment
 

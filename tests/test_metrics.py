@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from tentacle_sim.rotations import quat_multiply as _quat_mul
-from tentacle_sim.metrics import swing_twist
+from tentacle_sim.geometry.rotations import quat_multiply as _quat_mul
+from tentacle_sim.chain.metrics import swing_twist
 
 
 def axis_angle(axis, angle):
@@ -37,7 +37,7 @@ def test_half_turn_twist_is_plus_180():
 def test_rotations_follow_mujocos_quaternion_convention():
     import mujoco
 
-    from tentacle_sim.rotations import quat_from_euler_xyz, quat_from_x_to, quat_rotate, quat_to_matrix
+    from tentacle_sim.geometry.rotations import quat_from_euler_xyz, quat_from_x_to, quat_rotate, quat_to_matrix
 
     def axis_matrix(axis, angle):
         c, s = math.cos(angle), math.sin(angle)

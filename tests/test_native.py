@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from tentacle_sim.native import build
-from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.replay import build_scenario_chain, run_replay
-from tentacle_sim.scenario import load_scenario
-from tentacle_sim.simulator import Simulator
+from tentacle_sim.chain.wrench import MagneticWrench
+from tentacle_sim.runs.replay import build_scenario_chain, run_replay
+from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.chain.simulator import Simulator
 from test_replay import ROOT
 
 if build.plugin_unavailable_reason():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tentacle_sim.desired_path import parse_path
-from tentacle_sim.equilibrium import Status
+from tentacle_sim.geometry.path import parse_path
+from tentacle_sim.statics.equilibrium import Status
 from tentacle_sim.planning.plot import plot_plan
 from tentacle_sim.planning.steps import StepResult
 

@@ -13,15 +13,15 @@ import pytest
 import scipy.optimize
 
 from helpers import n52_moment
-from tentacle_sim.builder import build_chain
+from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.cli import main
 from tentacle_sim.constants import MU0
-from tentacle_sim.design import load_design, parse_design
-from tentacle_sim.desired_path import load_path
-from tentacle_sim.energy import gradient, set_hinges
-from tentacle_sim.equilibrium import solve_equilibrium
-from tentacle_sim.insertion import Introducer
-from tentacle_sim.metrics import centreline_at
+from tentacle_sim.design.model import load_design, parse_design
+from tentacle_sim.geometry.path import load_path
+from tentacle_sim.chain.energy import gradient, set_hinges
+from tentacle_sim.statics.equilibrium import solve_equilibrium
+from tentacle_sim.chain.insertion import Introducer
+from tentacle_sim.chain.metrics import centreline_at
 from tentacle_sim.planning import PlanSettings, plan_navigation
 from tentacle_sim.planning.baselines import baseline_fields
 from tentacle_sim.planning.deployment import Deployment
@@ -32,8 +32,8 @@ from tentacle_sim.planning.scenario_writer import plan_scenario_table, schedule_
 from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, moment_coupling,
                                                point_jacobian)
 from tentacle_sim.planning.steps import step_result
-from tentacle_sim.metrics import ftl_error
-from tentacle_sim.scenario import InsertionSchedule, parse_scenario
+from tentacle_sim.chain.metrics import ftl_error
+from tentacle_sim.scenario.model import InsertionSchedule, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "models" / "designs"
@@ -66,7 +66,7 @@ def test_field_sensitivity_matches_finite_differences_of_solved_equilibria(two_s
     b = np.array([0.006, 0.002, -0.004])
     dep, q = _bent_state(two_segment, 0.030, b)
     free = dep.free()
-    from tentacle_sim.energy import hessian
+    from tentacle_sim.chain.energy import hessian
 
     h = hessian(dep.state, q, b)[np.ix_(free, free)]
     analytic = equilibrium_sensitivity(h, field_coupling(dep.state)[free])
@@ -131,7 +131,7 @@ def test_magnetization_sensitivity_with_the_interaction_matches_solved_equilibri
     (interaction_coupling) against central differences of solved equilibria whose magnets (field
     moments and interacting dipoles alike) point as p +- eps says. Without the interaction's term
     the same comparison is off by far more than the tolerance: the term matters."""
-    from tentacle_sim.energy import hessian
+    from tentacle_sim.chain.energy import hessian
     from tentacle_sim.planning.sensitivity import interaction_coupling
 
     b = np.array([0.004, -0.003, 0.002])
@@ -247,7 +247,7 @@ def test_ftl_error_of_a_straight_tentacle_against_an_offset_line(two_segment):
     q = np.zeros(dep.n_hinges)
     dep.points(q, np.array([0.0]))  # kinematics at rest, carriage placed
     offset = np.array([0.001, 0.0, 0.0])
-    from tentacle_sim.desired_path import DesiredPath
+    from tentacle_sim.geometry.path import DesiredPath
 
     line = DesiredPath.from_points(np.array([[0, 0, 0], [0, 0, -0.05]]) + offset)
     assert ftl_error(chain, dep.state.data, line, 0.025) == pytest.approx(1e-3, rel=1e-12)
@@ -258,7 +258,7 @@ def test_ftl_error_of_a_straight_tentacle_against_an_offset_line(two_segment):
 def test_unstable_equilibrium_is_flagged(two_segment):
     """The untwisted branch at 20 mT along +x is a saddle (the paper's instability): held in the
     bending plane it is an equilibrium, and the planner's evaluation must call it unstable."""
-    from tentacle_sim.analysis import planar_mask
+    from tentacle_sim.statics.field_response import planar_mask
 
     dep = Deployment(build_chain(two_segment, insertion=True))
     b = np.array([0.02, 0.0, 0.0])
@@ -448,7 +448,7 @@ def _plan_refuses_path(tmp_path, capsys, text, key):
 # -- robustness -----------------------------------------------------------------------------------------
 
 def test_field_error_jacobian_matches_finite_differences():
-    from tentacle_sim.fields import FieldError
+    from tentacle_sim.magnetics.sources import FieldError
 
     for seed in (1, 5, 9):
         error = FieldError(relative=0.02, seed=seed)

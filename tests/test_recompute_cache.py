@@ -16,7 +16,7 @@ from tentacle_sim.homogenization import make_design
 from tentacle_sim.homogenization.cache import cache_path
 from tentacle_sim.homogenization.section import METHOD_VERSION
 from tentacle_sim.materials import ELASTOMERS
-from tentacle_sim.paths import SHIPPED_STIFFNESS_DIR as SHIPPED_CACHE_DIR
+from tentacle_sim.shipped import SHIPPED_STIFFNESS_DIR as SHIPPED_CACHE_DIR
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "recompute_stiffness_cache.py"
 ECO = ELASTOMERS["ecoflex-00-30"]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from tentacle_sim import __version__
-from tentacle_sim.obstacles import Obstacle
+from tentacle_sim.chain.obstacles import Obstacle
 from tentacle_sim.recorders.base import Frame, MagnetInfo, RecordingInfo
 
 NBODY = 8
@@ -295,7 +295,7 @@ def _interrupt_child(code: str, signum: int) -> str:
 
 @pytest.mark.parametrize("signum,setup", [
     (signal.SIGINT, ""),
-    (signal.SIGTERM, "import signal; from tentacle_sim.recorders.interrupts import stop_on; "
+    (signal.SIGTERM, "import signal; from tentacle_sim.runs.signals import stop_on; "
                      "routed = stop_on([signal.SIGTERM]); routed.__enter__()"),
 ], ids=["SIGINT", "SIGTERM"])
 def test_mcap_readable_after_sigint(tmp_path, signum, setup):
@@ -629,7 +629,7 @@ def test_hard_kill_keeps_the_earlier_recording_and_a_readable_partial_file(tmp_p
 
 
 def test_stop_on_routes_sigterm_and_deferred_holds_it_back():
-    from tentacle_sim.recorders.interrupts import SignalInterrupt, deferred, signal_of, stop_on
+    from tentacle_sim.runs.signals import SignalInterrupt, deferred, signal_of, stop_on
 
     before = signal.getsignal(signal.SIGTERM)
     done = []
@@ -674,7 +674,7 @@ def test_rerun_recorder_releases_its_threads(tmp_path):
 
 
 def test_parsing_and_replay_import_no_recorder_library():
-    code = ("import sys, tentacle_sim.scenario, tentacle_sim.replay; "
+    code = ("import sys, tentacle_sim.scenario.model, tentacle_sim.runs.replay; "
             "print([m for m in ('mcap', 'rerun', 'google.protobuf') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=_child_env(),
                          check=True).stdout
@@ -683,4 +683,4 @@ def test_parsing_and_replay_import_no_recorder_library():
 
     assert {"McapRecorder", "RerunRecorder", "read_mcap", "read_rrd"} <= set(dir(recorders))
     with pytest.raises(AttributeError):
-        recorders.Obstacle  # noqa: B018  (lives in tentacle_sim.obstacles)
+        recorders.Obstacle  # noqa: B018  (lives in tentacle_sim.chain.obstacles)

@@ -15,8 +15,8 @@ import pytest
 
 from tentacle_sim.recorders import McapRecorder, RerunRecorder, partial_path
 from tentacle_sim.recorders.readback import mcap_log_times, read_mcap, read_rrd
-from tentacle_sim.replay import run_replay
-from tentacle_sim.scenario import load_scenario
+from tentacle_sim.runs.replay import run_replay
+from tentacle_sim.scenario.model import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "models" / "scenarios").glob("*.toml"))
@@ -195,7 +195,7 @@ def test_run_replay_changes_signal_handlers_only_when_asked(tmp_path):
 
 
 def test_frame_schedule_is_lazy():
-    from tentacle_sim.replay import frame_steps
+    from tentacle_sim.runs.replay import frame_steps
 
     assert list(frame_steps(10, 3)) == [0, 3, 6, 9, 10] and list(frame_steps(9, 3)) == [0, 3, 6, 9]
     steps = frame_steps(10**15, 1)  # a list of this would not fit in memory
@@ -258,10 +258,10 @@ def test_check_rejects_off_grid_times_and_absurd_fields(tmp_path, old, new, key)
 
 
 def test_centreline_runs_from_the_proximal_end_through_the_introducer():
-    from tentacle_sim.metrics import centreline
-    from tentacle_sim.replay import build_scenario_chain
-    from tentacle_sim.insertion import Introducer
-    from tentacle_sim.simulator import Simulator
+    from tentacle_sim.chain.metrics import centreline
+    from tentacle_sim.runs.replay import build_scenario_chain
+    from tentacle_sim.chain.insertion import Introducer
+    from tentacle_sim.chain.simulator import Simulator
 
     scenario = load_scenario(ROOT / "models" / "scenarios" / "insertion.toml")
     chain = build_scenario_chain(scenario)
@@ -283,11 +283,11 @@ def test_frames_rebuilt_from_stored_states_equal_the_live_ones(name):
     from a state (mocap carriage included) are bit-identical to those of the live MjData."""
     import mujoco
 
-    from tentacle_sim.insertion import Introducer
-    from tentacle_sim.magnetics import MagneticWrench
-    from tentacle_sim.metrics import centreline, magnet_poses
-    from tentacle_sim.replay import StoredFrame, _state, build_scenario_chain, frame_from_state
-    from tentacle_sim.simulator import Simulator
+    from tentacle_sim.chain.insertion import Introducer
+    from tentacle_sim.chain.wrench import MagneticWrench
+    from tentacle_sim.chain.metrics import centreline, magnet_poses
+    from tentacle_sim.runs.replay import StoredFrame, _state, build_scenario_chain, frame_from_state
+    from tentacle_sim.chain.simulator import Simulator
 
     scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name}.toml")
     chain = build_scenario_chain(scenario)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from tentacle_sim.recorders.base import Frame, MagnetInfo, RecordingInfo, partial_path
-from tentacle_sim.rotations import quat_multiply
+from tentacle_sim.geometry.rotations import quat_multiply
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "models" / "scenarios"
@@ -92,7 +92,7 @@ def make_frame(k: int, n: int, *, field: float | None = None) -> Frame:
 
 def test_synthetic_frames_are_the_arc_they_claim():
     """The fixture's own geometry: each body's local z is the tangent that places the next body."""
-    from tentacle_sim.rotations import quat_rotate
+    from tentacle_sim.geometry.rotations import quat_rotate
 
     frame = make_frame(5, 9)
     for i in range(NBODY - 1):

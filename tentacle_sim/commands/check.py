@@ -20,7 +20,7 @@ from tentacle_sim.commands.common import json_safe, plural
 __all__ = ["register", "run", "summarize", "summarize_design", "is_design_table"]
 
 DESIGN_TABLES = ("tentacle", "elastomer", "segment", "magnet")
-"""Top-level keys of a design file (`tentacle_sim.design`)."""
+"""Top-level keys of a design file (`tentacle_sim.design.model`)."""
 
 _PEAK_SAMPLES = 20001
 """Uniform samples of B(t) over [0, duration] (plus every keyframe time) for the field peak."""
@@ -46,7 +46,7 @@ def summarize(scenario) -> dict:
     """A JSON-ready summary of a `Scenario` (SI units unless a key says otherwise)."""
     import numpy as np
 
-    from tentacle_sim.field_sequence import sample_field
+    from tentacle_sim.magnetics.sequences import sample_field
 
     sim = scenario.simulation
     ts = np.linspace(0.0, sim.duration, _PEAK_SAMPLES)
@@ -209,8 +209,8 @@ def run(args: argparse.Namespace) -> int:
     (invalid raises `InputError`)."""
     import json
 
-    from tentacle_sim.replay import build_scenario_chain
-    from tentacle_sim.scenario import parse_scenario
+    from tentacle_sim.runs.replay import build_scenario_chain
+    from tentacle_sim.scenario.model import parse_scenario
     from tentacle_sim.tomlio import read_toml_file
 
     table, data = read_toml_file(args.scenario, "scenario or design file")
@@ -227,10 +227,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _load_design(table: dict, path):
     """The design in `table` (from file `path`), validated, its stiffness resolved and compiled."""
-    from tentacle_sim.builder import build_chain
-    from tentacle_sim.design import parse_design
+    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.design.model import parse_design
     from tentacle_sim.errors import InputError
-    from tentacle_sim.stiffness import resolve_stiffness
+    from tentacle_sim.design.stiffness import resolve_stiffness
 
     design = resolve_stiffness(parse_design(table, str(path)))
     try:

@@ -28,7 +28,7 @@ def check_field_magnitude(values, option: str) -> None:
     """Reject a field [T] beyond `fields.MAX_FIELD` (a unit mistake, not a field)."""
     import numpy as np
 
-    from tentacle_sim.fields import MAX_FIELD
+    from tentacle_sim.magnetics.sources import MAX_FIELD
 
     if float(np.max(np.abs(values))) > MAX_FIELD:
         raise InputError("command line", option, f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)",
@@ -42,7 +42,7 @@ def add_field_error_args(parser) -> None:
 
 
 def field_error_from_args(args):
-    from tentacle_sim.fields import FieldError
+    from tentacle_sim.magnetics.sources import FieldError
 
     rel = args.field_error
     if not math.isfinite(rel) or rel < 0 or rel > 1:

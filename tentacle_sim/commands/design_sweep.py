@@ -13,7 +13,7 @@ import os
 import time
 
 from tentacle_sim.commands.common import json_safe, print_table, report_written
-from tentacle_sim.paths import LOGS_DIR
+from tentacle_sim.shipped import LOGS_DIR
 
 __all__ = ["register", "run", "CSV_COLUMNS", "plot"]
 
@@ -61,7 +61,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from tentacle_sim.commands.common import check_outputs, write_csv
-    from tentacle_sim.design_space import default_grid, evaluate_designs, sweep_findings
+    from tentacle_sim.statics.design_sweep import default_grid, evaluate_designs, sweep_findings
     from tentacle_sim.errors import InputError
 
     if args.processes < 1:
@@ -74,7 +74,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     client = None
     if args.scheduler:
-        from tentacle_sim.cluster import connect, disconnect
+        from tentacle_sim.runs.cluster import connect, disconnect
 
         client = connect(args.scheduler)
     try:

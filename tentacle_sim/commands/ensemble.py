@@ -10,7 +10,7 @@ from tentacle_sim.commands.common import check_outputs, json_safe, print_table, 
 
 
 def register(subparsers) -> None:
-    from tentacle_sim.ensemble import VARIABLES
+    from tentacle_sim.runs.ensemble import VARIABLES
 
     vary_help = "; ".join(f"{k}: {v}" for k, v in VARIABLES.items())
     p = subparsers.add_parser(
@@ -45,9 +45,9 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from tentacle_sim.ensemble import parse_variation
+    from tentacle_sim.runs.ensemble import parse_variation
     from tentacle_sim.errors import InputError
-    from tentacle_sim.fields import FieldError
+    from tentacle_sim.magnetics.sources import FieldError
 
     variations = [parse_variation(v) for v in args.vary]
     if len({v.variable for v in variations}) < len(variations):
@@ -62,7 +62,7 @@ def run(args) -> int:
             raise InputError("command line", option, "at least 1", value)
     outputs = {o: Path(p) for o, p in (("--csv", args.csv), ("--plot", args.plot)) if p is not None}
     check_outputs(outputs, {s: "a scenario file" for s in args.scenarios})
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.scenario.model import load_scenario
 
     for s in args.scenarios:  # every input checked before the first replay
         known = load_scenario(s).metric_names
@@ -74,7 +74,7 @@ def run(args) -> int:
     if args.scheduler:
         if args.threads is not None:
             raise InputError("command line", "--scheduler", "either --scheduler or --threads", args.scheduler)
-        from tentacle_sim.cluster import connect, disconnect
+        from tentacle_sim.runs.cluster import connect, disconnect
 
         client = connect(args.scheduler)
     try:
@@ -87,7 +87,7 @@ def run(args) -> int:
 
 def _run_all(args, variations, field_error, client) -> list:
     from tentacle_sim.commands.common import progress_bar
-    from tentacle_sim.ensemble import run_ensemble
+    from tentacle_sim.runs.ensemble import run_ensemble
 
     results = []
     for path in args.scenarios:
@@ -101,7 +101,7 @@ def _run_all(args, variations, field_error, client) -> list:
 
         try:
             if client is not None:
-                from tentacle_sim.cluster import ensemble_on_cluster
+                from tentacle_sim.runs.cluster import ensemble_on_cluster
 
                 results.append(ensemble_on_cluster(client, path, args.seeds, variations=variations,
                                                    field_error=field_error, progress=progress))
@@ -138,8 +138,8 @@ def _threads_for(path: str, threads: int | None) -> int | None:
     if threads is None:
         return None
     from tentacle_sim.native.build import plugin_unavailable_reason
-    from tentacle_sim.native.rollout import rollout_unsupported
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.runs.rollout import rollout_unsupported
+    from tentacle_sim.scenario.model import load_scenario
 
     reason = rollout_unsupported(load_scenario(path)) or plugin_unavailable_reason()
     if reason:

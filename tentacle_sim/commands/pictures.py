@@ -53,7 +53,7 @@ def check_video_cost(scenario, size: tuple[int, int]) -> None:
     frame rate (one over the recorded interval) exceeds what the encoder takes."""
     from tentacle_sim.errors import InputError
     from tentacle_sim.recorders.video_recorder import MAX_FPS
-    from tentacle_sim.replay import frame_schedule
+    from tentacle_sim.runs.replay import frame_schedule
 
     settings = scenario.simulation
     total, every = frame_schedule(settings)

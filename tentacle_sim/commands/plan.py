@@ -10,7 +10,7 @@ from pathlib import Path
 from tentacle_sim.commands.common import (check_outputs, json_safe, print_table, progress_bar,
                                           write_text_atomically)
 from tentacle_sim.errors import InputError
-from tentacle_sim.paths import DEFAULT_DESIGN, LOGS_DIR, PATHS_DIR
+from tentacle_sim.shipped import DEFAULT_DESIGN, LOGS_DIR, PATHS_DIR
 
 DEFAULT_PATH = PATHS_DIR / "j_curve.toml"
 
@@ -71,7 +71,7 @@ def _check_number(value, option: str, expected: str, ok) -> None:
 
 
 def _check_args(args) -> None:
-    from tentacle_sim.fields import MAX_FIELD
+    from tentacle_sim.magnetics.sources import MAX_FIELD
 
     if args.steps < 1 or args.steps > 1000:
         raise InputError("command line", "--steps", "a number of steps in [1, 1000]", args.steps)
@@ -207,8 +207,8 @@ def report_dict(report, args, outputs, wall: float) -> dict:
 def run(args) -> int:
     import time
 
-    from tentacle_sim.design import load_design
-    from tentacle_sim.desired_path import load_path
+    from tentacle_sim.design.model import load_design
+    from tentacle_sim.geometry.path import load_path
     from tentacle_sim.planning import PlanSettings, plan_navigation
 
     start = time.perf_counter()
@@ -258,8 +258,8 @@ def run(args) -> int:
 
 
 def _write_outputs(report, args, outputs, design) -> None:
-    from tentacle_sim.fields import FieldError
-    from tentacle_sim.planning.design_writer import design_table, design_toml
+    from tentacle_sim.magnetics.sources import FieldError
+    from tentacle_sim.design.writer import design_table, design_toml
     from tentacle_sim.planning.scenario_writer import plan_scenario_toml
 
     plan = report.plan

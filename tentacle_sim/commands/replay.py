@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tentacle_sim.commands.common import check_outputs, json_safe, print_table
 from tentacle_sim.commands.pictures import add_picture_args, picture_recorders
-from tentacle_sim.paths import LOGS_DIR, SCENARIOS_DIR
+from tentacle_sim.shipped import LOGS_DIR, SCENARIOS_DIR
 
 DEFAULT_SCENARIO = SCENARIOS_DIR / "fig7_unreinforced.toml"
 
@@ -71,9 +71,9 @@ def summary(result, scenario, outputs: dict[str, str]) -> dict:
 def run(args) -> int:
     from tentacle_sim.commands.common import progress_bar
     from tentacle_sim.recorders import McapRecorder, RerunRecorder
-    from tentacle_sim.recorders.interrupts import signal_of
-    from tentacle_sim.replay import run_replay
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.runs.signals import signal_of
+    from tentacle_sim.runs.replay import run_replay
+    from tentacle_sim.scenario.model import load_scenario
 
 
     scenario = load_scenario(args.scenario)

@@ -8,7 +8,7 @@ from tentacle_sim.commands.common import (add_field_error_args, check_field_magn
                                           field_error_from_args, finite_vector, json_safe, plural, print_table,
                                           report_written, write_text_atomically)
 from tentacle_sim.errors import InputError
-from tentacle_sim.paths import DEFAULT_DESIGN
+from tentacle_sim.shipped import DEFAULT_DESIGN
 
 
 def register(subparsers) -> None:
@@ -34,9 +34,9 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from tentacle_sim.analysis import critical_field, static_equilibrium
-    from tentacle_sim.builder import build_chain
-    from tentacle_sim.design import load_design
+    from tentacle_sim.statics.field_response import critical_field, static_equilibrium
+    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.design.model import load_design
 
     field = finite_vector(args.field, "--field")
     check_field_magnitude([float(np.linalg.norm(field))], "--field")
@@ -55,7 +55,7 @@ def run(args) -> int:
     out = result.as_dict()
     out["design"] = design.name
     if args.critical and np.any(field):
-        from tentacle_sim.analysis import OutOfPlaneField
+        from tentacle_sim.statics.field_response import OutOfPlaneField
 
         try:
             bc, _ = critical_field(chain, field, 2.0 * float(np.linalg.norm(field)))
@@ -78,7 +78,7 @@ def run(args) -> int:
     print_table(["magnet", "bend [deg]", "twist [deg]", "x [mm]", "y [mm]", "z [mm]"], rows,
                 formats=[None, ".2f", ".2f", ".3f", ".3f", ".3f"])
     e = result.equilibrium
-    from tentacle_sim.equilibrium import Status
+    from tentacle_sim.statics.equilibrium import Status
 
     if e.status is Status.MAX_ITERATIONS:
         verdict = "DID NOT CONVERGE (the residual below is not small: no equilibrium was found)"

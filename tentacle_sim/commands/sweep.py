@@ -10,7 +10,7 @@ from tentacle_sim.commands.common import (add_field_error_args, check_outputs, f
                                           finite_vector, json_safe, print_table, progress_bar, report_written,
                                           write_csv)
 from tentacle_sim.errors import InputError
-from tentacle_sim.paths import DEFAULT_DESIGN
+from tentacle_sim.shipped import DEFAULT_DESIGN
 
 
 def register(subparsers) -> None:
@@ -62,9 +62,9 @@ def magnitudes(start: float, stop: float, step: float):
 def run(args) -> int:
     import numpy as np
 
-    from tentacle_sim.analysis import field_sweep
-    from tentacle_sim.builder import build_chain
-    from tentacle_sim.design import load_design
+    from tentacle_sim.statics.field_response import field_sweep
+    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.design.model import load_design
 
     direction = finite_vector(args.direction, "--direction", nonzero=True)
     check_outputs({option: path for option, path in (("--csv", args.csv), ("--plot", args.plot)) if path is not None},

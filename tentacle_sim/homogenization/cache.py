@@ -30,7 +30,7 @@ from tentacle_sim.homogenization.section import (
     make_design,
 )
 from tentacle_sim.materials import Elastomer
-from tentacle_sim.paths import SHIPPED_STIFFNESS_DIR
+from tentacle_sim.shipped import SHIPPED_STIFFNESS_DIR
 
 __all__ = ["DEFAULT_CACHE_DIR", "user_cache_dir", "cache_key", "cache_path", "cached_homogenize",
            "section_stiffness_for", "load_cached"]

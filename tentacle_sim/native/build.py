@@ -5,7 +5,7 @@ and in the user cache (``<user cache>/native``), under a name that carries the M
 was compiled against (a plugin must match the engine's structs). When neither exists it is
 compiled into the user cache with the system C compiler (``$CC``, else ``cc``) against the headers
 and the library in the mujoco wheel: about a second, once. Without a compiler the package works on
-the numpy path (`tentacle_sim.magnetics.MagneticWrench`); `plugin_unavailable_reason` says why.
+the numpy path (`tentacle_sim.chain.wrench.MagneticWrench`); `plugin_unavailable_reason` says why.
 """
 
 from __future__ import annotations

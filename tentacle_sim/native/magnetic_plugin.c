@@ -25,7 +25,7 @@
 //   interaction_pairs     2 point indices per pair
 //   interaction_constant  k = mu0 / (4 pi) [T m/A]
 //
-// The same load as tentacle_sim.magnetics.MagneticWrench (the reference); see docs/native.md.
+// The same load as tentacle_sim.chain.wrench.MagneticWrench (the reference); see docs/native.md.
 
 #include <stdio.h>
 #include <stdlib.h>

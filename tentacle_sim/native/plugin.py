@@ -16,10 +16,10 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import Chain, build_chain
+from tentacle_sim.chain.builder import Chain, build_chain
 from tentacle_sim.constants import MU0
-from tentacle_sim.fields import ConstantField, FieldSource
-from tentacle_sim.magnetics import MagneticWrench
+from tentacle_sim.magnetics.sources import ConstantField, FieldSource
+from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.native.build import PLUGIN_NAME, load_plugin
 
 __all__ = ["FIELD_ACTUATORS", "GRADIENT_ACTUATORS", "MagneticPluginEdit", "build_native_chain", "PluginField",
@@ -127,7 +127,7 @@ def viewer_mjcf(chain: Chain, field=None) -> str:
         chain: A (numpy-path) chain; its spec is rebuilt with the plugin edit.
         field: Initial field [T] written as the actuators' keyframe, or None.
     """
-    from tentacle_sim.builder import build_spec
+    from tentacle_sim.chain.builder import build_spec
 
     edit = plugin_edit_for(chain, gradient=False, ctrl_range=VIEWER_FIELD_RANGE)
     spec = build_spec(chain.design, chain.layout, timestep=chain.model.opt.timestep,

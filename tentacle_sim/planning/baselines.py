@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.geometry.path import DesiredPath
 
 __all__ = ["BASELINES", "tip_tangent_fields", "constant_fields", "baseline_fields"]
 

@@ -12,12 +12,12 @@ import math
 
 import numpy as np
 
-from tentacle_sim.builder import Chain
-from tentacle_sim.energy import ChainState, hessian, set_hinges
-from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium
-from tentacle_sim.desired_path import exposed_samples
-from tentacle_sim.insertion import hinge_arcs, hinges_inside, place_carriage
-from tentacle_sim.metrics import centreline_at
+from tentacle_sim.chain.builder import Chain
+from tentacle_sim.chain.energy import ChainState, hessian, set_hinges
+from tentacle_sim.statics.equilibrium import Equilibrium, solve_equilibrium
+from tentacle_sim.geometry.path import exposed_samples
+from tentacle_sim.chain.insertion import hinge_arcs, hinges_inside, place_carriage
+from tentacle_sim.chain.metrics import centreline_at
 
 __all__ = ["Deployment"]
 

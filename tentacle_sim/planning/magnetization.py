@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tentacle_sim.builder import chain_layout
-from tentacle_sim.design import Design, Magnetization
+from tentacle_sim.chain.builder import chain_layout
+from tentacle_sim.design.model import Design, Magnetization
 
 __all__ = ["PLANES", "MagnetizationGroup", "magnetization_groups", "DirectionParameters",
            "design_with_directions"]

@@ -2,8 +2,8 @@
 
 This is what `tentacle-sim plan` runs; in Python::
 
-    from tentacle_sim.design import load_design
-    from tentacle_sim.desired_path import load_path
+    from tentacle_sim.design.model import load_design
+    from tentacle_sim.geometry.path import load_path
     from tentacle_sim.planning import plan_navigation
 
     design = load_design("models/designs/two_segment_unreinforced.toml")
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tentacle_sim.builder import build_chain
-from tentacle_sim.desired_path import DesiredPath, check_path_for_insertion
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.geometry.path import DesiredPath, check_path_for_insertion
 from tentacle_sim.planning.baselines import baseline_fields
 from tentacle_sim.planning.planner import Plan, Planner, PlanSettings, default_insertions
 from tentacle_sim.planning.robustness import Robustness, evaluate_robustness
@@ -64,7 +64,7 @@ def plan_navigation(design, path: DesiredPath, *, steps: int = 20, insertions=No
     """Plan a follow-the-leader deployment of `design` along `path`.
 
     Args:
-        design: The tentacle (`tentacle_sim.design.Design`).
+        design: The tentacle (`tentacle_sim.design.model.Design`).
         path: Desired centreline from the design's exit.
         steps: Number of evenly spaced insertion steps up to the full length (when `insertions`
             is None).

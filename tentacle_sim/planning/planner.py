@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tentacle_sim.builder import Chain
-from tentacle_sim.desired_path import DesiredPath
-from tentacle_sim.energy import hessian
-from tentacle_sim.fields import FieldError
+from tentacle_sim.chain.builder import Chain
+from tentacle_sim.geometry.path import DesiredPath
+from tentacle_sim.chain.energy import hessian
+from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.least_squares import Ball, Damping, damped_step
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tentacle_sim.builder import build_chain
-from tentacle_sim.desired_path import DesiredPath, parse_path
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.geometry.path import DesiredPath, parse_path
 from tentacle_sim.planning.deployment import Deployment
 
 __all__ = ["equilibrium_path"]

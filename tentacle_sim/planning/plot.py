@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.desired_path import DesiredPath
+from tentacle_sim.geometry.path import DesiredPath
 from tentacle_sim.figures import save_figure_atomically
 from tentacle_sim.planning.steps import StepResult
 

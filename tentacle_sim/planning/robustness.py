@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tentacle_sim.fields import FieldError
+from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.planning.steps import overall_error
 
 __all__ = ["Robustness", "evaluate_robustness"]

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from tentacle_sim.tomlio import dumps_toml
 
-from tentacle_sim.fields import FieldError
+from tentacle_sim.magnetics.sources import FieldError
 
 __all__ = ["schedule_times", "plan_scenario_table", "plan_scenario_toml", "REPLAY_TOLERANCE"]
 
@@ -52,7 +52,7 @@ def _smooth_or_linear(rows, b_max: float | None) -> str:
     """"cubic" when the PCHIP field stays within b_max between keyframes, else "linear"."""
     if b_max is None or len(rows) < 3:
         return "cubic"
-    from tentacle_sim.field_sequence import KeyframeField
+    from tentacle_sim.magnetics.sequences import KeyframeField
 
     keys = np.array(rows, float)
     field = KeyframeField(keys[:, 0], keys[:, 1:], "cubic")

@@ -4,7 +4,7 @@ At an equilibrium g(q*, x) = dU/dq = 0 the implicit function theorem gives
 
     dq*/dx = -H^-1 d2U/dq dx
 
-with H the (free-hinge) energy Hessian of `tentacle_sim.energy`. With U = ... - sum_b m_b . B and a
+with H the (free-hinge) energy Hessian of `tentacle_sim.chain.energy`. With U = ... - sum_b m_b . B and a
 hinge j turning every body beyond it about its axis a_j (dm_b/dq_j = a_j x m_b):
 
     d2U/dq_j dB  = -(a_j x M_j)                  M_j: summed world moment beyond j
@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from tentacle_sim.energy import ChainState, gradient, loads
+from tentacle_sim.chain.energy import ChainState, gradient, loads
 
 __all__ = ["field_coupling", "moment_coupling", "interaction_coupling", "point_jacobian",
            "equilibrium_sensitivity"]

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tentacle_sim.desired_path import DesiredPath, arc_matched_error
-from tentacle_sim.equilibrium import Equilibrium, Status
-from tentacle_sim.fields import FieldError
-from tentacle_sim.metrics import magnet_poses
+from tentacle_sim.geometry.path import DesiredPath, arc_matched_error
+from tentacle_sim.statics.equilibrium import Equilibrium, Status
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.chain.metrics import magnet_poses
 from tentacle_sim.planning.deployment import Deployment
 
 __all__ = ["StepResult", "step_result", "continuation", "follow", "overall_error"]

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from tentacle_sim.obstacles import Obstacle
+    from tentacle_sim.chain.obstacles import Obstacle
 
 __all__ = ["MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame", "partial_path", "PARTIAL_SUFFIX"]
 

@@ -24,10 +24,10 @@ import math
 import mujoco
 import numpy as np
 
-from ..rotations import quat_to_matrix
-from .base import Frame, RecordingInfo
-from .framing import FOVY_DEG, fit_view, reach_region, tentacle_length
-from .offscreen import OffscreenRenderer
+from tentacle_sim.geometry.rotations import quat_to_matrix
+from tentacle_sim.recorders.base import Frame, RecordingInfo
+from tentacle_sim.recorders.framing import FOVY_DEG, fit_view, reach_region, tentacle_length
+from tentacle_sim.recorders.offscreen import OffscreenRenderer
 
 __all__ = ["FrameRenderer", "caption_lines", "scene_xml",
            "TENTACLE_RGBA", "MOMENT_RGBA", "FIELD_RGBA"]

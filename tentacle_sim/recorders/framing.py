@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from ..rotations import quat_to_matrix
-from .base import RecordingInfo
+from tentacle_sim.geometry.rotations import quat_to_matrix
+from tentacle_sim.recorders.base import RecordingInfo
 
 __all__ = ["View", "fit_view", "camera_axes", "reach_region", "tentacle_length", "AZIMUTH_DEG", "ELEVATION_DEG",
            "FOVY_DEG", "REACH_WIDTH", "FILL"]

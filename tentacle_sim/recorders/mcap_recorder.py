@@ -52,10 +52,10 @@ from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
-from .. import __version__
-from ..rotations import quat_conjugate, quat_from_x_to, quat_multiply, quat_to_matrix
-from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
-from .interrupts import deferred
+from tentacle_sim import __version__
+from tentacle_sim.geometry.rotations import quat_conjugate, quat_from_x_to, quat_multiply, quat_to_matrix
+from tentacle_sim.recorders.base import Frame, Recorder, RecordingInfo, check_frame, partial_path
+from tentacle_sim.runs.signals import deferred
 
 __all__ = ["McapRecorder"]
 

@@ -21,7 +21,7 @@ import sys
 import mujoco
 import numpy as np
 
-from ..errors import NotAvailableError
+from tentacle_sim.errors import NotAvailableError
 
 __all__ = ["BACKENDS", "OffscreenRenderer", "open_gl_context"]
 

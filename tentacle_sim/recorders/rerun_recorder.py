@@ -33,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
-from .interrupts import deferred
-from ..rotations import quat_rotate
-from .rerun_stream import end_released_streams, open_file_stream
+from tentacle_sim.recorders.base import Frame, Recorder, RecordingInfo, check_frame, partial_path
+from tentacle_sim.runs.signals import deferred
+from tentacle_sim.geometry.rotations import quat_rotate
+from tentacle_sim.recorders.rerun_stream import end_released_streams, open_file_stream
 
 __all__ = ["RerunRecorder", "metric_entity_path"]
 

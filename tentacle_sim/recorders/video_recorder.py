@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import NotAvailableError
-from .base import Frame, Recorder, RecordingInfo, check_frame, partial_path
-from .interrupts import deferred
+from tentacle_sim.errors import NotAvailableError
+from tentacle_sim.recorders.base import Frame, Recorder, RecordingInfo, check_frame, partial_path
+from tentacle_sim.runs.signals import deferred
 
 __all__ = ["VideoRecorder", "SnapshotRecorder", "require_video", "DEFAULT_SIZE", "DEFAULT_FPS", "VIDEO_CODECS"]
 
@@ -46,7 +46,7 @@ def require_video():
 
 
 def _renderer(info: RecordingInfo, size: tuple[int, int], arrows: dict):
-    from .frame_render import FrameRenderer
+    from tentacle_sim.recorders.frame_render import FrameRenderer
 
     if importlib.util.find_spec("PIL") is None:  # the caption and the PNG
         raise NotAvailableError(f"video output needs Pillow, which is not installed: {INSTALL_HINT}")

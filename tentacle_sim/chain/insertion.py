@@ -21,7 +21,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 if TYPE_CHECKING:  # the schedule is plain data a scenario holds; mujoco comes with the Introducer
     import mujoco
 
-    from tentacle_sim.builder import Chain
+    from tentacle_sim.chain.builder import Chain
 
 __all__ = ["InsertionSchedule", "Introducer", "hinge_arcs", "hinges_inside", "place_carriage"]
 
@@ -86,7 +86,7 @@ def hinges_inside(arcs: np.ndarray, exposed: float, length: float) -> np.ndarray
 
 def place_carriage(chain: Chain, data: mujoco.MjData, exposed: float) -> None:
     """Move the carriage so that `exposed` [m] of the tentacle is out of the introducer."""
-    from tentacle_sim.rotations import quat_to_matrix
+    from tentacle_sim.geometry.rotations import quat_to_matrix
 
     design = chain.design
     axis = quat_to_matrix(design.base_quaternion)[:, 2]

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import CLAMP, Chain
+from tentacle_sim.chain.builder import CLAMP, Chain
 from tentacle_sim.constants import MU0
-from tentacle_sim.desired_path import DesiredPath, exposed_samples
-from tentacle_sim.energy import ChainState, hessian
-from tentacle_sim.rotations import quat_to_matrix
+from tentacle_sim.geometry.path import DesiredPath, exposed_samples
+from tentacle_sim.chain.energy import ChainState, hessian
+from tentacle_sim.geometry.rotations import quat_to_matrix
 
 __all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "centreline_at", "tip_position",
            "quat_of_matrix", "path_distance", "ftl_error", "contact_force", "FrameMetrics"]
@@ -70,7 +70,7 @@ def _rest_rotation(chain: Chain) -> np.ndarray:
 def magnet_poses(chain: Chain, data: mujoco.MjData) -> list[MagnetPose]:
     """Bend, twist, position and moment of each magnet (kinematics must be current).
 
-    A magnet flush with the clamp is part of it (see `tentacle_sim.builder.CLAMP`): bend and twist
+    A magnet flush with the clamp is part of it (see `tentacle_sim.chain.builder.CLAMP`): bend and twist
     0, position the clamp's (or the insertion carriage's) frame plus its offset along the axis.
     """
     r0 = _rest_rotation(chain)

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tentacle_sim.errors import InputError
-from tentacle_sim.rotations import quat_from_rotvec, quat_to_matrix
+from tentacle_sim.geometry.rotations import quat_from_rotvec, quat_to_matrix
 from tentacle_sim.tomlio import TableReader, check_number, read_toml
 
 __all__ = ["Piece", "DesiredPath", "parse_path", "load_path", "check_path_for_insertion",

@@ -7,12 +7,12 @@ from typing import Callable
 
 import numpy as np
 
-from tentacle_sim.builder import Chain, build_chain
-from tentacle_sim.design import Design
-from tentacle_sim.energy import ChainState, gradient, hessian, set_hinges
-from tentacle_sim.equilibrium import Equilibrium, solve_equilibrium, sweep
-from tentacle_sim.fields import FieldError
-from tentacle_sim.metrics import MagnetPose, centreline, magnet_poses, tip_position
+from tentacle_sim.chain.builder import Chain, build_chain
+from tentacle_sim.design.model import Design
+from tentacle_sim.chain.energy import ChainState, gradient, hessian, set_hinges
+from tentacle_sim.statics.equilibrium import Equilibrium, solve_equilibrium, sweep
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.chain.metrics import MagnetPose, centreline, magnet_poses, tip_position
 from tentacle_sim.threads import single_threaded_blas
 
 __all__ = ["OutOfPlaneField", "StaticResult", "static_equilibrium", "field_sweep", "planar_mask", "critical_field"]

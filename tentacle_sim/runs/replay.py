@@ -10,16 +10,16 @@ from typing import Callable, Iterable, Iterator, Sequence
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import Chain, build_chain
+from tentacle_sim.chain.builder import Chain, build_chain
 from tentacle_sim.errors import InputError, NotAvailableError, SimulationDiverged
-from tentacle_sim.expectations import ExpectationResult, evaluate_all
-from tentacle_sim.insertion import Introducer
-from tentacle_sim.magnetics import MagneticWrench
-from tentacle_sim.metrics import FrameMetrics, centreline, magnet_poses
-from tentacle_sim.obstacles import Obstacle, ObstacleEdit
+from tentacle_sim.scenario.expectations import ExpectationResult, evaluate_all
+from tentacle_sim.chain.insertion import Introducer
+from tentacle_sim.chain.wrench import MagneticWrench
+from tentacle_sim.chain.metrics import FrameMetrics, centreline, magnet_poses
+from tentacle_sim.chain.obstacles import Obstacle, ObstacleEdit
 from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
-from tentacle_sim.recorders.interrupts import deferred, signal_of, stop_on
-from tentacle_sim.simulator import Simulator
+from tentacle_sim.runs.signals import deferred, signal_of, stop_on
+from tentacle_sim.chain.simulator import Simulator
 from tentacle_sim.threads import single_threaded_blas
 
 __all__ = ["ReplayResult", "StoredFrame", "frame_from_state", "write_stored_frames", "build_scenario_chain",
@@ -155,7 +155,7 @@ def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
     generator and the recorders stream to disk.
 
     Args:
-        scenario: A `tentacle_sim.scenario.Scenario`.
+        scenario: A `tentacle_sim.scenario.model.Scenario`.
         recorders: Sinks for the frames.
         progress: Called with the simulation time [s] after each recorded frame.
         stability_interval: Time between stability checks (Hessian eigenvalue) [s].

@@ -1,6 +1,6 @@
 """Time-varying homogeneous fields B(t): keyframes, a rotating field, and their sum. SI units.
 
-Every class here is a `tentacle_sim.fields.FieldSource` (``field(t) -> (3,)`` [T],
+Every class here is a `tentacle_sim.magnetics.sources.FieldSource` (``field(t) -> (3,)`` [T],
 ``gradient(t) -> (3, 3)`` [T/m], zero: the fields are homogeneous) and also offers the vectorized
 ``field_many(ts) -> (n, 3)``. `sample_field` evaluates any field source at many times.
 
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tentacle_sim.fields import NO_GRADIENT
+from tentacle_sim.magnetics.sources import NO_GRADIENT
 
 __all__ = [
     "INTERPOLATIONS",

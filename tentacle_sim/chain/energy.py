@@ -17,7 +17,7 @@ r_b = c_b - p_j. The Hessian includes the magnetic and gravitational stiffness, 
 eigenvalue decides stability (the paper's twisting instability is a negative one).
 
 Position-dependent magnetic terms add U_x(x) with x the world positions p_a and moments m_a of
-point dipoles fixed in the bodies (`tentacle_sim.magnet_points`): the magnet-magnet interaction
+point dipoles fixed in the bodies (`tentacle_sim.chain.magnet_points`): the magnet-magnet interaction
 (`dipoles.pair_energy` over pairs) and external point dipoles (U = -sum m_a . B(p_a)). With
 g = dU_x/dx and dx/dq_j = (a_j x (p_a - p_j), a_j x m_a) for every point beyond joint j:
 
@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import Chain
-from tentacle_sim.dipoles import pair_derivatives, pair_energy
-from tentacle_sim.external_magnets import NO_DIPOLES, DipoleSet
-from tentacle_sim.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
+from tentacle_sim.chain.builder import Chain
+from tentacle_sim.magnetics.dipoles import pair_derivatives, pair_energy
+from tentacle_sim.magnetics.external import NO_DIPOLES, DipoleSet
+from tentacle_sim.chain.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
 
 __all__ = ["ChainState", "Loads", "set_hinges", "loads", "energy", "gradient", "hessian"]
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tentacle_sim.design import SegmentSpec, Stiffness
+from tentacle_sim.design.model import SegmentSpec, Stiffness
 from tentacle_sim.errors import NotAvailableError
 from tentacle_sim.materials import section_bending_stiffness, section_torsional_stiffness
 

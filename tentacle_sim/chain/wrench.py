@@ -3,7 +3,7 @@
 `MagneticWrench` is the m x B callback: for every body with a dipole moment (a magnet, or a link
 of a magnetized segment) it applies tau = (R m) x B(t) and, where the field has a gradient,
 F = grad(m . B) at the moment's location. On top of that, position-dependent loads on point
-dipoles fixed in the bodies (`tentacle_sim.magnet_points`): the magnet-magnet interaction (every
+dipoles fixed in the bodies (`tentacle_sim.chain.magnet_points`): the magnet-magnet interaction (every
 pair of rigid magnets on different bodies, `dipoles.pair_wrench`) unless the design switches it off,
 and the field of external point dipoles (`external_magnets.ExternalMagnets`): tau = m x B(p),
 F = G(p) m. A new kind of load is one new class with `apply`.
@@ -19,13 +19,13 @@ from typing import Protocol, runtime_checkable
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import Chain
-from tentacle_sim.dipole_reach import too_close
-from tentacle_sim.dipoles import K_DIPOLE
+from tentacle_sim.chain.builder import Chain
+from tentacle_sim.magnetics.reach import too_close
+from tentacle_sim.magnetics.dipoles import K_DIPOLE
 from tentacle_sim.errors import SimulationDiverged
-from tentacle_sim.external_magnets import ExternalMagnets
-from tentacle_sim.fields import FieldSource
-from tentacle_sim.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
+from tentacle_sim.magnetics.external import ExternalMagnets
+from tentacle_sim.magnetics.sources import FieldSource
+from tentacle_sim.chain.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
 
 __all__ = ["ForceSource", "MagneticWrench", "dipole_torque", "dipole_force"]
 

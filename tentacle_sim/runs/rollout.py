@@ -72,9 +72,9 @@ def rollout_replays(samples: Sequence, *, threads: int = 1,
     """
     from mujoco import rollout
 
-    from tentacle_sim.expectations import evaluate_all
-    from tentacle_sim.metrics import FrameMetrics
-    from tentacle_sim.replay import build_scenario_chain, frame_steps
+    from tentacle_sim.scenario.expectations import evaluate_all
+    from tentacle_sim.chain.metrics import FrameMetrics
+    from tentacle_sim.runs.replay import build_scenario_chain, frame_steps
     from tentacle_sim.native.plugin import field_controls
 
     reason = rollout_unsupported(samples[0])

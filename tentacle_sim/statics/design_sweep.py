@@ -16,8 +16,8 @@ from typing import Sequence
 
 import numpy as np
 
-from tentacle_sim.design import Design, Stiffness, load_design
-from tentacle_sim.paths import DESIGNS_DIR
+from tentacle_sim.design.model import Design, Stiffness, load_design
+from tentacle_sim.shipped import DESIGNS_DIR
 
 __all__ = ["DesignPoint", "SweepPoint", "default_grid", "sample_response", "evaluate_designs",
            "unit_gradient", "pareto_front", "dominance", "sweep_findings", "PARAMETER"]
@@ -113,8 +113,8 @@ def default_grid(variable: str) -> list[DesignPoint]:
 
 def sample_response(sample: Design, stiffness: Stiffness | None) -> tuple[float, float]:
     """(bend, |twist|) [rad] of the sample's tip magnet under the bend and twist fields."""
-    from tentacle_sim.analysis import static_equilibrium
-    from tentacle_sim.builder import build_chain
+    from tentacle_sim.statics.field_response import static_equilibrium
+    from tentacle_sim.chain.builder import build_chain
 
     if stiffness is not None:
         sample = dataclasses.replace(sample, segments=tuple(

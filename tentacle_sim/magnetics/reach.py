@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from tentacle_sim.errors import InputError
-from tentacle_sim.rotations import quat_to_matrix
+from tentacle_sim.geometry.rotations import quat_to_matrix
 
 __all__ = ["PATH_SAMPLES", "segment_distance", "check_outside_rest_body", "too_close"]
 

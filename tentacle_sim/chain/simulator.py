@@ -7,9 +7,9 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import Chain
+from tentacle_sim.chain.builder import Chain
 from tentacle_sim.errors import SimulationDiverged
-from tentacle_sim.magnetics import ForceSource
+from tentacle_sim.chain.wrench import ForceSource
 
 __all__ = ["Simulator"]
 

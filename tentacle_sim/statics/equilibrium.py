@@ -13,7 +13,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from tentacle_sim.energy import ChainState, energy, gradient, hessian
+from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
 from tentacle_sim.errors import SimulationDiverged
 
 __all__ = ["Status", "Equilibrium", "solve_equilibrium", "sweep"]

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from tentacle_sim.constants import MAGNET_GRADES, NDFEB_DENSITY
 from tentacle_sim.tomlio import dumps_toml
-from tentacle_sim.design import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness
+from tentacle_sim.design.model import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness
 from tentacle_sim.materials import ELASTOMERS, FIBERS, Elastomer
 
 __all__ = ["design_table", "design_toml", "write_design"]
@@ -37,7 +37,7 @@ def _degrees(angle: float) -> float:
 
 
 def _parser_unit(v: np.ndarray) -> np.ndarray:
-    w = v / np.abs(v).max()  # as `tentacle_sim.design._unit`
+    w = v / np.abs(v).max()  # as `tentacle_sim.design.model._unit`
     return w / np.linalg.norm(w)
 
 

@@ -5,7 +5,7 @@ a fixed dipole whose moment is its calibration times its keyframed current) has 
 moment keyframed in the world frame; each is interpolated per component like a `field_sequence.KeyframeField` (so a
 moment turned by linear keyframes shrinks between them: give keyframes close enough, or "cubic").
 `DipoleSet` is the set of magnets at one instant, with the analytic field, gradient and second
-gradient at any points (`tentacle_sim.dipoles`); `ExternalMagnets.at(t)` gives it. They add to the
+gradient at any points (`tentacle_sim.magnetics.dipoles`); `ExternalMagnets.at(t)` gives it. They add to the
 homogeneous field of ``[field]``; the field-error model acts on the homogeneous part only (a
 coil's out-of-plane error is a property of the coil system, not of a magnet moved by a robot).
 """
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tentacle_sim.dipoles import dipole_field, dipole_gradient, dipole_hessian
-from tentacle_sim.field_sequence import KeyframeField
+from tentacle_sim.magnetics.dipoles import dipole_field, dipole_gradient, dipole_hessian
+from tentacle_sim.magnetics.sequences import KeyframeField
 
 __all__ = ["ExternalMagnet", "DipoleSet", "ExternalMagnets", "NO_DIPOLES"]
 

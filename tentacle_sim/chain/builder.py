@@ -29,11 +29,11 @@ from typing import Callable, Sequence
 import mujoco
 import numpy as np
 
-from tentacle_sim.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
+from tentacle_sim.chain.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
 from tentacle_sim.constants import MU0, STANDARD_GRAVITY
-from tentacle_sim.design import Design, check_body_count, elastic_stretches
+from tentacle_sim.design.model import Design, check_body_count, elastic_stretches
 from tentacle_sim.errors import InputError
-from tentacle_sim.stiffness import segment_stiffness
+from tentacle_sim.design.stiffness import segment_stiffness
 
 __all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
            "MIN_BODY_MASS", "MAX_LINKS_PER_TWIST", "twist_hinges"]
@@ -139,7 +139,7 @@ def chain_layout(design: Design) -> ChainLayout:
 
     Raises:
         InputError: the design (or a link length it was given after parsing) makes more than
-            `tentacle_sim.design.MAX_BODIES` bodies, or its magnets leave nothing elastic.
+            `tentacle_sim.design.model.MAX_BODIES` bodies, or its magnets leave nothing elastic.
     """
     check_body_count(design)
     stretches = elastic_stretches(design)  # (start, end, segment index) of every stretch with no magnet
@@ -289,7 +289,7 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
         timestep: Integration step [s].
         gravity: Whether gravity (`constants.STANDARD_GRAVITY` along world -z) acts.
         insertion: Hang the chain from a kinematic carriage that slides along the clamp axis, so
-            the tentacle can be pushed out of an introducer (see `tentacle_sim.insertion`).
+            the tentacle can be pushed out of an introducer (see `tentacle_sim.chain.insertion`).
         links_per_twist: One twist hinge per this many links (see `twist_hinges`); 1, the
             default, gives every link its own.
 
@@ -370,7 +370,7 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
         gravity: Whether gravity acts.
         insertion: Hang the chain from an insertion carriage (see `build_spec`).
         spec_edits: Callables that edit the spec before it is compiled, in order (the world
-            around the tentacle: `tentacle_sim.obstacles.ObstacleEdit`, for example).
+            around the tentacle: `tentacle_sim.chain.obstacles.ObstacleEdit`, for example).
         links_per_twist: One twist hinge per this many links (see `twist_hinges`).
 
     Raises:

@@ -46,7 +46,7 @@ def add_obstacles(spec: mujoco.MjSpec, obstacles: Iterable[Obstacle]) -> None:
     """Add each obstacle to the world body (friction 0.1: a wet lumen is slippery)."""
     import mujoco
 
-    from tentacle_sim.collision import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
+    from tentacle_sim.chain.collision import OBSTACLE_CONAFFINITY, OBSTACLE_CONTYPE
 
     for i, ob in enumerate(obstacles):
         size = np.asarray(ob.size, dtype=float)

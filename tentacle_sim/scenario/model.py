@@ -79,13 +79,13 @@ from typing import Any
 import numpy as np
 
 from tentacle_sim.errors import InputError
-from tentacle_sim.expectations import Expectation, metric_names
-from tentacle_sim.external_magnets import ExternalMagnet, ExternalMagnets
-from tentacle_sim.field_sequence import INTERPOLATIONS, KeyframeField, RotatingField, SumField
-from tentacle_sim.fields import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
-from tentacle_sim.design import MAX_POSITION, within_reach
-from tentacle_sim.insertion import InsertionSchedule
-from tentacle_sim.obstacles import Obstacle
+from tentacle_sim.scenario.expectations import Expectation, metric_names
+from tentacle_sim.magnetics.external import ExternalMagnet, ExternalMagnets
+from tentacle_sim.magnetics.sequences import INTERPOLATIONS, KeyframeField, RotatingField, SumField
+from tentacle_sim.magnetics.sources import MAX_FIELD, ConstantField, FieldError, FieldSource, PerturbedField
+from tentacle_sim.design.model import MAX_POSITION, within_reach
+from tentacle_sim.chain.insertion import InsertionSchedule
+from tentacle_sim.chain.obstacles import Obstacle
 from tentacle_sim.tomlio import TableReader, check_number, read_toml_file
 
 __all__ = [
@@ -177,7 +177,7 @@ class Scenario:
         name: Label (default: the file stem).
         description: Free text.
         path: The scenario file.
-        design: The tentacle design (`tentacle_sim.design.Design`).
+        design: The tentacle design (`tentacle_sim.design.model.Design`).
         design_path: The design file, or None for an inline ``[design]``.
         design_text: Bytes of the design file (b"" for an inline design: it is in `scenario_text`).
         scenario_text: Bytes of the scenario file.
@@ -287,7 +287,7 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
     nominal = parts[0] if len(parts) == 1 else SumField(tuple(parts)) if parts else ConstantField(np.zeros(3))
     insertion = _read_insertion(root.sub("insertion"), design) if root.has("insertion") else None
     if len(external):
-        from tentacle_sim.dipole_reach import check_outside_rest_body
+        from tentacle_sim.magnetics.reach import check_outside_rest_body
 
         check_outside_rest_body(root.sub("field"), external, design, simulation, insertion)
     obstacles = _read_obstacles(root)
@@ -302,8 +302,8 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
 
 
 def _read_design(root: TableReader, head: TableReader, path: Path):
-    from tentacle_sim.design import parse_design
-    from tentacle_sim.stiffness import resolve_stiffness
+    from tentacle_sim.design.model import parse_design
+    from tentacle_sim.design.stiffness import resolve_stiffness
 
     source = str(path)
     if head.has("design") and root.has("design"):
@@ -332,7 +332,7 @@ def _read_design(root: TableReader, head: TableReader, path: Path):
 
 
 def _read_simulation(t: TableReader, design) -> SimulationSettings:
-    from tentacle_sim.design import euler_xyz_to_quat
+    from tentacle_sim.design.model import euler_xyz_to_quat
 
     t.check_keys(_SIMULATION_KEYS)
     _require(t, "duration", "a positive number [s] (the simulated time)")
@@ -366,7 +366,7 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
     link_length = t.number("link_length", positive=True, unit="m") if t.has("link_length") else None
     interaction = t.boolean("magnet_interaction") if t.has("magnet_interaction") else None
     if link_length is not None:
-        from tentacle_sim.design import check_body_count
+        from tentacle_sim.design.model import check_body_count
 
         check_body_count(design, link_length, t.source, t.key("link_length"))
     if link_length is not None and link_length > design.total_length:
@@ -379,7 +379,7 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
 
 
 def _links_per_twist(t: TableReader) -> int:
-    from tentacle_sim.builder import MAX_LINKS_PER_TWIST
+    from tentacle_sim.chain.builder import MAX_LINKS_PER_TWIST
 
     value = t.integer("links_per_twist", 1, minimum=1)
     if value > MAX_LINKS_PER_TWIST:
@@ -565,7 +565,7 @@ def _read_insertion(t: TableReader, design) -> InsertionSchedule:
 
 
 def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
-    from tentacle_sim.design import euler_xyz_to_quat
+    from tentacle_sim.design.model import euler_xyz_to_quat
 
     out = []
     names: dict[str, int] = {}

@@ -15,7 +15,7 @@ Each sample's result is its metrics at the end of the run and the pass/fail of e
 `EnsembleResult.summary` gives the distribution of each end metric and the failure probability of
 each expectation with its Wilson 95 % interval. Runs in worker processes on the per-step path (the
 numpy m x B callback), or, with `threads`, on MuJoCo's own threads: `mujoco.rollout` with the
-native plugin (`tentacle_sim.native.rollout`), where the scenario allows it.
+native plugin (`tentacle_sim.runs.rollout`), where the scenario allows it.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def perturb_design(design, variations: Sequence[Variation], rng: np.random.Gener
     Returns:
         (perturbed design, {name: factor or tilt [rad]} of what was drawn, for the record).
     """
-    from tentacle_sim.stiffness import segment_stiffness
+    from tentacle_sim.design.stiffness import segment_stiffness
 
     drawn: dict[str, float] = {}
     by_name = {v.variable: v.relative for v in variations}
@@ -179,7 +179,7 @@ class Sample:
 
 
 def _replay_sample(scenario, index: int, variations, field_error) -> Sample:
-    from tentacle_sim.replay import run_replay
+    from tentacle_sim.runs.replay import run_replay
 
     sample, drawn = sample_scenario(scenario, index, variations, field_error)
     return _sample_of(index, run_replay(sample), drawn)
@@ -205,7 +205,7 @@ _WORKER: dict = {}
 
 
 def _init_worker(path: str, variations, field_error) -> None:
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.scenario.model import load_scenario
 
     _WORKER.update(scenario=load_scenario(path), variations=variations, field_error=field_error)
 
@@ -302,7 +302,7 @@ ROLLOUT_BATCH = 64
 
 
 def _rollout_samples(scenario, seeds: int, variations, field_error, threads: int, progress) -> list[Sample]:
-    from tentacle_sim.native.rollout import rollout_replays
+    from tentacle_sim.runs.rollout import rollout_replays
 
     samples = []
     for start in range(0, seeds, ROLLOUT_BATCH):
@@ -329,13 +329,13 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
         field_error: A `FieldError` replacing the scenario's (seeded per sample), or None.
         workers: Worker processes (default: the CPU count, at most N); 1 runs in this process.
         threads: Run on MuJoCo's threads instead (`mujoco.rollout` with the native plugin; see
-            `tentacle_sim.native.rollout`, which says what it cannot run); None: processes.
+            `tentacle_sim.runs.rollout`, which says what it cannot run); None: processes.
         progress: Called with the number of samples done.
 
     Raises:
         InputError: a bad count, or an ensemble whose samples would all be the same run.
     """
-    from tentacle_sim.scenario import load_scenario
+    from tentacle_sim.scenario.model import load_scenario
 
     scenario = load_scenario(scenario_path)
     error = check_ensemble_input(scenario, seeds, variations, field_error)

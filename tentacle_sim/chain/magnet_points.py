@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from tentacle_sim.builder import CLAMP, Chain
+from tentacle_sim.chain.builder import CLAMP, Chain
 from tentacle_sim.constants import MU0
 
 __all__ = ["MagneticPoints", "magnet_points", "field_points", "interaction_active"]

@@ -210,7 +210,7 @@ class Design:
 
 def euler_xyz_to_quat(angles_rad: np.ndarray) -> np.ndarray:
     """Quaternion (w, x, y, z) of intrinsic x-y-z Euler angles [rad] (`rotations.quat_from_euler_xyz`)."""
-    from tentacle_sim.rotations import quat_from_euler_xyz
+    from tentacle_sim.geometry.rotations import quat_from_euler_xyz
 
     return quat_from_euler_xyz(angles_rad)
 
@@ -303,7 +303,7 @@ def load_design(path: str | Path) -> Design:
     Raises:
         InputError: the file is missing, malformed, or inconsistent.
     """
-    from tentacle_sim.stiffness import resolve_stiffness
+    from tentacle_sim.design.stiffness import resolve_stiffness
 
     return resolve_stiffness(parse_design(read_toml(path), str(path)))
 
@@ -399,12 +399,12 @@ def elastic_stretches(design: Design) -> list[tuple[float, float, int]]:
 
 
 def _elements(length: float, link_length: float) -> int:
-    """Elastic elements a stretch of `length` is cut into (see `tentacle_sim.builder`)."""
+    """Elastic elements a stretch of `length` is cut into (see `tentacle_sim.chain.builder`)."""
     return max(1, round(length / link_length))
 
 
 def body_count(design: Design, link_length: float | None = None) -> int:
-    """Movable rigid bodies `tentacle_sim.builder.chain_layout` makes: one per elastic element.
+    """Movable rigid bodies `tentacle_sim.chain.builder.chain_layout` makes: one per elastic element.
 
     Args:
         design: The design.
