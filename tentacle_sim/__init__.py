@@ -44,7 +44,7 @@ __version__ = "0.2.0"
 _SOURCES = {
     # designs and models
     "Design": "design.model",
-    "load_design": "design.model",
+    "load_design": "design.reader",
     "shipped_model": "shipped",
     "DESIGNS_DIR": "shipped",
     "SCENARIOS_DIR": "shipped",
@@ -64,7 +64,7 @@ _SOURCES = {
     "Simulator": "chain.simulator",
     "MagneticWrench": "chain.wrench",
     "Scenario": "scenario.model",
-    "load_scenario": "scenario.model",
+    "load_scenario": "scenario.reader",
     "ReplayResult": "runs.replay",
     "run_replay": "runs.replay",
     # planning
@@ -93,7 +93,8 @@ __all__ = ["__version__", *_SOURCES]
 if TYPE_CHECKING:  # editors and type checkers see the real objects and their docstrings
     from tentacle_sim.statics.field_response import StaticResult, critical_field, field_sweep, static_equilibrium
     from tentacle_sim.chain.builder import Chain, build_chain
-    from tentacle_sim.design.model import Design, load_design
+    from tentacle_sim.design.model import Design
+    from tentacle_sim.design.reader import load_design
     from tentacle_sim.geometry.path import DesiredPath, load_path
     from tentacle_sim.errors import InputError, SimulationDiverged, TentacleSimError
     from tentacle_sim.magnetics.sources import ConstantField, FieldError, PerturbedField
@@ -103,7 +104,8 @@ if TYPE_CHECKING:  # editors and type checkers see the real objects and their do
     from tentacle_sim.planning import NavigationReport, PlanSettings, plan_navigation
     from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap, read_rrd
     from tentacle_sim.runs.replay import ReplayResult, run_replay
-    from tentacle_sim.scenario.model import Scenario, load_scenario
+    from tentacle_sim.scenario.model import Scenario
+    from tentacle_sim.scenario.reader import load_scenario
     from tentacle_sim.chain.simulator import Simulator
 
 

@@ -16,7 +16,7 @@ from tentacle_sim.errors import SimulationDiverged, TentacleSimError
 
 __all__ = ["main", "ArgumentParser", "COMMANDS"]
 
-COMMANDS = ("replay", "check", "static", "sweep", "plan", "ensemble", "homogenize", "design_sweep")
+COMMANDS = ("replay", "check", "static", "sweep", "plan", "route", "ensemble", "homogenize", "design_sweep")
 """Subcommand modules under `tentacle_sim.commands`, in the order `--help` lists them."""
 
 # A negative number in any notation (-2, -2.5, -.5, -2e-2) is a value, never an option.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from tentacle_sim.design.model import parse_design
+from tentacle_sim.design.reader import parse_design
 
 DESIGNS = __import__("pathlib").Path(__file__).resolve().parents[1] / "models" / "designs"
 

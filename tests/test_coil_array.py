@@ -7,7 +7,7 @@ from tentacle_sim.cli import main
 from tentacle_sim.constants import MU0
 from tentacle_sim.errors import InputError
 from tentacle_sim.runs.replay import run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 from test_replay import ROOT
 
 DESIGN = ROOT / "models" / "designs" / "two_segment_unreinforced.toml"

@@ -1,4 +1,7 @@
-"""The chain against closed forms and independent reference solutions."""
+"""The chain against closed forms and independent reference solutions.
+
+The reference problems and their answers are `tentacle_sim.testing.reference` (shared with
+scripts/studies/core_accuracy.py and scripts/benchmarks/bench_link_count.py)."""
 
 from __future__ import annotations
 
@@ -6,20 +9,15 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_bvp
 from scipy.optimize import brentq
 
-from helpers import magnetized_rod_design, n52_moment, tip_magnet_design
 from tentacle_sim.statics.field_response import static_equilibrium
 from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
 from tentacle_sim.statics.equilibrium import solve_equilibrium
-from tentacle_sim.materials import ELASTOMERS, section_bending_stiffness, section_torsional_stiffness
-
-ECOFLEX = ELASTOMERS["ecoflex-00-30"]
-EI0 = section_bending_stiffness(ECOFLEX.youngs_modulus, 0.006)
-GJ0 = section_torsional_stiffness(ECOFLEX.shear_modulus, 0.006)
-ELASTIC_LENGTH = 0.018 - 0.0016  # clamp to the magnet's proximal face [m]
+from tentacle_sim.testing.reference import (ECOFLEX, EI0, ELASTIC_LENGTH, GJ0, closed_form_angle,
+                                            critical_field_closed_form, elastica_tip_angle, n52_moment,
+                                            rod_tip_bend, tip_couple_field, tip_magnet_design)
 
 
 def test_design_numbers_match_the_paper():
@@ -31,18 +29,13 @@ def test_design_numbers_match_the_paper():
     assert n52_moment() == pytest.approx(0.0298, rel=2e-3)
 
 
-def closed_form_angle(m, b, phi, length, stiffness):
-    """theta = m B sin(phi - theta) l / K, the tip-couple cantilever."""
-    return brentq(lambda t: t - m * b * math.sin(phi - t) * length / stiffness, 0.0, phi)
-
-
 @pytest.mark.parametrize("b", [0.005, 0.010, 0.020])
 @pytest.mark.parametrize("phi_deg", [45.0, 90.0, 135.0])
 def test_tip_magnet_bend_matches_closed_form(b, phi_deg):
     phi = math.radians(phi_deg)
     design = tip_magnet_design()
     # m = local x = world x; B in the world x-z plane at phi from m bends about world y
-    field = b * np.array([math.cos(phi), 0.0, math.sin(phi)])
+    field = tip_couple_field(b, phi, "bend")
     result = static_equilibrium(build_chain(design, gravity=False), field)
     expected = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, EI0)
     assert result.equilibrium.stable
@@ -56,47 +49,12 @@ def test_tip_magnet_twist_matches_closed_form(b, phi_deg):
     phi = math.radians(phi_deg)
     design = tip_magnet_design()
     # B in the world x-y plane, normal to the tangent: a pure twist about the long axis
-    field = b * np.array([math.cos(phi), math.sin(phi), 0.0])
+    field = tip_couple_field(b, phi, "twist")
     result = static_equilibrium(build_chain(design, gravity=False), field)
     expected = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, GJ0)
     assert result.equilibrium.stable
     assert abs(result.magnets[0].twist) == pytest.approx(expected, rel=5e-8)  # achieved: 4e-9
     assert result.magnets[0].bend < 1e-6
-
-
-def elastica_tip_angle(lam, phi):
-    """Wang et al. 2020 hard-magnetic elastica, by continuation in lam with solve_bvp.
-
-    theta'' + lam sin(phi - theta) = 0 on [0, 1], theta(0) = 0, theta'(1) = 0.
-    """
-    x = np.linspace(0.0, 1.0, 201)
-    y = np.zeros((2, x.size))
-    for lam_k in np.linspace(0.0, lam, 41)[1:]:
-        sol = solve_bvp(lambda s, u: np.vstack([u[1], -lam_k * np.sin(phi - u[0])]),
-                        lambda ua, ub: np.array([ua[0], ub[1]]), x, y, tol=1e-10, max_nodes=100000)
-        assert sol.success
-        y = sol.sol(x)
-    return float(y[0, -1])
-
-
-def rod_tip_bend(lam, phi, link_length):
-    length, diameter, b = 0.020, 0.006, 0.010
-    area = math.pi * diameter**2 / 4
-    remanence = lam * EI0 * 4e-7 * math.pi / (area * b * length**2)
-    design = magnetized_rod_design(remanence, link_length=link_length)
-    chain = build_chain(design, gravity=False)
-    # rest tangent is world -z; the field makes angle phi with it in the x-z plane
-    field = b * np.array([math.sin(phi), 0.0, -math.cos(phi)])
-    result = static_equilibrium(chain, field, ramp_steps=40)
-    assert result.equilibrium.stable
-    from tentacle_sim.chain.metrics import quat_of_matrix, swing_twist
-    from tentacle_sim.chain.energy import set_hinges
-
-    state = ChainState.create(chain)
-    set_hinges(state, result.equilibrium.q)
-    r0 = np.diag([1.0, -1.0, -1.0])
-    tip_body = chain.body_ids[-1]
-    return swing_twist(quat_of_matrix(r0.T @ state.data.xmat[tip_body].reshape(3, 3)))[0]
 
 
 @pytest.mark.parametrize("phi_deg", [30.0, 90.0, 150.0])
@@ -120,7 +78,7 @@ def test_hard_magnetic_elastica_converges_with_link_length():
 
 @pytest.fixture
 def two_segment_state():
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
     from helpers import DESIGNS
 
     return ChainState.create(build_chain(load_design(DESIGNS / "two_segment_unreinforced.toml")))
@@ -147,7 +105,7 @@ def test_anti_aligned_tip_magnet_loses_stability_at_the_closed_form_field():
     # (twist is softer than bend), exactly, for any number of links in series.
     chain = build_chain(tip_magnet_design(), gravity=False)
     state = ChainState.create(chain)
-    b_crit = GJ0 / (n52_moment() * ELASTIC_LENGTH)
+    b_crit = critical_field_closed_form()
     q0 = np.zeros(chain.stiffness.size)
     below = np.linalg.eigvalsh(hessian(state, q0, np.array([-0.99 * b_crit, 0, 0])))[0]
     above = np.linalg.eigvalsh(hessian(state, q0, np.array([-1.01 * b_crit, 0, 0])))[0]
@@ -162,7 +120,7 @@ def test_anti_aligned_tip_magnet_loses_stability_at_the_closed_form_field():
 
 
 def test_dynamics_settle_to_the_static_equilibrium():
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
     from tentacle_sim.magnetics.sources import ConstantField, FieldError, PerturbedField
     from tentacle_sim.chain.wrench import MagneticWrench
     from tentacle_sim.chain.metrics import magnet_poses
@@ -186,7 +144,7 @@ def test_dynamics_settle_to_the_static_equilibrium():
 def test_critical_field_of_the_anti_aligned_tip_magnet_is_the_closed_form():
     from tentacle_sim.statics.field_response import critical_field
 
-    b_crit = GJ0 / (n52_moment() * ELASTIC_LENGTH)
+    b_crit = critical_field_closed_form()
     found, table = critical_field(build_chain(tip_magnet_design(), gravity=False), [-1.0, 0.0, 0.0],
                                   2 * b_crit)
     assert found == pytest.approx(b_crit, rel=2e-6)  # bisection to 1e-6 of 2 b_crit: achieved 8e-7
@@ -203,7 +161,7 @@ def test_mjcf_written_out_compiles_to_the_same_model(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode in (0, 1), proc.stderr
     model = mujoco.MjModel.from_xml_path(str(path))
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
     from helpers import DESIGNS
 
     reference = build_chain(load_design(DESIGNS / "two_segment_unreinforced.toml")).model
@@ -217,7 +175,7 @@ def _two_segment_with_first_magnet_at(position, **tentacle):
     import tomllib
 
     from helpers import DESIGNS
-    from tentacle_sim.design.model import parse_design
+    from tentacle_sim.design.reader import parse_design
 
     table = tomllib.loads((DESIGNS / "two_segment_unreinforced.toml").read_text())
     table = copy.deepcopy(table)

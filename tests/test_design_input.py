@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from helpers import DESIGNS
-from tentacle_sim.design.model import load_design, parse_design
+from tentacle_sim.design.reader import load_design, parse_design
 from tentacle_sim.errors import InputError
 
 GOOD = {
@@ -295,7 +295,8 @@ def test_designs_with_too_many_bodies_are_refused(name, edit, key, words):
 
 def test_body_count_matches_the_layout_and_the_suggested_link_length_fits():
     from tentacle_sim.chain.builder import chain_layout
-    from tentacle_sim.design.model import MAX_BODIES, body_count
+    from tentacle_sim.design.discretization import body_count
+    from tentacle_sim.design.limits import MAX_BODIES
 
     for table in (GOOD, broken(lambda t: t.update(segment=[{"length": 0.01, "diameter": 0.006}] * 3,
                                                   magnet=[_magnet(0.0016), _magnet(0.015), _magnet(0.0284)]))):

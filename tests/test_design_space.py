@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from helpers import DESIGNS, n52_moment
-from tentacle_sim.design.model import Stiffness, load_design
+from tentacle_sim.design.model import Stiffness
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.statics.design_sweep import (BEND_FIELD, TWIST_FIELD, DesignPoint, SweepPoint, dominance,
                                        pareto_front, sample_response, trade_gradients,
                                        unit_gradient)

@@ -11,8 +11,8 @@ from tentacle_sim.design.stiffness import resolve_stiffness
 
 from helpers import DESIGNS
 from tentacle_sim.constants import MAGNET_GRADES
-from tentacle_sim.design.model import (Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness,
-                                 euler_xyz_to_quat, load_design, parse_design)
+from tentacle_sim.design.model import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness, euler_xyz_to_quat
+from tentacle_sim.design.reader import load_design, parse_design
 from tentacle_sim.materials import ELASTOMERS, Elastomer
 from tentacle_sim.design.writer import design_table, design_toml, write_design
 

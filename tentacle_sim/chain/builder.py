@@ -31,7 +31,8 @@ import numpy as np
 
 from tentacle_sim.chain.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
 from tentacle_sim.constants import MU0, STANDARD_GRAVITY
-from tentacle_sim.design.model import Design, check_body_count, elastic_stretches
+from tentacle_sim.design.discretization import check_body_count, elastic_stretches
+from tentacle_sim.design.model import Design
 from tentacle_sim.errors import InputError
 from tentacle_sim.design.stiffness import segment_stiffness
 
@@ -139,7 +140,7 @@ def chain_layout(design: Design) -> ChainLayout:
 
     Raises:
         InputError: the design (or a link length it was given after parsing) makes more than
-            `tentacle_sim.design.model.MAX_BODIES` bodies, or its magnets leave nothing elastic.
+            `tentacle_sim.design.limits.MAX_BODIES` bodies, or its magnets leave nothing elastic.
     """
     check_body_count(design)
     stretches = elastic_stretches(design)  # (start, end, segment index) of every stretch with no magnet

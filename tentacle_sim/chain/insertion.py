@@ -13,9 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
+from tentacle_sim.geometry.vectors import readonly as _readonly
+
 
 
 if TYPE_CHECKING:  # the schedule is plain data a scenario holds; mujoco comes with the Introducer

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
 
 import mujoco
 import numpy as np
@@ -12,6 +13,10 @@ from tentacle_sim.constants import MU0
 from tentacle_sim.geometry.path import DesiredPath, exposed_samples
 from tentacle_sim.chain.energy import ChainState, hessian
 from tentacle_sim.geometry.rotations import quat_to_matrix
+
+if TYPE_CHECKING:
+    from tentacle_sim.anatomy.lumen import Lumen
+    from tentacle_sim.chain.insertion import Introducer
 
 __all__ = ["swing_twist", "MagnetPose", "magnet_poses", "centreline", "centreline_at", "tip_position",
            "quat_of_matrix", "path_distance", "ftl_error", "contact_force", "FrameMetrics"]
@@ -165,11 +170,21 @@ def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
 class FrameMetrics:
     """Computes the metric vector of one frame (names from `expectations.metric_names`)."""
 
-    def __init__(self, scenario, chain: Chain, introducer, stability_interval: float):
-        self.names = tuple(scenario.metric_names)
+    def __init__(self, names: Sequence[str], chain: Chain, introducer: Introducer | None, stability_interval: float,
+                 *, path: np.ndarray | None = None, lumen: Lumen | None = None):
+        """
+        Args:
+            names: Metric names, in order (`scenario.expectations.metric_names`).
+            chain: The chain whose data `compute` reads.
+            introducer: The introducer, or None.
+            stability_interval: Time between stability checks [s].
+            path: Desired path points (n, 3) [m], world frame, or None.
+            lumen: The lumen the run is in, or None.
+        """
+        self.names = tuple(names)
         self.index = {n: i for i, n in enumerate(self.names)}
         self.chain = chain
-        self.path = scenario.desired_path
+        self.path = path
         self.path_curve = DesiredPath.from_points(self.path) if self.path is not None else None
         self.introducer = introducer
         self.axis = quat_to_matrix(chain.design.base_quaternion)[:, 2]  # the introducer's axis, fixed
@@ -177,6 +192,13 @@ class FrameMetrics:
         self.stability_interval = stability_interval
         self.last_check = -np.inf
         self.stable = 1.0
+        self.lumen = lumen
+        if self.lumen is not None:
+            from tentacle_sim.chain.lumen_wall import WALL_NAME, BodySamples
+
+            self.samples = BodySamples(chain.design)
+            names = [chain.model.geom(i).name for i in range(chain.model.ngeom)]
+            self.wall_ids = np.array([i for i, n in enumerate(names) if n.startswith(WALL_NAME)], dtype=int)
 
     def compute(self, data: mujoco.MjData, t: float, field: np.ndarray):
         poses = magnet_poses(self.chain, data)
@@ -194,11 +216,29 @@ class FrameMetrics:
             values[self.index["path.error"]] = path_distance(tip, self.path)
             exposed = self._exposed(data)
             values[self.index["ftl.error"]] = ftl_error(self.chain, data, self.path_curve, exposed)
+        if self.lumen is not None:
+            self._lumen_metrics(data, values, tip)
         if t - self.last_check >= self.stability_interval - 1e-12:
             self.last_check = t
             self.stable = self._stable(data, field)
         values[self.index["stable"]] = self.stable
         return poses, values
+
+    def _lumen_metrics(self, data: mujoco.MjData, values: np.ndarray, tip: np.ndarray) -> None:
+        """`LUMEN_METRICS` of this frame into `values`."""
+        from tentacle_sim.anatomy.wall import wall_contact_forces
+        from tentacle_sim.scenario.expectations import IN_CONTACT_DISTANCE
+
+        s = self.samples
+        out = s.exposed(self._exposed(data), self.chain.design.total_length)
+        clearance = float(np.min(self.lumen.clearance(centreline_at(self.chain, data, s.arcs[out]))
+                                 - s.radii[out]))
+        _, _, forces = wall_contact_forces(self.chain.model, data, self.wall_ids)
+        values[self.index["lumen.clearance"]] = clearance
+        values[self.index["lumen.contact_force"]] = float(forces.sum())
+        values[self.index["lumen.in_contact"]] = float(clearance < IN_CONTACT_DISTANCE or forces.size > 0)
+        if self.path is not None:
+            values[self.index["target.error"]] = float(np.linalg.norm(tip - self.path[-1]))
 
     def _exposed(self, data: mujoco.MjData) -> float:
         """Length outside the introducer [m], from where the carriage is now."""

@@ -15,7 +15,14 @@ import numpy as np
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["Obstacle", "ObstacleEdit", "add_obstacles", "obstacle_geom_name"]
+__all__ = ["Obstacle", "ObstacleEdit", "add_obstacles", "obstacle_geom_name", "OBSTACLE_KINDS",
+           "MAX_OBSTACLE_SIZE"]
+
+OBSTACLE_KINDS = {"box": 3, "capsule": 2, "plane": 2}
+"""Obstacle kind -> number of entries in its ``size``."""
+
+MAX_OBSTACLE_SIZE = 1.0
+"""Largest obstacle size [m] (MuJoCo's collision crashes on sizes near 1e15 m)."""
 
 
 @dataclass(frozen=True)

@@ -210,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from tentacle_sim.runs.replay import build_scenario_chain
-    from tentacle_sim.scenario.model import parse_scenario
+    from tentacle_sim.scenario.reader import parse_scenario
     from tentacle_sim.tomlio import read_toml_file
 
     table, data = read_toml_file(args.scenario, "scenario or design file")
@@ -228,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
 def _load_design(table: dict, path):
     """The design in `table` (from file `path`), validated, its stiffness resolved and compiled."""
     from tentacle_sim.chain.builder import build_chain
-    from tentacle_sim.design.model import parse_design
+    from tentacle_sim.design.reader import parse_design
     from tentacle_sim.errors import InputError
     from tentacle_sim.design.stiffness import resolve_stiffness
 

@@ -25,13 +25,13 @@ def finite_vector(values, option: str, *, nonzero: bool = False):
 
 
 def check_field_magnitude(values, option: str) -> None:
-    """Reject a field [T] beyond `fields.MAX_FIELD` (a unit mistake, not a field)."""
+    """Reject a field [T] beyond `tentacle_sim.magnetics.sources.MAX_FIELD` (a unit mistake, not a field)."""
     import numpy as np
 
-    from tentacle_sim.magnetics.sources import MAX_FIELD
+    from tentacle_sim.magnetics.sources import FIELD_LIMIT, MAX_FIELD
 
     if float(np.max(np.abs(values))) > MAX_FIELD:
-        raise InputError("command line", option, f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)",
+        raise InputError("command line", option, FIELD_LIMIT,
                          list(np.atleast_1d(values).tolist()))
 
 
@@ -42,11 +42,11 @@ def add_field_error_args(parser) -> None:
 
 
 def field_error_from_args(args):
-    from tentacle_sim.magnetics.sources import FieldError
+    from tentacle_sim.magnetics.sources import MAX_RELATIVE_ERROR, RELATIVE_ERROR_LIMIT, FieldError
 
     rel = args.field_error
-    if not math.isfinite(rel) or rel < 0 or rel > 1:
-        raise InputError("command line", "--field-error", "a relative error in [0, 1]", rel)
+    if not math.isfinite(rel) or rel < 0 or rel > MAX_RELATIVE_ERROR:
+        raise InputError("command line", "--field-error", RELATIVE_ERROR_LIMIT, rel)
     if args.seed < 0:
         raise InputError("command line", "--seed", "a seed >= 0", args.seed)
     return FieldError(relative=rel, seed=args.seed)

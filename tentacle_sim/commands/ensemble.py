@@ -47,22 +47,22 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from tentacle_sim.runs.ensemble import parse_variation
     from tentacle_sim.errors import InputError
-    from tentacle_sim.magnetics.sources import FieldError
+    from tentacle_sim.magnetics.sources import MAX_RELATIVE_ERROR, RELATIVE_ERROR_LIMIT, FieldError
 
     variations = [parse_variation(v) for v in args.vary]
     if len({v.variable for v in variations}) < len(variations):
         raise InputError("command line", "--vary", "each KEY at most once", args.vary)
     field_error = None
     if args.field_error is not None:
-        if not (0.0 <= args.field_error <= 1.0):
-            raise InputError("command line", "--field-error", "a relative error in [0, 1]", args.field_error)
+        if not (0.0 <= args.field_error <= MAX_RELATIVE_ERROR):
+            raise InputError("command line", "--field-error", RELATIVE_ERROR_LIMIT, args.field_error)
         field_error = FieldError(relative=args.field_error)
     for option, value in (("--workers", args.workers), ("--threads", args.threads)):
         if value is not None and value < 1:
             raise InputError("command line", option, "at least 1", value)
     outputs = {o: Path(p) for o, p in (("--csv", args.csv), ("--plot", args.plot)) if p is not None}
     check_outputs(outputs, {s: "a scenario file" for s in args.scenarios})
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     for s in args.scenarios:  # every input checked before the first replay
         known = load_scenario(s).metric_names
@@ -139,7 +139,7 @@ def _threads_for(path: str, threads: int | None) -> int | None:
         return None
     from tentacle_sim.native.build import plugin_unavailable_reason
     from tentacle_sim.runs.rollout import rollout_unsupported
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     reason = rollout_unsupported(load_scenario(path)) or plugin_unavailable_reason()
     if reason:

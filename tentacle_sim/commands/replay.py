@@ -73,7 +73,7 @@ def run(args) -> int:
     from tentacle_sim.recorders import McapRecorder, RerunRecorder
     from tentacle_sim.runs.signals import signal_of
     from tentacle_sim.runs.replay import run_replay
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
 
     scenario = load_scenario(args.scenario)

@@ -36,9 +36,10 @@ def run(args) -> int:
 
     from tentacle_sim.statics.field_response import critical_field, static_equilibrium
     from tentacle_sim.chain.builder import build_chain
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
 
     field = finite_vector(args.field, "--field")
+    check_field_magnitude(field, "--field")  # each entry first: the norm of 1e308 entries overflows
     check_field_magnitude([float(np.linalg.norm(field))], "--field")
     error = field_error_from_args(args)
     if args.mjcf is not None:

@@ -64,9 +64,10 @@ def run(args) -> int:
 
     from tentacle_sim.statics.field_response import field_sweep
     from tentacle_sim.chain.builder import build_chain
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
+    from tentacle_sim.geometry.vectors import unit_vector
 
-    direction = finite_vector(args.direction, "--direction", nonzero=True)
+    direction = unit_vector(finite_vector(args.direction, "--direction", nonzero=True))  # no overflow at 1e308
     check_outputs({option: path for option, path in (("--csv", args.csv), ("--plot", args.plot)) if path is not None},
                   {args.design: "the design file"})
     mags = magnitudes(args.start, args.stop, args.step)
@@ -98,12 +99,12 @@ def run(args) -> int:
                                if error.relative else "")
         plot_sweep(args.plot, rows, names, title, direction)
     if args.json:
-        print(json.dumps(json_safe({"design": design.name, "direction": (direction / np.linalg.norm(direction)),
+        print(json.dumps(json_safe({"design": design.name, "direction": direction,
                                     "seconds": elapsed, "csv": args.csv, "plot": args.plot, "points": rows}),
                          indent=2))
     else:
         print(f"{design.name}: {len(mags)} equilibria in {elapsed:.3f} s, B along "
-              f"{_vector_text(direction / np.linalg.norm(direction))}")
+              f"{_vector_text(direction)}")
         headers = ["B [mT]", "stable"] + [f"{n} {q} [deg]" for n in names for q in ("bend", "twist")]
         table = [[r["B"] * 1e3, "yes" if r["stable"] else ("NO" if r["converged"] else "NOT CONVERGED")]
                  + [r[f"{n}.{q}_deg"] for n in names for q in ("bend", "twist")] for r in rows]

@@ -17,6 +17,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tentacle_sim.constants import MAGNET_GRADES, NDFEB_DENSITY
+from tentacle_sim.geometry.vectors import unit_vector
 from tentacle_sim.tomlio import dumps_toml
 from tentacle_sim.design.model import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness
 from tentacle_sim.materials import ELASTOMERS, FIBERS, Elastomer
@@ -36,9 +37,6 @@ def _degrees(angle: float) -> float:
     return next((c for c in (_ulps(d, k) for k in (0, 1, -1, 2, -2, 3, -3)) if math.radians(c) == angle), d)
 
 
-def _parser_unit(v: np.ndarray) -> np.ndarray:
-    w = v / np.abs(v).max()  # as `tentacle_sim.design.model._unit`
-    return w / np.linalg.norm(w)
 
 
 _STEPS = sorted(itertools.product(range(-2, 3), repeat=3), key=lambda ks: sum(map(abs, ks)))
@@ -53,7 +51,7 @@ def _direction(v: np.ndarray) -> list[float]:
     candidates = itertools.chain(
         ([_ulps(x, k) for x, k in zip(v, ks)] for ks in _STEPS),
         ([x if i == big else _ulps(x, k) for i, (x, k) in enumerate(zip(scaled, ks))] for ks in _STEPS))
-    return next((c for c in candidates if np.array_equal(_parser_unit(np.array(c)), v)), v)
+    return next((c for c in candidates if np.array_equal(unit_vector(np.array(c)), v)), v)
 
 
 def _vector(v) -> list[float]:

@@ -37,10 +37,10 @@ SEGMENT_KINDS = ("line", "arc")
 _EXIT_TOL = 1e-6        # [m] first polyline point vs the exit
 _AXIS_TOL_DEG = 1.0     # [deg] first polyline piece vs the base axis
 _SIGMA_SLACK = 1e-12    # relative slack on sigma outside [0, length]
-MAX_LENGTH = 100.0      # [m] a longer "path" is a unit mistake, not a catheter's route
+MAX_PATH_LENGTH = 100.0      # [m] a longer "path" is a unit mistake, not a catheter's route
 MAX_SEGMENTS = 1000     # exact pieces are evaluated piece by piece; a finer curve is a polyline
-MAX_POINTS = 100_000
-MIN_RADIUS = 1e-6       # [m]
+MAX_PATH_POINTS = 100_000
+MIN_ARC_RADIUS = 1e-6       # [m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,8 +181,8 @@ class DesiredPath:
 
 def _rows(value, source: str, key: str) -> np.ndarray:
     """A list of at least 2 rows [x, y, z] [m], every entry finite; shape (n, 3)."""
-    expected = f"a list of 2 to {MAX_POINTS} rows [x, y, z] [m]"
-    if not isinstance(value, list) or not 2 <= len(value) <= MAX_POINTS:
+    expected = f"a list of 2 to {MAX_PATH_POINTS} rows [x, y, z] [m]"
+    if not isinstance(value, list) or not 2 <= len(value) <= MAX_PATH_POINTS:
         raise InputError(source, key, expected,
                          value if not isinstance(value, list) or len(value) < 10 else f"<{len(value)} rows>")
     out = np.empty((len(value), 3))
@@ -207,8 +207,8 @@ def _polyline(points: np.ndarray, source: str, key: str, start: np.ndarray, axis
         if step <= 0.0:
             raise InputError(source, f"{key}[{i + 1}]", f"a point different from {key}[{i}] "
                              "(no zero-length pieces)", points[i + 1].tolist())
-    if not total <= MAX_LENGTH:
-        raise InputError(source, key, f"a polyline at most {MAX_LENGTH:g} m long", f"<{total:.4g} m>")
+    if not total <= MAX_PATH_LENGTH:
+        raise InputError(source, key, f"a polyline at most {MAX_PATH_LENGTH:g} m long", f"<{total:.4g} m>")
     first = points[1] - points[0]
     first = first / np.abs(first).max()  # scaled first: no overflow in the norm
     cos_angle = np.clip(np.dot(first, axis) / np.linalg.norm(first), -1.0, 1.0)
@@ -229,8 +229,8 @@ def _segment(t: TableReader, sigma0: float, start: np.ndarray, frame: np.ndarray
         return Piece("line", sigma0, t.number("length", positive=True, unit="m"), start, frame)
     t.check_keys(("kind", "length", "radius", "plane_deg"))
     radius = t.number("radius", positive=True, unit="m")
-    if radius < MIN_RADIUS:
-        raise t.error("radius", f"a radius of at least {MIN_RADIUS:g} m", radius)
+    if radius < MIN_ARC_RADIUS:
+        raise t.error("radius", f"a radius of at least {MIN_ARC_RADIUS:g} m", radius)
     plane = t.number("plane_deg", 0.0, unit="deg")
     if not -360.0 <= plane <= 360.0:
         raise t.error("plane_deg", "a bend-plane angle in [-360, 360] deg", plane)
@@ -273,8 +273,8 @@ def parse_path(table: dict, source: str, *, base_position, base_quaternion) -> D
         piece = _segment(seg, sigma, start, frame)
         pieces.append(piece)
         sigma += piece.length
-        if not sigma <= MAX_LENGTH:
-            raise InputError(source, f"segment[{i}].length", f"a path at most {MAX_LENGTH:g} m long in all",
+        if not sigma <= MAX_PATH_LENGTH:
+            raise InputError(source, f"segment[{i}].length", f"a path at most {MAX_PATH_LENGTH:g} m long in all",
                              f"<{sigma:.4g} m>")
         start = piece.evaluate(np.array([piece.length]))[0]
         frame = piece.end_frame()

@@ -19,7 +19,13 @@ import numpy as np
 from tentacle_sim.magnetics.dipoles import dipole_field, dipole_gradient, dipole_hessian
 from tentacle_sim.magnetics.sequences import KeyframeField
 
-__all__ = ["ExternalMagnet", "DipoleSet", "ExternalMagnets", "NO_DIPOLES"]
+__all__ = ["MAX_COIL_CURRENT", "MAX_DIPOLE_MOMENT", "ExternalMagnet", "DipoleSet", "ExternalMagnets", "NO_DIPOLES"]
+
+MAX_COIL_CURRENT = 1e4
+"""Largest coil current [A] accepted (an electromagnet of a navigation system carries tens of A)."""
+
+MAX_DIPOLE_MOMENT = 1e4
+"""Largest external magnet moment [A m^2]: a 10 cm N52 cube is about 1.2e3 A m^2."""
 
 
 @dataclass(frozen=True, eq=False)

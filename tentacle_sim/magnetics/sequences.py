@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tentacle_sim.geometry.vectors import readonly as _readonly
+
 from tentacle_sim.magnetics.sources import NO_GRADIENT
 
 __all__ = [
@@ -38,9 +40,6 @@ INTERPOLATIONS = ("step", "linear", "cubic")
 """Valid values of `KeyframeField.interpolation`."""
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
 def sample_field(source, ts) -> np.ndarray:

@@ -14,11 +14,30 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField", "MAX_FIELD", "NO_GRADIENT"]
+__all__ = ["FieldSource", "ConstantField", "FieldError", "PerturbedField", "MAX_FIELD", "FIELD_LIMIT", "MAX_RELATIVE_ERROR",
+           "RELATIVE_ERROR_LIMIT", "MIN_NOISE_INTERVAL", "NOISE_INTERVAL_LIMIT", "MAX_SEED", "NO_GRADIENT"]
 
 MAX_FIELD = 10.0
 """Largest field magnitude accepted as input [T]: catheter actuation uses tens of mT, MRI
 scanners a few T; anything above this is a unit mistake (mT typed as T, say)."""
+
+FIELD_LIMIT = f"a field of at most {MAX_FIELD:g} T (values are in T, not mT)"
+"""What every reader of a field says it expected when a value is beyond `MAX_FIELD`."""
+
+MAX_RELATIVE_ERROR = 1.0
+"""Largest field error relative to |B| [-] (`FieldError.relative`, `.noise`): 1 is a 45 degree tilt;
+beyond it the "error" is larger than the field it perturbs."""
+
+RELATIVE_ERROR_LIMIT = f"a relative error in [0, {MAX_RELATIVE_ERROR:g}]"
+
+MIN_NOISE_INTERVAL = 1e-6
+"""Shortest time between random field-error draws [s] (a coil amplifier's bandwidth is kHz at most;
+a shorter interval only makes the draw index overflow)."""
+
+NOISE_INTERVAL_LIMIT = f"a time between draws of at least {MIN_NOISE_INTERVAL:g} s, finite"
+
+MAX_SEED = 2**63 - 1
+"""Largest field-error seed."""
 
 
 @runtime_checkable
@@ -96,6 +115,13 @@ class FieldError:
     seed: int = 0
     noise: float = 0.0
     noise_interval: float = 0.01
+
+    def __post_init__(self):
+        for name in ("relative", "noise"):
+            if not 0.0 <= getattr(self, name) <= MAX_RELATIVE_ERROR:
+                raise ValueError(f"FieldError.{name}: expected {RELATIVE_ERROR_LIMIT}, found {getattr(self, name)!r}")
+        if not MIN_NOISE_INTERVAL <= self.noise_interval < math.inf:
+            raise ValueError(f"FieldError.noise_interval: expected {NOISE_INTERVAL_LIMIT}, found {self.noise_interval!r}")
 
     @functools.cached_property
     def _seed_vector(self) -> np.ndarray:

@@ -68,7 +68,7 @@ def ensemble_on_cluster(client, scenario_path: str | Path, seeds: int, *, variat
     from distributed import as_completed
 
     from tentacle_sim.runs.ensemble import EnsembleResult, check_ensemble_input, replay_batch
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     scenario = load_scenario(scenario_path)
     error = check_ensemble_input(scenario, seeds, variations, field_error)

@@ -30,7 +30,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from tentacle_sim.errors import InputError
+
+if TYPE_CHECKING:
+    from tentacle_sim.design.model import Design
+    from tentacle_sim.scenario.model import Scenario
 
 __all__ = ["VARIABLES", "Variation", "parse_variation", "perturb_design", "sample_scenario", "Sample",
            "EnsembleResult", "run_ensemble", "replay_batch", "check_ensemble_input", "wilson_interval",
@@ -89,7 +95,7 @@ def _tilted(direction: np.ndarray, relative: float, rng: np.random.Generator) ->
     return v / np.linalg.norm(v)
 
 
-def perturb_design(design, variations: Sequence[Variation], rng: np.random.Generator):
+def perturb_design(design: Design, variations: Sequence[Variation], rng: np.random.Generator):
     """`design` with each variation applied; draws in a fixed order (segments, then magnets).
 
     Returns:
@@ -141,7 +147,7 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, float(a @ b)))))
 
 
-def sample_scenario(scenario, index: int, variations: Sequence[Variation] = (), field_error=None):
+def sample_scenario(scenario: Scenario, index: int, variations: Sequence[Variation] = (), field_error=None):
     """Sample `index` of an ensemble: seed `index` for the field error, perturbations from (index, 2).
 
     Args:
@@ -178,7 +184,7 @@ class Sample:
     diverged: str | None
 
 
-def _replay_sample(scenario, index: int, variations, field_error) -> Sample:
+def _replay_sample(scenario: Scenario, index: int, variations, field_error) -> Sample:
     from tentacle_sim.runs.replay import run_replay
 
     sample, drawn = sample_scenario(scenario, index, variations, field_error)
@@ -195,7 +201,7 @@ def _sample_of(index: int, result, drawn: dict) -> Sample:
     return Sample(index, end, checks, drawn, result.diverged)
 
 
-def replay_batch(scenario, indices: Sequence[int], variations=(), field_error=None) -> list[Sample]:
+def replay_batch(scenario: Scenario, indices: Sequence[int], variations=(), field_error=None) -> list[Sample]:
     """Samples `indices` of `scenario` on the per-step path (a unit of work for a cluster)."""
     return [_replay_sample(scenario, int(k), tuple(variations), field_error) for k in indices]
 
@@ -205,7 +211,7 @@ _WORKER: dict = {}
 
 
 def _init_worker(path: str, variations, field_error) -> None:
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     _WORKER.update(scenario=load_scenario(path), variations=variations, field_error=field_error)
 
@@ -285,7 +291,7 @@ class EnsembleResult:
                 "metrics": metrics, "expectations": expectations}
 
 
-def check_ensemble_input(scenario, seeds: int, variations, field_error):
+def check_ensemble_input(scenario: Scenario, seeds: int, variations, field_error):
     """The field-error model of the ensemble; InputError for a bad count or identical samples."""
     if not (isinstance(seeds, int) and 1 <= seeds <= MAX_SAMPLES):
         raise InputError("--seeds", "seeds", f"a whole number of samples in [1, {MAX_SAMPLES}]", seeds)
@@ -301,7 +307,7 @@ ROLLOUT_BATCH = 64
 """Samples handed to `mujoco.rollout` at a time (bounds the memory of controls and states)."""
 
 
-def _rollout_samples(scenario, seeds: int, variations, field_error, threads: int, progress) -> list[Sample]:
+def _rollout_samples(scenario: Scenario, seeds: int, variations, field_error, threads: int, progress) -> list[Sample]:
     from tentacle_sim.runs.rollout import rollout_replays
 
     samples = []
@@ -335,7 +341,7 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
     Raises:
         InputError: a bad count, or an ensemble whose samples would all be the same run.
     """
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     scenario = load_scenario(scenario_path)
     error = check_ensemble_input(scenario, seeds, variations, field_error)

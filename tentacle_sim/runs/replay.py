@@ -19,6 +19,7 @@ from tentacle_sim.chain.metrics import FrameMetrics, centreline, magnet_poses
 from tentacle_sim.chain.obstacles import Obstacle, ObstacleEdit
 from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
 from tentacle_sim.runs.signals import deferred, signal_of, stop_on
+from tentacle_sim.scenario.model import Scenario
 from tentacle_sim.chain.simulator import Simulator
 from tentacle_sim.threads import single_threaded_blas
 
@@ -62,7 +63,7 @@ class ReplayResult:
         return self.diverged is None and not self.interrupted and all(e.passed for e in self.expectations)
 
 
-def build_scenario_chain(scenario, *, native: bool = False) -> Chain:
+def build_scenario_chain(scenario: Scenario, *, native: bool = False) -> Chain:
     """The chain for a scenario: its design at the scenario's base pose, introducer, obstacles
     (with the native m x B plugin inside the model when `native`; see `tentacle_sim.native`)."""
     sim = scenario.simulation
@@ -77,12 +78,22 @@ def build_scenario_chain(scenario, *, native: bool = False) -> Chain:
     try:
         return build(design, timestep=sim.timestep, gravity=sim.gravity,
                      insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
-                     spec_edits=[ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else ())
+                     spec_edits=_spec_edits(scenario))
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
         raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
 
 
-def recording_info(scenario, chain: Chain) -> RecordingInfo:
+def _spec_edits(scenario: Scenario) -> list:
+    """What the scenario adds to the chain's model: obstacles, the lumen's wall."""
+    edits = [ObstacleEdit(tuple(scenario.obstacles))] if scenario.obstacles else []
+    if scenario.lumen is not None:
+        from tentacle_sim.chain.lumen_wall import LumenWallEdit
+
+        edits.append(LumenWallEdit(scenario.lumen))
+    return edits
+
+
+def recording_info(scenario: Scenario, chain: Chain) -> RecordingInfo:
     layout = chain.layout
     offsets = chain.magnet_offsets()
     magnets = tuple(MagnetInfo(m.name, layout.magnet_bodies[i], m.diameter, m.length, offsets[i])
@@ -142,7 +153,7 @@ def _close_all(recorders: Iterable[Recorder]) -> int | None:
 
 
 @single_threaded_blas
-def run_replay(scenario, recorders: Sequence[Recorder] = (), *,
+def run_replay(scenario: Scenario, recorders: Sequence[Recorder] = (), *,
                progress: Callable[[float], None] | None = None,
                stability_interval: float = 0.1, stop_signals: Iterable[int] = (),
                native: bool = False) -> ReplayResult:
@@ -236,7 +247,7 @@ def write_stored_frames(chain: Chain, data: mujoco.MjData, stored: list[StoredFr
             del stored[0]
 
 
-def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
+def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
          native: bool = False) -> ReplayResult:
     chain = build_scenario_chain(scenario, native=native)
     field = scenario.applied_field
@@ -256,7 +267,8 @@ def _run(scenario, recorders: Sequence[Recorder], progress, stability_interval: 
     if introducer is not None:
         introducer.before_step(sim.data, 0.0)
         mujoco.mj_forward(chain.model, sim.data)
-    metrics = FrameMetrics(scenario, chain, introducer, stability_interval)
+    metrics = FrameMetrics(scenario.metric_names, chain, introducer, stability_interval,
+                           path=scenario.desired_path, lumen=scenario.lumen)
     settings = scenario.simulation
     total_steps, steps_per_frame = frame_schedule(settings)
     times, rows = [], []

@@ -19,12 +19,17 @@ from typing import Callable, Sequence
 import mujoco
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from tentacle_sim.errors import NotAvailableError
+
+if TYPE_CHECKING:
+    from tentacle_sim.scenario.model import Scenario
 
 __all__ = ["rollout_unsupported", "rollout_replays", "RolloutReplay"]
 
 
-def rollout_unsupported(scenario) -> str | None:
+def rollout_unsupported(scenario: Scenario) -> str | None:
     """Why `scenario` cannot run on `mujoco.rollout` (one line), or None."""
     from tentacle_sim.native.plugin import unsupported_by_plugin
 
@@ -103,7 +108,8 @@ def rollout_replays(samples: Sequence, *, threads: int = 1,
         mujoco.mj_forward(m, d)
         mujoco.mj_getState(m, d, state[i], spec)
     thread_data = [mujoco.MjData(models[0]) for _ in range(max(1, threads))]
-    metric = [FrameMetrics(s, c, None, 0.1) for s, c in zip(samples, chains)]
+    metric = [FrameMetrics(s.metric_names, c, None, 0.1, path=s.desired_path, lumen=s.lumen)
+              for s, c in zip(samples, chains)]
     rows = [[] for _ in samples]
     diverged: list[str | None] = [None] * len(samples)
     previous = 0

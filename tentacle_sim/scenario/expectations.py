@@ -22,6 +22,7 @@ import numpy as np
 __all__ = [
     "MAGNET_METRICS",
     "GLOBAL_METRICS",
+    "LUMEN_METRICS",
     "metric_names",
     "Expectation",
     "ExpectationResult",
@@ -36,12 +37,22 @@ GLOBAL_METRICS = ("tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force",
                   "stable")
 """Metrics that do not depend on the magnets."""
 
+LUMEN_METRICS = ("lumen.clearance", "lumen.contact_force", "lumen.in_contact", "target.error")
+"""Metrics of a run inside a lumen: the smallest clearance of the exposed body [m] (local radius
+minus distance to the centreline minus body radius; negative is in the wall), the total normal force
+on the wall [N], 1 when any body point is within `IN_CONTACT_DISTANCE` of the wall or touches it,
+and the tip's distance to the route's end [m]."""
 
-def metric_names(magnet_names: Iterable[str]) -> tuple[str, ...]:
+IN_CONTACT_DISTANCE = 5e-5
+"""A body point this close to the wall [m] counts as touching it (`lumen.in_contact`)."""
+
+
+def metric_names(magnet_names: Iterable[str], *, lumen: bool = False) -> tuple[str, ...]:
     """Every metric a replay records, in order.
 
     Args:
         magnet_names: Names of the design's magnets, clamp outwards.
+        lumen: Whether the run is inside a lumen: then `LUMEN_METRICS` follow.
 
     Returns:
         ``("magnet_1.bend_deg", "magnet_1.twist_deg", "magnet_1.abs_twist_deg", ...,
@@ -49,7 +60,7 @@ def metric_names(magnet_names: Iterable[str]) -> tuple[str, ...]:
         "stable")``.
     """
     names = [f"{m}.{suffix}" for m in magnet_names for suffix in MAGNET_METRICS]
-    return tuple(names) + GLOBAL_METRICS
+    return tuple(names) + GLOBAL_METRICS + (LUMEN_METRICS if lumen else ())
 
 
 def _fmt(x: float) -> str:

@@ -16,7 +16,8 @@ from typing import Sequence
 
 import numpy as np
 
-from tentacle_sim.design.model import Design, Stiffness, load_design
+from tentacle_sim.design.model import Design, Stiffness
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.shipped import DESIGNS_DIR
 
 __all__ = ["DesignPoint", "SweepPoint", "default_grid", "sample_response", "evaluate_designs",
@@ -24,7 +25,7 @@ __all__ = ["DesignPoint", "SweepPoint", "default_grid", "sample_response", "eval
 
 BEND_FIELD = np.array([0.0, 0.0, -0.010])  # [T] paper: B along -z bends the sample
 TWIST_FIELD = np.array([0.0, 0.010, 0.0])  # [T] paper: B along +y twists it
-VARIABLES = ("angle", "helices", "modulus", "diameter")
+SWEEP_VARIABLES = ("angle", "helices", "modulus", "diameter")
 PARAMETER = {"angle": "angle_deg", "helices": "angle_deg", "modulus": "fiber_modulus",
              "diameter": "fiber_diameter"}
 """The design parameter each sweep varies (a `SweepPoint.as_row` key)."""
@@ -35,7 +36,7 @@ class DesignPoint:
     """One reinforcement design of a sweep.
 
     Attributes:
-        variable: Which sweep it belongs to (`VARIABLES`).
+        variable: Which sweep it belongs to (`SWEEP_VARIABLES`).
         helices: N [-].
         angle: Fibre angle from the long axis [rad].
         fiber_modulus: E_f [Pa].
@@ -108,7 +109,7 @@ def default_grid(variable: str) -> list[DesignPoint]:
         # core, the outer one inside the 6 mm section) fits fibres up to 0.75 mm
         return [DesignPoint("diameter", 2, rad(85), 1e9, float(d)) for d in np.logspace(np.log10(20e-6),
                                                                                       np.log10(0.75e-3), 11)]
-    raise ValueError(f"unknown variable {variable!r}; choose one of {VARIABLES}")
+    raise ValueError(f"unknown variable {variable!r}; choose one of {SWEEP_VARIABLES}")
 
 
 def sample_response(sample: Design, stiffness: Stiffness | None) -> tuple[float, float]:

@@ -11,6 +11,7 @@ from tentacle_sim.chain.builder import Chain, build_chain
 from tentacle_sim.design.model import Design
 from tentacle_sim.chain.energy import ChainState, gradient, hessian, set_hinges
 from tentacle_sim.statics.equilibrium import Equilibrium, solve_equilibrium, sweep
+from tentacle_sim.geometry.vectors import unit_vector
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.chain.metrics import MagnetPose, centreline, magnet_poses, tip_position
 from tentacle_sim.threads import single_threaded_blas
@@ -85,10 +86,10 @@ def field_sweep(design: Design | Chain, direction: np.ndarray, magnitudes: np.nd
                 progress: Callable[[int], None] | None = None) -> list[StaticResult]:
     """Quasi-static sweep of B = magnitude * direction through `magnitudes` [T], in order."""
     direction = np.asarray(direction, dtype=float)
-    norm = np.linalg.norm(direction)
-    if not np.isfinite(norm) or norm == 0:
+    unit = unit_vector(direction)  # scaled first: 1e308 or 1e-320 entries are fine
+    if not np.all(np.isfinite(unit)):
         raise ValueError(f"direction must be a non-zero finite vector, got {direction.tolist()}")
-    direction = direction / norm
+    direction = unit
     chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
     state = ChainState.create(chain)
     fields = [error.apply(m * direction) for m in magnitudes]
@@ -122,7 +123,7 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
     """
     chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
     state = ChainState.create(chain)
-    direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    direction = unit_vector(direction)
     mask = planar_mask(chain, normal_local)
 
     def lam(q, b):

@@ -1,0 +1,82 @@
+"""Extreme numbers (1.7e308, 5e-324, 1e-320) in scenario files and on the command line end in one
+InputError naming the key, never in arithmetic that overflows (issue: layout and bad input)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from tentacle_sim.cli import main
+from tentacle_sim.errors import InputError
+from tentacle_sim.magnetics.sources import FieldError
+from tentacle_sim.scenario.reader import load_scenario
+from tentacle_sim.shipped import DESIGNS_DIR
+
+BASE = f"""
+[scenario]
+design = "{DESIGNS_DIR / 'two_segment_unreinforced.toml'}"
+
+[simulation]
+timestep = 5e-3
+duration = 0.5
+record_interval = 0.04
+link_length = 2e-3
+
+[field]
+keyframes = [[0.0, 0.010, 0.0, 0.0]]
+
+[field.error]
+relative = 0.02
+seed = 2
+"""
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("record_interval = 0.04", "record_interval = 1.7e308", "simulation.record_interval"),
+    ("link_length = 2e-3", "link_length = 5e-324", "simulation.link_length"),
+    ("link_length = 2e-3", "link_length = 1.7e308", "simulation.link_length"),
+    ("timestep = 5e-3", "timestep = 5e-324", "simulation.duration"),
+    ("seed = 2", "seed = 2\nnoise_interval = 5e-324", "field.error.noise_interval"),
+    ("relative = 0.02", "relative = 1.7e308", "field.error.relative"),
+    ("relative = 0.02", "relative = 1.5", "field.error.relative"),
+])
+def test_scenario_extremes_are_refused_by_their_bound(tmp_path, old, new, key):
+    path = tmp_path / "s.toml"
+    assert old in BASE
+    path.write_text(BASE.replace(old, new))
+    with pytest.raises(InputError) as info:
+        load_scenario(path)
+    assert info.value.key == key
+
+
+def test_field_error_refuses_what_readers_refuse():
+    """The bound lives on `FieldError`; scenario files and the command line only translate it."""
+    for kwargs in ({"relative": 1.5}, {"noise": -0.1}, {"noise_interval": 5e-324}, {"relative": float("nan")}):
+        with pytest.raises(ValueError, match="FieldError"):
+            FieldError(**kwargs)
+    FieldError(relative=1.0, noise=1.0, noise_interval=1e-6)  # the bounds themselves are valid
+
+
+@pytest.mark.parametrize("direction", [["1e308", "1e308", "0"], ["1e-320", "0", "0"], ["1e308", "-1e308", "1e308"]])
+def test_sweep_direction_extremes_are_normalized_without_overflow(capsys, direction):
+    import json
+
+    assert main(["sweep", "--direction", *direction, "--to", "0.002", "--step", "0.002", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    d = np.array([float(x) for x in direction])
+    expected = d / np.abs(d).max()
+    np.testing.assert_allclose(out["direction"], expected / np.linalg.norm(expected), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("args, option", [
+    (["sweep", "--direction", "0", "0", "0"], "--direction"),
+    (["ensemble", "--field-error", "1.5", "x.toml"], "--field-error"),
+    (["static", "--field", "1e308", "0", "0"], "--field"),
+])
+@pytest.mark.filterwarnings("error")
+def test_cli_extremes_exit_2_naming_the_option(capsys, args, option):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and re.search(re.escape(option), err), err
