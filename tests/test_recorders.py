@@ -162,6 +162,83 @@ def test_mcap_scene_entities(mcap_run):
     np.testing.assert_allclose([cyl.pose.position.x, cyl.pose.position.y, cyl.pose.position.z], frames[-1].magnet_positions[1])
 
 
+def test_mcap_draws_with_the_style_table(mcap_run):
+    """Every colour and size MCAP writes comes from `style.STYLE` (the canonical values)."""
+    from tentacle_sim.recorders.style import STYLE
+
+    _, _, contents = mcap_run
+    _, scene = contents.topics["/scene"][-1]
+    by_id = {e.id: e for e in scene.entities}
+
+    def rgba(c):
+        return (c.r, c.g, c.b, c.a)
+
+    thickness = 2 * RADIUS
+    assert rgba(by_id["tentacle"].lines[0].color) == STYLE.tentacle.rgba == (0.85, 0.55, 0.35, 1.0)
+    assert rgba(by_id["magnet_1"].cylinders[0].color) == STYLE.magnet.rgba == (0.6, 0.6, 0.65, 1.0)
+    assert rgba(by_id["obstacle/wall"].cubes[0].color) == STYLE.obstacle.rgba == (0.5, 0.8, 0.5, 0.5)
+    path = by_id["desired_path"].lines[0]
+    assert rgba(path.color) == STYLE.path.rgba and path.thickness == pytest.approx(STYLE.path.width * thickness)
+    for entity_id, style in (("magnet_1/moment", STYLE.moment), ("field", STYLE.field)):
+        arrow = by_id[entity_id].arrows[0]
+        assert rgba(arrow.color) == style.rgba
+        assert arrow.shaft_diameter == pytest.approx(style.shaft_diameter * thickness)
+        assert arrow.head_diameter == pytest.approx(style.head_diameter * thickness)
+    moment = by_id["magnet_1/moment"].arrows[0]
+    length = NBODY * BODY_LENGTH
+    assert moment.shaft_length + moment.head_length == pytest.approx(STYLE.moment_length * length)
+
+
+def test_style_table():
+    import dataclasses
+
+    from tentacle_sim.recorders.style import PALETTE, STYLE, drawn_scales, rgba8
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        STYLE.magnet = STYLE.moment  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PALETTE.magnet = (0.0, 0.0, 0.0, 1.0)  # type: ignore[misc]
+    assert rgba8((0.1, 0.5, 0.9, 1.0)) == (26, 128, 230, 255)  # halves round up
+    assert rgba8(STYLE.magnet.rgba) == (153, 153, 166, 255)
+    # entries for coming features: a lumen wall, contacts, external magnets as boxes
+    assert STYLE.lumen_wall.rgba == (0.85, 0.55, 0.55, 0.25)
+    assert STYLE.contact.rgba[0] > 0.9 and STYLE.contact.diameter > 0
+    assert STYLE.contact_force_scale.per_unit(0.05) == pytest.approx(2.5)  # [m/N]: 10 mN, half of 50 mm
+    assert len(STYLE.epm.size) == 3 and len(STYLE.epm.rgba) == 4
+    for colour in vars(PALETTE).values():
+        assert len(colour) == 4 and all(0.0 <= c <= 1.0 for c in colour)
+    info = make_info()
+    length = NBODY * BODY_LENGTH
+    scales = drawn_scales(info)
+    assert scales.thickness == pytest.approx(2 * RADIUS)
+    assert scales.moment_length == pytest.approx(0.25 * length)
+    assert scales.external_moment_length == pytest.approx(0.5 * length)
+    assert scales.field_scale == pytest.approx(0.5 * length / 0.02)  # half a length per 20 mT
+    np.testing.assert_allclose(scales.field_anchor, [0.4 * length, 0.0, 0.0])
+    given = drawn_scales(info, moment_arrow_length=0.01, field_arrow_scale=2.0, field_anchor=[0.0, 1.0, 0.0])
+    assert (given.moment_length, given.external_moment_length, given.field_scale) == (0.01, 0.02, 2.0)
+    np.testing.assert_array_equal(given.field_anchor, [0.0, 1.0, 0.0])
+
+
+def test_recorders_write_no_colour_of_their_own():
+    """Colours are written once, in style.py: no other recorder module spells out an RGB(A) literal."""
+    import re
+
+    from tentacle_sim import recorders
+
+    folder = Path(recorders.__file__).parent
+    number = r"\s*\d*\.?\d+\s*"
+    literal = re.compile(
+        rf"(COLOU?R|RGBA?)\w*\s*=\s*[(\[]{number},"  # a named colour constant
+        rf"|Color\(\s*r\s*=\s*\d"  # a Foxglove colour
+        rf"|(fill|colou?rs?|rgba)\s*=\s*\[?[(\[]{number},"  # a colour argument
+        r"|rgb\d?=\"[\d. ]+\"",  # MJCF
+        re.IGNORECASE)
+    found = {path.name: [m.group(0) for m in literal.finditer(path.read_text())]
+             for path in folder.glob("*.py") if path.name != "style.py"}
+    assert {name: hits for name, hits in found.items() if hits} == {}
+
+
 def test_mcap_transforms_straight_tentacle(mcap_run):
     """Frame 0 is straight along the base's +z: body i sits at (0, 0, i*L) in the base frame."""
     _, _, contents = mcap_run
@@ -354,6 +431,9 @@ def test_rrd_entities_and_rows(rrd_run):
     for entity in ("/world/obstacles/wall", "/world/desired_path", "/world"):
         assert entity in contents.static_entities
     assert "Capsules3D:translations" in contents.entity_components["/world/tentacle/bodies"]
+    # coloured from the style table (the bodies were left to Rerun's own colours before)
+    assert "Capsules3D:colors" in contents.entity_components["/world/tentacle/bodies"]
+    assert "LineStrips3D:colors" in contents.entity_components["/world/tentacle/centreline"]
     assert "Arrows3D:vectors" in contents.entity_components["/world/magnets/moments"]
     assert "Boxes3D:half_sizes" in contents.entity_components["/world/obstacles/wall"]
 

@@ -292,6 +292,20 @@ def test_snapshot_keeps_the_frame_nearest_the_time(gl, tmp_path):
 
 # -- what is drawn, without rendering ----------------------------------------------------------------
 
+def test_pictures_draw_with_the_shared_style():
+    """The video takes its colours from `style.STYLE`, the MCAP recorder's palette (magnets 0.6 grey,
+    obstacles at opacity 0.5, the path (0.95, 0.8, 0.1)), and its sky and floor from `style.PALETTE`."""
+    from tentacle_sim.recorders import frame_render
+    from tentacle_sim.recorders.style import PALETTE, STYLE
+
+    assert frame_render.TENTACLE_RGBA == STYLE.link.rgba == (0.85, 0.55, 0.35, 1.0)
+    assert (frame_render.MOMENT_RGBA, frame_render.FIELD_RGBA) == (STYLE.moment.rgba, STYLE.field.rgba)
+    assert STYLE.magnet.rgba == (0.6, 0.6, 0.65, 1.0) and STYLE.obstacle.rgba[3] == 0.5
+    assert STYLE.path.rgba == (0.95, 0.8, 0.1, 1.0)
+    xml = frame_render.scene_xml(W, H, np.zeros(3), -0.05, 0.04)
+    assert 'rgb2="0.82 0.86 0.92"' in xml and PALETTE.sky_horizon[:3] == (0.82, 0.86, 0.92)
+
+
 def test_caption_says_time_field_and_twist():
     from dataclasses import replace
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.anatomy.lumen import (
+from tentacle_sim.anatomy.lumen import (NAME_RULE, valid_name,
     MIN_SEGMENT_LENGTH,
     Branch,
     Lumen,
@@ -116,8 +116,8 @@ def _branch_table(t: TableReader) -> tuple[str, str | None, np.ndarray, np.ndarr
     """One ``[[lumen.branch]]``: (name, parent, points, radii, radius given as a scalar)."""
     t.check_keys(_BRANCH_KEYS)
     name = t.string("name")
-    if not 1 <= len(name) <= 100 or not name.isprintable():
-        raise t.error("name", "a printable name of 1 to 100 characters", name)
+    if not valid_name(name):
+        raise t.error("name", NAME_RULE, name)
     parent = t.string("parent") if t.has("parent") else None
     points = _array(t.raw("points"), t.source, t.key("points"), "a list of [x, y, z] points", 3, MAX_POINTS, "m")
     if len(points) < 2:
@@ -283,8 +283,8 @@ def parse_lumen(table: dict, source: str) -> Lumen:
     t = root.sub("lumen")
     t.check_keys(_LUMEN_KEYS)
     name = t.string("name")
-    if not 1 <= len(name) <= 100 or not name.isprintable():
-        raise t.error("name", "a printable name of 1 to 100 characters", name)
+    if not valid_name(name):
+        raise t.error("name", NAME_RULE, name)
     description = t.string("description", "")
     wall = _wall(t.sub("wall", None))
     tables = t.tables("branch")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tentacle_sim.anatomy.lumen import Branch, Lumen
+from tentacle_sim.anatomy.lumen import NAME_RULE, Branch, Lumen, valid_name
 from tentacle_sim.errors import InputError
 from tentacle_sim.tomlio import check_number, dumps_toml
 
@@ -281,8 +281,8 @@ def route_path_toml(route: Route, name: str, description: str | None = None) -> 
     The points are world [m]; the first is the exit; the planner interpolates them linearly in arc
     length.
     """
-    if not isinstance(name, str) or not 1 <= len(name) <= 100 or not name.isprintable():
-        raise InputError("route_path_toml", "name", "a printable name of 1 to 100 characters", name)
+    if not valid_name(name):
+        raise InputError("route_path_toml", "name", NAME_RULE, name)
     if description is None:
         description = (f"route in {route.lumen or 'a lumen'} through {' > '.join(route.branches)}, "
                        f"{route.length * 1e3:.1f} mm")

@@ -3,7 +3,9 @@
 The carriage (a mocap body) sets how much of the tentacle is out: exposed length e(t) puts the
 proximal end at z = e - L along the clamp axis. Joints still inside the introducer (z < 0) are
 held straight by stiffening their springs (and dampers, so the relaxation time stays the same):
-the wall keeps the section aligned, and a magnet inside cannot bend it.
+the wall keeps the section aligned, and a magnet inside cannot bend it. Links wholly inside the
+introducer touch nothing (their contact bits are cleared): the introducer shields them from
+obstacles and from a lumen's wall, which it passes through.
 """
 
 from __future__ import annotations
@@ -115,6 +117,13 @@ class Introducer:
         self.k = model.jnt_stiffness[self.jids].copy()
         self.c = model.dof_damping[chain.hinge_dofs].copy()
         self.inside = np.zeros(self.arc.size, dtype=bool)
+        # each link geom that can touch something, with the arc length of its body's distal end
+        ends = {b: chain.layout.bodies[i].end for i, b in enumerate(chain.body_ids)}
+        self.geoms = np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in ends
+                               and (model.geom_contype[g] or model.geom_conaffinity[g])], dtype=int)
+        self.geom_end = np.array([ends[model.geom_bodyid[g]] for g in self.geoms])
+        self.geom_bits = (model.geom_contype[self.geoms].copy(), model.geom_conaffinity[self.geoms].copy())
+        self.shielded = np.zeros(self.geoms.size, dtype=bool)
 
     @property
     def free(self) -> np.ndarray:
@@ -131,3 +140,9 @@ class Introducer:
             model = self.chain.model
             model.jnt_stiffness[self.jids] = self.k * scale
             model.dof_damping[self.chain.hinge_dofs] = self.c * scale
+        shielded = self.geom_end + (exposed - self.chain.design.total_length) <= 0.0
+        if np.any(shielded != self.shielded):
+            self.shielded = shielded
+            model = self.chain.model
+            model.geom_contype[self.geoms] = np.where(shielded, 0, self.geom_bits[0])
+            model.geom_conaffinity[self.geoms] = np.where(shielded, 0, self.geom_bits[1])

@@ -54,6 +54,13 @@ def register(subparsers) -> None:
     p.add_argument("--tolerance", type=float, default=0.05, metavar="REL",
                    help="acceptable FTL error relative to the deployed length (default 0.05)")
     p.add_argument("--no-gravity", action="store_true", help="switch gravity off")
+    p.add_argument("--lumen", metavar="LUMEN.toml", default=None,
+                   help="lumen file (models/anatomy/) to plan inside: body points closer to the wall than "
+                   "--clearance are penalized, every step reports its min clearance, and the written scenario "
+                   "references the lumen (see docs/anatomy.md, 'Contact-aware planning')")
+    p.add_argument("--clearance", type=float, default=None, metavar="M",
+                   help="required clearance between the body surface and the lumen wall [m] (with --lumen; "
+                   "default 0.0002)")
     p.add_argument("--out", metavar="SCENARIO.toml", help="scenario to write (default: logs/<path>_plan.toml)")
     p.add_argument("--out-design", metavar="DESIGN.toml",
                    help="write the design planned for (with optimized magnetization) here")
@@ -71,7 +78,8 @@ def _check_number(value, option: str, expected: str, ok) -> None:
 
 
 def _check_args(args) -> None:
-    from tentacle_sim.magnetics.sources import MAX_FIELD
+    from tentacle_sim.magnetics.sources import MAX_FIELD, MAX_RELATIVE_ERROR, RELATIVE_ERROR_LIMIT
+    from tentacle_sim.planning.lumen_terms import MAX_CLEARANCE
 
     if args.steps < 1 or args.steps > 1000:
         raise InputError("command line", "--steps", "a number of steps in [1, 1000]", args.steps)
@@ -79,15 +87,22 @@ def _check_args(args) -> None:
                   lambda v: 0 < v <= MAX_FIELD)
     _check_number(args.b_rate, "--b-rate", "a positive field rate [T/s]", lambda v: v > 0)
     _check_number(args.speed, "--speed", "an insertion speed in (0, 10] m/s", lambda v: 0 < v <= 10)
-    _check_number(args.field_error, "--field-error", "a relative error in [0, 1]", lambda v: 0 <= v <= 1)
-    _check_number(args.scenario_field_error, "--scenario-field-error", "a relative error in [0, 1]",
-                  lambda v: 0 <= v <= 1)
+    _check_number(args.field_error, "--field-error", RELATIVE_ERROR_LIMIT, lambda v: 0 <= v <= MAX_RELATIVE_ERROR)
+    _check_number(args.scenario_field_error, "--scenario-field-error", RELATIVE_ERROR_LIMIT,
+                  lambda v: 0 <= v <= MAX_RELATIVE_ERROR)
     _check_number(args.dwell, "--dwell", "a pause in [0, 60] s", lambda v: 0 <= v <= 60)
     _check_number(args.tolerance, "--tolerance", "a positive relative tolerance", lambda v: v > 0)
-    if args.robust_plan < 0 or args.robust_plan > 100:
-        raise InputError("command line", "--robust-plan", "a number of planning seeds in [0, 100]", args.robust_plan)
+    from tentacle_sim.planning.planner import MAX_PLANNING_SEEDS
+
+    if args.robust_plan < 0 or args.robust_plan > MAX_PLANNING_SEEDS:
+        raise InputError("command line", "--robust-plan", f"a number of planning seeds in [0, {MAX_PLANNING_SEEDS}]",
+                         args.robust_plan)
     if args.robust_seeds < 0 or args.robust_seeds > 10000:
         raise InputError("command line", "--robust-seeds", "a number of seeds in [0, 10000]", args.robust_seeds)
+    _check_number(args.clearance, "--clearance", f"a clearance in [0, {MAX_CLEARANCE:g}] m (values are in m, "
+                  "not mm)", lambda v: 0 <= v <= MAX_CLEARANCE)
+    if args.clearance is not None and args.lumen is None:
+        raise InputError("command line", "--clearance", "only together with --lumen", args.clearance)
     if args.magnetization_plane and not args.optimize_magnetization:
         raise InputError("command line", "--magnetization-plane", "only together with --optimize-magnetization",
                          args.magnetization_plane)
@@ -117,7 +132,8 @@ def _command(args) -> str:
                           ("--robust-plan", args.robust_plan or None),
                           ("--field-error", args.field_error if args.robust_plan else None),
                           ("--scenario-field-error", args.scenario_field_error or None),
-                          ("--magnetization-plane", args.magnetization_plane)):
+                          ("--magnetization-plane", args.magnetization_plane), ("--lumen", args.lumen),
+                          ("--clearance", args.clearance)):
         if value is not None:
             parts.append(f"{option} {value:g}" if isinstance(value, float) else f"{option} {value}")
     parts += [flag for flag, on in (("--optimize-magnetization", args.optimize_magnetization),
@@ -138,7 +154,10 @@ def _outputs(args, path_name: str) -> dict[str, Path]:
     for option in outputs:  # the text as given: Path("dir/") drops the slash that marks a folder
         text = getattr(args, option[2:].replace("-", "_"))
         given[option] = text if text is not None else given[option]
-    check_outputs(given, {args.design: "the design file", args.path: "the path file"})
+    inputs = {args.design: "the design file", args.path: "the path file"}
+    if args.lumen is not None:
+        inputs[args.lumen] = "the lumen file"
+    check_outputs(given, inputs)
     return outputs
 
 
@@ -174,6 +193,7 @@ def report_dict(report, args, outputs, wall: float) -> dict:
     unstable = [k + 1 for k, s in enumerate(plan.steps) if not s.stable]
     if unstable:
         reasons.append(f"unstable planned equilibrium at step(s) {', '.join(map(str, unstable))}")
+    penalty = plan.wall
     out = {
         "design": plan.design.name,
         "path": plan.path.name,
@@ -193,6 +213,16 @@ def report_dict(report, args, outputs, wall: float) -> dict:
         "seconds_per_step": plan.wall_seconds / len(plan.steps),
         "seconds_per_solve": plan.wall_seconds / max(plan.solves, 1),
     }
+    if penalty is not None:
+        out["lumen"] = penalty.file
+        out["clearance"] = penalty.clearance
+        out["min_clearance"] = plan.min_clearance
+        out["contact_free"] = plan.contact_free
+        out["contact"] = None if plan.contact_free else (
+            f"no contact-free plan found: the planned body cuts {-plan.min_clearance * 1e3:.3f} mm into the wall of "
+            f"{penalty.lumen.name} at step(s) "
+            f"{', '.join(str(k + 1) for k, st in enumerate(plan.steps) if st.min_clearance < 0)}; the plan "
+            "minimizes the wall penetration (the proxy for the contact force) instead")
     if plan.directions is not None:
         out["magnetization"] = {name: list(map(float, n)) for name, n in plan.directions.items()}
     if "--out-design" in outputs:
@@ -207,9 +237,10 @@ def report_dict(report, args, outputs, wall: float) -> dict:
 def run(args) -> int:
     import time
 
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
     from tentacle_sim.geometry.path import load_path
     from tentacle_sim.planning import PlanSettings, plan_navigation
+    from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE
 
     start = time.perf_counter()
     _check_args(args)
@@ -219,6 +250,11 @@ def run(args) -> int:
         raise InputError(args.design, "magnet", "at least one magnet or magnetized segment to optimize",
                          "<none>")
     _check_duration(args, design.total_length)
+    lumen = None
+    if args.lumen is not None:
+        from tentacle_sim.anatomy.reader import load_lumen
+
+        lumen = load_lumen(args.lumen)
     outputs = _outputs(args, Path(args.path).stem)
     settings = PlanSettings(b_max=args.b_max, b_rate=args.b_rate, speed=args.speed,
                             magnetization_plane=args.magnetization_plane, robust_seeds=args.robust_plan,
@@ -241,6 +277,8 @@ def run(args) -> int:
         report = plan_navigation(design, path, steps=args.steps, settings=settings, gravity=not args.no_gravity,
                                  optimize_magnetization=args.optimize_magnetization,
                                  robust_seeds=args.robust_seeds, field_error=args.field_error,
+                                 lumen=lumen, lumen_file=args.lumen,
+                                 clearance=DEFAULT_CLEARANCE if args.clearance is None else args.clearance,
                                  on_step=on_step, on_iteration=on_iteration, on_seed=on_seed)
     finally:
         for b in bars.values():
@@ -251,6 +289,8 @@ def run(args) -> int:
         print(json.dumps(json_safe(out), indent=2))
     else:
         print_report(out, report)
+    if out.get("contact_free") is False and args.json:
+        print(f"tentacle-sim: {out['contact']}", file=sys.stderr)
     if not out["planned"]:
         print(f"tentacle-sim: plan not good enough: {out['reason']}", file=sys.stderr)
         return 1
@@ -283,6 +323,7 @@ def _write_outputs(report, args, outputs, design) -> None:
                               name=outputs["--out"].stem, speed=args.speed, dwell=args.dwell,
                               b_max=args.b_max, b_rate=args.b_rate,
                               field_error=FieldError(relative=args.scenario_field_error, seed=1),
+                              lumen_path=None if args.lumen is None else Path(args.lumen),
                               description=f"follow-the-leader deployment of {plan.design.name} along "
                                           f"{plan.path.name}, planned by tentacle-sim plan")
     write_text_atomically(outputs["--out"], text)
@@ -297,25 +338,34 @@ def print_report(out: dict, report) -> None:
     plan = report.plan
     print(f"{out['design']} along {out['path']}: {len(plan.steps)} steps planned in {out['planning_seconds']:.2f} s "
           f"({out['equilibrium_solves']} equilibrium solves)")
+    lumen = "min_clearance" in out
     rows = []
     for s in plan.steps:
         b = s.field
         rows.append([f"{s.insertion * 1e3:.2f}", f"{b[0] * 1e3:.2f}", f"{b[1] * 1e3:.2f}", f"{b[2] * 1e3:.2f}",
                      f"{float((b @ b) ** 0.5) * 1e3:.2f}", f"{s.ftl_error_max * 1e3:.3f}",
-                     f"{s.ftl_error_rms * 1e3:.3f}", "yes" if s.stable else "NO", f"{s.stability_margin:.3f}"])
+                     f"{s.ftl_error_rms * 1e3:.3f}", "yes" if s.stable else "NO", f"{s.stability_margin:.3f}"]
+                    + ([f"{s.min_clearance * 1e3:.3f}"] if lumen else []))
     print_table(["s [mm]", "Bx [mT]", "By [mT]", "Bz [mT]", "|B| [mT]", "FTL max [mm]", "FTL rms [mm]", "stable",
-                 "margin"], rows)
+                 "margin"] + (["clearance [mm]"] if lumen else []), rows)
     print(f"\nplan: FTL error max {out['ftl_error_max'] * 1e3:.3f} mm ({out['ftl_error_max_relative'] * 100:.2f} % "
           f"of the length), RMS {out['ftl_error_rms'] * 1e3:.3f} mm")
+    if lumen:
+        print(f"lumen {out['lumen']}: min clearance {out['min_clearance'] * 1e3:.3f} mm (required "
+              f"{out['clearance'] * 1e3:.3g} mm); " + ("contact-free" if out["contact_free"] else out["contact"]))
     rows = [[name, f"{b['ftl_error_max'] * 1e3:.3f}", f"{b['ftl_error_rms'] * 1e3:.3f}",
              f"{b['max_ratio']:.2f}x", f"{b['rms_ratio']:.2f}x", "yes" if b["stable"] else "NO"]
+            + ([f"{b['min_clearance'] * 1e3:.3f}"] if lumen else [])
             for name, b in out["baselines"].items()]
-    print_table(["baseline", "FTL max [mm]", "FTL rms [mm]", "max / plan's", "rms / plan's", "stable"], rows)
+    print_table(["baseline", "FTL max [mm]", "FTL rms [mm]", "max / plan's", "rms / plan's", "stable"]
+                + (["clearance [mm]"] if lumen else []), rows)
     if "robust" in out:
         r = out["robust"]
         print(f"\nunder {r['field_error'] * 100:g} % out-of-plane field errors ({r['seeds']} seeds): FTL error max "
               f"median {r['ftl_error_max_median'] * 1e3:.3f} mm, worst {r['ftl_error_max_worst'] * 1e3:.3f} mm; "
-              f"{r['unstable_seeds']} seed(s) with an unstable step")
+              f"{r['unstable_seeds']} seed(s) with an unstable step"
+              + (f"; min clearance worst {r['min_clearance_worst'] * 1e3:.3f} mm, {r['contact_seeds']} seed(s) "
+                 "with contact" if "min_clearance_worst" in r else ""))
     if "magnetization" in out:
         print("\noptimized magnetization (local rest frame):")
         for name, n in out["magnetization"].items():

@@ -43,6 +43,8 @@ def register(subparsers) -> None:
 def summary(result, scenario, outputs: dict[str, str]) -> dict:
     import numpy as np
 
+    from tentacle_sim.runs.replay import lumen_summary
+
     magnets = {}
     for m in scenario.design.magnets:
         twist = result.metrics[f"{m.name}.twist_deg"]
@@ -62,6 +64,9 @@ def summary(result, scenario, outputs: dict[str, str]) -> dict:
                           "value": None if e.value is None or not np.isfinite(e.value) else float(e.value),
                           "time": e.time, "message": e.message} for e in result.expectations],
         "passed": result.passed,
+        "lumen": lumen_summary(result),
+        "target_error": (float(result.metrics["target.error"][-1]) if "target.error" in result.metrics
+                         and len(result.times) else None),
         "diverged": result.diverged,
         "interrupted": result.interrupted,
         "outputs": outputs,
@@ -164,5 +169,10 @@ def print_summary(out: dict) -> None:
                       "-" if e["value"] is None else e["value"]] for e in out["expectations"]])
         n_pass = sum(e["passed"] for e in out["expectations"])
         print(f"{n_pass} of {len(out['expectations'])} expectations hold")
+    if out.get("lumen"):
+        w = out["lumen"]
+        target = "" if out["target_error"] is None else f", target error {out['target_error'] * 1e3:.2f} mm"
+        print(f"lumen: in contact in {w['contact_fraction']:.0%} of frames, contact force max {w['max_contact_force']:.3g} N, "
+              f"mean {w['mean_contact_force']:.3g} N, min clearance {w['min_clearance'] * 1e3:.3f} mm{target}")
     for kind, path in out["outputs"].items():
         print(f"{kind}: {path}")

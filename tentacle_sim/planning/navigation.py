@@ -2,7 +2,7 @@
 
 This is what `tentacle-sim plan` runs; in Python::
 
-    from tentacle_sim.design.model import load_design
+    from tentacle_sim.design.reader import load_design
     from tentacle_sim.geometry.path import load_path
     from tentacle_sim.planning import plan_navigation
 
@@ -22,6 +22,7 @@ import numpy as np
 from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.geometry.path import DesiredPath, check_path_for_insertion
 from tentacle_sim.planning.baselines import baseline_fields
+from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE, WallPenalty, check_lumen_for_plan
 from tentacle_sim.planning.planner import Plan, Planner, PlanSettings, default_insertions
 from tentacle_sim.planning.robustness import Robustness, evaluate_robustness
 from tentacle_sim.planning.steps import StepResult, overall_error
@@ -53,6 +54,10 @@ class NavigationReport:
                          "max_ratio": worst / self.plan.ftl_error_max if self.plan.ftl_error_max > 0 else np.inf,
                          "rms_ratio": rms / self.plan.ftl_error_rms if self.plan.ftl_error_rms > 0 else np.inf,
                          "stable": all(s.stable for s in steps)}
+            clearances = [s.min_clearance for s in steps if s.min_clearance is not None]
+            if clearances:
+                out[name]["min_clearance"] = min(clearances)
+                out[name]["contact_free"] = bool(min(clearances) >= 0.0)
         return out
 
 
@@ -60,6 +65,7 @@ class NavigationReport:
 def plan_navigation(design, path: DesiredPath, *, steps: int = 20, insertions=None,
                     settings: PlanSettings = PlanSettings(), gravity: bool = True,
                     optimize_magnetization: bool = False, robust_seeds: int = 0, field_error: float = 0.02,
+                    lumen=None, clearance: float = DEFAULT_CLEARANCE, lumen_file: str | None = None,
                     on_step=None, on_iteration=None, on_seed=None) -> NavigationReport:
     """Plan a follow-the-leader deployment of `design` along `path`.
 
@@ -74,17 +80,28 @@ def plan_navigation(design, path: DesiredPath, *, steps: int = 20, insertions=No
         optimize_magnetization: Also choose the magnetization directions.
         robust_seeds: Seeds of the field-error evaluation (0: none).
         field_error: Relative out-of-plane field error of that evaluation [-].
+        lumen: A `tentacle_sim.anatomy.lumen.Lumen` (world frame) to keep the body inside, or None
+            (free space): its wall is a one-sided penalty on clearances below `clearance`
+            (`lumen_terms`), and every step (plan, baselines, robustness) reports `min_clearance`.
+        clearance: Required clearance between body surface and wall [m] >= 0.
+        lumen_file: The lumen's file, for outputs (default: the lumen's source).
         on_step, on_iteration, on_seed: Progress callbacks.
 
     Raises:
-        InputError: the path is shorter than the deployment.
+        InputError: the path is shorter than the deployment; with a lumen, the exit is outside it or
+            the path leaves it.
     """
     if insertions is None:
         insertions = default_insertions(design.total_length, steps)
     insertions = np.asarray(insertions, float)
     check_path_for_insertion(path, float(insertions[-1]), path.source)
+    wall = None
+    if lumen is not None:
+        lumen_file = lumen_file or lumen.source
+        check_lumen_for_plan(lumen, lumen_file, design, design.source, path, path.source, float(insertions[-1]))
+        wall = WallPenalty(lumen, design, float(clearance), settings.wall_weight, lumen_file)
     chain = build_chain(design, gravity=gravity, insertion=True)
-    planner = Planner(chain, path, settings)
+    planner = Planner(chain, path, settings, wall)
     plan = planner.plan(insertions, optimize_magnetization=optimize_magnetization, on_step=on_step,
                         on_iteration=on_iteration)
     baselines = {name: planner.evaluate(insertions, fields)

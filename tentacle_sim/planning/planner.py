@@ -35,6 +35,9 @@ from tentacle_sim.planning.steps import StepResult, continuation, follow, overal
 __all__ = ["PlanSettings", "Plan", "Planner", "default_insertions", "ROBUST_PLANNING_FIRST_SEED"]
 
 ROBUST_PLANNING_FIRST_SEED = 1001
+
+MAX_PLANNING_SEEDS = 100
+"""Most field-error models `--robust-plan` plans against at once (each costs a full set of solves)."""
 """First seed of the field errors a robust plan is planned for (evaluation uses 1, 2, ...)."""
 
 
@@ -56,6 +59,8 @@ class PlanSettings:
             the nominal field and these (seeds from `ROBUST_PLANNING_FIRST_SEED`, so they differ
             from the evaluation's seeds 1, 2, ...).
         robust_error: Their magnitude relative to |B| [-].
+        wall_weight: Weight w of the lumen wall penalty relative to the FTL residual [-] (only
+            with a lumen; `lumen_terms`).
     """
 
     b_max: float = 0.02
@@ -67,6 +72,7 @@ class PlanSettings:
     magnetization_iterations: int = 40
     robust_seeds: int = 0
     robust_error: float = 0.02
+    wall_weight: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,7 @@ class Plan:
         directions: Optimized magnetization directions (group name -> unit vector, local frame),
             or None.
         gravity: Whether gravity acted.
+        wall: The lumen wall penalty planned with (`lumen_terms.WallPenalty`), or None.
     """
 
     design: object
@@ -99,10 +106,23 @@ class Plan:
     wall_seconds: float
     directions: dict | None = field(default=None)
     gravity: bool = True
+    wall: object | None = None
 
     @property
     def stable(self) -> bool:
         return all(s.stable for s in self.steps)
+
+    @property
+    def min_clearance(self) -> float | None:
+        """Smallest clearance to the lumen wall over all steps [m] (< 0: contact), or None without a lumen."""
+        values = [s.min_clearance for s in self.steps if s.min_clearance is not None]
+        return min(values) if values else None
+
+    @property
+    def contact_free(self) -> bool | None:
+        """Whether no planned body cuts into the wall (None without a lumen)."""
+        c = self.min_clearance
+        return None if c is None else bool(c >= 0.0)
 
 
 def default_insertions(length: float, steps: int) -> np.ndarray:
@@ -117,12 +137,15 @@ class Planner:
         chain: The chain; its `moments_local` is rewritten while the magnetization is optimized.
         path: Desired centreline from the exit.
         settings: Options.
+        wall: A lumen wall penalty (`lumen_terms.WallPenalty`) added to the objective, or None
+            (free space).
     """
 
-    def __init__(self, chain: Chain, path: DesiredPath, settings: PlanSettings = PlanSettings()):
+    def __init__(self, chain: Chain, path: DesiredPath, settings: PlanSettings = PlanSettings(), wall=None):
         self.chain = chain
         self.path = path
         self.settings = settings
+        self.wall = wall
         self.dep = Deployment(chain)
         self.solves = 0
         self.design = chain.design  # the design the chain's moments now belong to
@@ -137,12 +160,18 @@ class Planner:
         """Residual r (|r|^2 = mean squared FTL error) and dr/dB (and dr/dp) at equilibrium `eq`.
 
         `dmoments` (d m_b/dp, local frames) and `interaction` (the interaction's d2U/dq dp) add the
-        magnetization columns."""
+        magnetization columns. With a lumen, the wall penalty's rows (`lumen_terms`) follow the FTL
+        rows, with their exact Jacobian through the same point sensitivities."""
         dep = self.dep
         sigma = dep.sigma()
         pts = dep.points(eq.q, sigma)
+        arcs = dep.length - dep.insertion + sigma
         scale = 1.0 / np.sqrt(sigma.size)
         r = (pts - self.path.points(sigma)).reshape(-1) * scale
+        wall_grad = None
+        if self.wall is not None:
+            r_wall, wall_grad = self.wall.residual(pts, arcs)
+            r = np.concatenate([r, r_wall * scale])
         free = dep.free()
         h = hessian(dep.state, eq.q, b)[np.ix_(free, free)]
         coupling = field_coupling(dep.state)[free]
@@ -151,11 +180,14 @@ class Planner:
             if interaction is not None:
                 moments = moments + interaction
             coupling = np.hstack([coupling, moments[free]])
-        jp = point_jacobian(dep.state, dep.length - dep.insertion + sigma, pts)
+        jp = point_jacobian(dep.state, arcs, pts)
         jp = jp.reshape(-1, jp.shape[-1])[:, free]
         if not free.any():
             return r, np.zeros((r.size, coupling.shape[1]))
-        return r, scale * jp @ equilibrium_sensitivity(h, coupling)
+        jac = scale * jp @ equilibrium_sensitivity(h, coupling)  # d(points)/dx / sqrt(n), (3n, n_x)
+        if wall_grad is not None:  # dr_i/dx = dr_i/dx_i . dx_i/dx
+            jac = np.vstack([jac, np.einsum("ni,nix->nx", wall_grad, jac.reshape(sigma.size, 3, -1))])
+        return r, jac
 
     def _errors(self) -> list[FieldError]:
         """The field-error models a step is planned for: none, plus the robust-planning seeds."""
@@ -234,7 +266,7 @@ class Planner:
     def evaluate(self, insertions, fields, *, error: FieldError = FieldError(), on_step=None) -> list[StepResult]:
         """Quasi-static follow-through of a field sequence (see `steps.follow`)."""
         return follow(self.dep, self.path, insertions, fields, error=error, substeps=self.settings.substeps,
-                      on_step=on_step)
+                      on_step=on_step, wall=self.wall)
 
     def plan(self, insertions, *, optimize_magnetization: bool = False, on_step=None, on_iteration=None) -> Plan:
         """Plan the fields for `insertions` [m] (and the magnetization when asked)."""
@@ -252,7 +284,7 @@ class Planner:
         worst, rms = overall_error(steps)
         return Plan(design, self.path, np.asarray(insertions, float), fields, tuple(steps), worst, rms,
                     self.solves, time.perf_counter() - start, directions,
-                    bool(np.any(self.chain.model.opt.gravity)))
+                    bool(np.any(self.chain.model.opt.gravity)), self.wall)
 
     # -- joint refinement with the magnetization ------------------------------------------
 

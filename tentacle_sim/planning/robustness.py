@@ -28,6 +28,8 @@ class Robustness:
         ftl_error_max: Per seed, the largest per-step max error [m], shape (N,).
         ftl_error_rms: Per seed, the RMS over steps [m], shape (N,).
         unstable: Per seed, whether any step's equilibrium was unstable, shape (N,).
+        min_clearance: Per seed, the smallest clearance to the lumen wall over the steps [m],
+            shape (N,), or None without a lumen.
     """
 
     relative: float
@@ -35,9 +37,10 @@ class Robustness:
     ftl_error_max: np.ndarray
     ftl_error_rms: np.ndarray
     unstable: np.ndarray
+    min_clearance: np.ndarray | None = None
 
     def as_dict(self) -> dict:
-        return {
+        out = {
             "field_error": self.relative,
             "seeds": int(self.seeds.size),
             "ftl_error_max_median": float(np.median(self.ftl_error_max)),
@@ -47,6 +50,10 @@ class Robustness:
             "unstable_seeds": int(np.count_nonzero(self.unstable)),
             "per_seed_ftl_error_max": self.ftl_error_max.tolist(),
         }
+        if self.min_clearance is not None:
+            out["min_clearance_worst"] = float(np.min(self.min_clearance))
+            out["contact_seeds"] = int(np.count_nonzero(self.min_clearance < 0))
+        return out
 
 
 def evaluate_robustness(planner, insertions, fields, *, relative: float = 0.02, seeds: int = 20,
@@ -63,13 +70,16 @@ def evaluate_robustness(planner, insertions, fields, *, relative: float = 0.02, 
         progress: Called after each seed.
     """
     ids = np.arange(first_seed, first_seed + seeds)
-    worst, rms, unstable = [], [], []
+    worst, rms, unstable, clearance = [], [], [], []
     for seed in ids:
         steps = planner.evaluate(insertions, fields, error=FieldError(relative=relative, seed=int(seed)))
         w, r = overall_error(steps)
         worst.append(w)
         rms.append(r)
         unstable.append(not all(s.stable for s in steps))
+        values = [s.min_clearance for s in steps if s.min_clearance is not None]
+        clearance.append(min(values) if values else np.nan)
         if progress is not None:
             progress()
-    return Robustness(relative, ids, np.array(worst), np.array(rms), np.array(unstable))
+    clearance = np.array(clearance) if getattr(planner, "wall", None) is not None else None
+    return Robustness(relative, ids, np.array(worst), np.array(rms), np.array(unstable), clearance)

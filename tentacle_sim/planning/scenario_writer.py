@@ -127,14 +127,19 @@ def plan_scenario_table(plan, *, name: str, design: str | dict, speed: float, ra
     return table
 
 
+def _relative(path: str | Path, out_path: str | Path) -> str:
+    return Path(os.path.relpath(Path(path).resolve(), Path(out_path).resolve().parent)).as_posix()
+
+
 def plan_scenario_toml(plan, out_path: str | Path, *, design_path: str | Path | None, design_table: dict | None,
-                       header: str = "", **options) -> str:
-    """The scenario file text; the design is referenced relative to `out_path`, or inlined."""
-    if design_path is not None:
-        rel = os.path.relpath(Path(design_path).resolve(), Path(out_path).resolve().parent)
-        design = Path(rel).as_posix()
-    else:
-        design = design_table
+                       header: str = "", lumen_path: str | Path | None = None, **options) -> str:
+    """The scenario file text; the design is referenced relative to `out_path`, or inlined.
+
+    With `lumen_path`, a ``[lumen]`` table references the lumen file (``file``, relative to
+    `out_path` as the design is)."""
+    design = _relative(design_path, out_path) if design_path is not None else design_table
     table = plan_scenario_table(plan, design=design, **options)
+    if lumen_path is not None:
+        table["lumen"] = {"file": _relative(lumen_path, out_path)}
     comments = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
     return comments + dumps_toml(table)

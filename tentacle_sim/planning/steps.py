@@ -42,6 +42,8 @@ class StepResult:
         shape: Body points at `sigma` [m], shape (n, 3).
         sigma: Arc lengths from the exit [m], shape (n,).
         magnets: Per magnet name, (bend, twist) [rad] of the equilibrium (`metrics.swing_twist`).
+        min_clearance: Smallest clearance of the exposed body to the lumen wall [m] (< 0: it cuts
+            into the wall), over `shape`; None without a lumen.
     """
 
     insertion: float
@@ -57,22 +59,28 @@ class StepResult:
     shape: np.ndarray
     sigma: np.ndarray
     magnets: dict = field(default_factory=dict)
+    min_clearance: float | None = None
 
     def as_dict(self) -> dict:
-        return {"insertion": self.insertion, "field": self.field.tolist(),
+        out = {"insertion": self.insertion, "field": self.field.tolist(),
                 "ftl_error_max": self.ftl_error_max, "ftl_error_rms": self.ftl_error_rms,
                 "stable": bool(self.stable), "min_eigenvalue": self.min_eigenvalue,
                 "stability_margin": self.stability_margin, "status": self.status.name.lower(),
                 "magnets": {name: {"bend_deg": float(np.degrees(b)), "twist_deg": float(np.degrees(t))}
                             for name, (b, t) in self.magnets.items()}}
+        if self.min_clearance is not None:
+            out["min_clearance"] = self.min_clearance
+        return out
 
 
 def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: np.ndarray,
-                eq: Equilibrium) -> StepResult:
-    """Evaluate the equilibrium `eq` at the deployment's current insertion."""
+                eq: Equilibrium, wall=None) -> StepResult:
+    """Evaluate the equilibrium `eq` at the deployment's current insertion (and its clearance to
+    the lumen of `wall`, a `lumen_terms.WallPenalty`, when given)."""
     sigma = dep.sigma()
     shape = dep.points(eq.q, sigma)
     worst, rms = arc_matched_error(shape, path, sigma)
+    clearance = None if wall is None else wall.min_clearance(shape, dep.length - dep.insertion + sigma)
     # judged here over the hinges free at this insertion, whatever mask `eq` was solved with
     lam = dep.min_eigenvalue(eq.q, applied)
     lam0 = dep.zero_field_eigenvalue(eq.q)  # leaves the kinematics at eq.q for magnet_poses
@@ -80,7 +88,7 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
     return StepResult(dep.insertion, np.array(field, float), np.array(applied, float), eq.q.copy(), worst, rms,
                       bool(eq.stable and lam > 0), lam,
                       1.0 if np.isinf(lam0) else (lam / lam0 if lam0 > 0 else np.nan), eq.status,
-                      shape, sigma, magnets)
+                      shape, sigma, magnets, clearance)
 
 
 def continuation(dep: Deployment, insertions, fields, *, error: FieldError = FieldError(), substeps: int = 4,
@@ -112,7 +120,7 @@ def continuation(dep: Deployment, insertions, fields, *, error: FieldError = Fie
 
 
 def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: FieldError = FieldError(),
-           substeps: int = 4, ramp_steps: int = 10, on_step=None) -> list[StepResult]:
+           substeps: int = 4, ramp_steps: int = 10, on_step=None, wall=None) -> list[StepResult]:
     """Deploy through `insertions` [m] under `fields` [T] quasi-statically, from rest (`continuation`).
 
     Args:
@@ -124,11 +132,13 @@ def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: Fie
         substeps: Increments between consecutive steps.
         ramp_steps: Increments of the first field's ramp.
         on_step: Called with each step's index after it is solved.
+        wall: A `lumen_terms.WallPenalty` whose lumen each step's `min_clearance` is measured
+            against, or None.
     """
     fields = np.asarray(fields, float).reshape(-1, 3)
     out = []
     for k, eq in continuation(dep, insertions, fields, error=error, substeps=substeps, ramp_steps=ramp_steps):
-        out.append(step_result(dep, path, fields[k], error.apply(fields[k]), eq))
+        out.append(step_result(dep, path, fields[k], error.apply(fields[k]), eq, wall))
         if on_step is not None:
             on_step(k)
     return out

@@ -1,5 +1,7 @@
 """Recorders: write a run to MCAP (Foxglove), Rerun (.rrd), MP4 video or a PNG, and read recordings back.
 
+All of them draw with one palette and style table, `style.STYLE` (colours, widths, arrow scales).
+
 The names below are imported on first use (module ``__getattr__``), so importing a module that
 only needs `tentacle_sim.recorders.base` (a scenario, a replay) loads neither mcap, protobuf,
 rerun nor PyAV. ``rerun`` itself is imported only when a `RerunRecorder` is opened or an .rrd is read.
@@ -24,6 +26,8 @@ _SOURCES = {
     "read_mcap": "readback",
     "mcap_log_times": "readback",
     "read_rrd": "readback",
+    "STYLE": "style",
+    "PALETTE": "style",
 }
 
 __all__ = list(_SOURCES)

@@ -17,10 +17,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tentacle_sim.chain.obstacles import OBSTACLE_KINDS
+
 if TYPE_CHECKING:
     from tentacle_sim.chain.obstacles import Obstacle
 
-__all__ = ["MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame", "partial_path", "PARTIAL_SUFFIX"]
+__all__ = ["MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame", "check_obstacles", "desired_path",
+           "partial_path", "PARTIAL_SUFFIX", "OBSTACLE_KINDS"]
 
 PARTIAL_SUFFIX = ".partial"
 """Appended to a target's name while its recording is being written."""
@@ -151,6 +154,23 @@ def check_frame(info: RecordingInfo, frame: Frame) -> None:
     cl = np.shape(frame.centreline)
     if len(cl) != 2 or cl[1] != 3:
         raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
+
+
+def check_obstacles(info: RecordingInfo) -> None:
+    """Raise ValueError naming the first obstacle of `info` whose kind no recorder draws."""
+    for i, ob in enumerate(info.obstacles):
+        if ob.kind not in OBSTACLE_KINDS:
+            raise ValueError(f"obstacle {ob.name or i}: kind must be one of {tuple(OBSTACLE_KINDS)}, found {ob.kind!r}")
+
+
+def desired_path(info: RecordingInfo) -> np.ndarray | None:
+    """`info.desired_path` as a float array of shape (n, 3) [m], or None; ValueError for another shape."""
+    if info.desired_path is None:
+        return None
+    path = np.asarray(info.desired_path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 3:
+        raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
+    return path
 
 
 def partial_path(path: str | Path) -> Path:

@@ -5,12 +5,14 @@ the MCAP and Rerun recorders draw it, into a small MuJoCo scene of its own (ligh
 sky), so a picture needs neither the physics nor its model. Drawn, world frame, z up:
 
 - each body of the tentacle as a capsule from its frame origin along its local z, the clamp as a
-  grey block, each magnet as a dark band round the tentacle where it sits (the magnet itself is
+  grey block, each magnet as a grey band round the tentacle where it sits (the magnet itself is
   inside), as long as the magnet;
 - each magnet's moment as a red arrow of fixed length from its centre;
 - the applied field as a blue arrow from a fixed anchor beside the base, length ∝ |B|;
 - obstacles (translucent green) and the desired path (yellow), when the recording has them;
 - a caption: the scenario's name, time [s], |B| [mT] and each magnet's twist [deg].
+
+Colours and sizes come from `style.STYLE`, shared with the MCAP and Rerun recorders.
 
 The camera stays fixed for the whole run, so that motion reads as motion: a 3/4 view from above
 that fits the region the tentacle can reach (the rest axis, from the base out by the tentacle's
@@ -25,20 +27,18 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.geometry.rotations import quat_to_matrix
-from tentacle_sim.recorders.base import Frame, RecordingInfo
-from tentacle_sim.recorders.framing import FOVY_DEG, fit_view, reach_region, tentacle_length
+from tentacle_sim.recorders.base import Frame, RecordingInfo, check_obstacles, desired_path
+from tentacle_sim.recorders.framing import FOVY_DEG, fit_view, reach_region
 from tentacle_sim.recorders.offscreen import OffscreenRenderer
+from tentacle_sim.recorders.style import PALETTE, STYLE, drawn_scales, rgba8
 
 __all__ = ["FrameRenderer", "caption_lines", "scene_xml",
            "TENTACLE_RGBA", "MOMENT_RGBA", "FIELD_RGBA"]
 
-TENTACLE_RGBA = (0.85, 0.55, 0.35, 1.0)
-MAGNET_RGBA = (0.35, 0.35, 0.4, 1.0)
-MOMENT_RGBA = (0.9, 0.1, 0.1, 1.0)
-FIELD_RGBA = (0.1, 0.4, 0.95, 1.0)
-CLAMP_RGBA = (0.45, 0.45, 0.5, 1.0)
-OBSTACLE_RGBA = (0.5, 0.8, 0.5, 0.35)
-PATH_RGBA = (0.95, 0.75, 0.1, 1.0)
+TENTACLE_RGBA = STYLE.link.rgba
+MOMENT_RGBA = STYLE.moment.rgba
+FIELD_RGBA = STYLE.field.rgba
+"""The colours of `style.STYLE` the legend names (kept here under their former names)."""
 
 CAPTION_BAND = 0.12
 """Height fraction at the top of the image kept for the caption [-]."""
@@ -46,7 +46,6 @@ LEGEND_BAND = 0.06
 """Height fraction at the bottom kept for the arrows' legend [-]."""
 MAX_PATH_SEGMENTS = 400
 """The desired path is drawn with at most this many segments."""
-OBSTACLE_KINDS = ("box", "capsule", "plane")
 XRAY_WEIGHT = 0.6
 """Opacity [-] of the moment arrows drawn over what hides them."""
 XRAY_THRESHOLD = 8
@@ -63,6 +62,10 @@ def scene_xml(width: int, height: int, centre: np.ndarray, floor_z: float, lengt
     """
     half = 6.0 * length
     c = " ".join(f"{v:.9g}" for v in (centre[0], centre[1], floor_z))
+
+    def rgb(rgba):
+        return " ".join(f"{v:g}" for v in rgba[:3])
+
     return f"""<mujoco>
   <statistic extent="{1.5 * length:.9g}" center="{" ".join(f"{v:.9g}" for v in centre)}"/>
   <visual>
@@ -71,10 +74,10 @@ def scene_xml(width: int, height: int, centre: np.ndarray, floor_z: float, lengt
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1"/>
   </visual>
   <asset>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.82 0.86 0.92"
-             width="64" height="64"/>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.94 0.94 0.94" rgb2="0.88 0.88 0.9"
-             width="256" height="256"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="{rgb(PALETTE.sky_top)}"
+             rgb2="{rgb(PALETTE.sky_horizon)}" width="64" height="64"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="{rgb(PALETTE.floor_light)}"
+             rgb2="{rgb(PALETTE.floor_dark)}" width="256" height="256"/>
     <material name="floor" texture="grid" texrepeat="{2 * half / length:g} {2 * half / length:g}"
               reflectance="0"/>
   </asset>
@@ -108,12 +111,8 @@ class FrameRenderer:
         info: The recording's fixed part.
         width: Image width [pixels], even.
         height: Image height [pixels], even.
-        moment_arrow_length: Drawn length of a moment arrow [m]; default a quarter of the
-            tentacle's length (as in the MCAP and Rerun recordings).
-        field_arrow_scale: Drawn length of the field arrow per tesla [m/T]; default half the
-            tentacle's length per 20 mT.
-        field_anchor: Tail of the field arrow, world frame [m], shape (3,); default beside the
-            base, 0.4 tentacle lengths along world +x.
+        moment_arrow_length, field_arrow_scale, field_anchor: See `style.drawn_scales` (the same
+            defaults as the MCAP and Rerun recordings).
 
     Raises:
         NotAvailableError: No OpenGL backend works here.
@@ -129,18 +128,19 @@ class FrameRenderer:
                 raise ValueError(f"{name} must be an even number of pixels >= 16, found {value!r}")
         self.info = info
         self.width, self.height = int(width), int(height)
-        length = tentacle_length(info)
-        base = np.asarray(info.base_position, dtype=float)
-        self._moment_len = moment_arrow_length or 0.25 * length
-        self._field_scale = field_arrow_scale or 0.5 * length / 0.02
-        self._anchor = (np.asarray(field_anchor, dtype=float) if field_anchor is not None
-                        else base + np.array([0.4 * length, 0.0, 0.0]))
-        self._radius = float(np.mean(info.body_radii)) if len(info.body_names) else 0.001
-        self._shaft = 0.4 * self._radius  # arrow shaft radius [m]
+        scales = drawn_scales(info, moment_arrow_length=moment_arrow_length, field_arrow_scale=field_arrow_scale,
+                              field_anchor=field_anchor)
+        length = scales.length
+        self._moment_len = scales.moment_length
+        self._field_scale = scales.field_scale
+        self._anchor = scales.field_anchor
+        self._thickness = scales.thickness
+        self._radius = 0.5 * scales.thickness
+        # MuJoCo's arrow width is the shaft's radius; it sizes the head itself
+        self._moment_shaft = 0.5 * STYLE.moment.shaft_diameter * scales.thickness  # [m]
+        self._field_shaft = 0.5 * STYLE.field.shaft_diameter * scales.thickness  # [m]
+        check_obstacles(info)  # refused at open, not at the first frame
         self._path = self._path_points(info)
-        for ob in info.obstacles:  # refused at open, not at the first frame
-            if ob.kind not in OBSTACLE_KINDS:
-                raise ValueError(f"obstacle {ob.name!r}: kind must be one of {OBSTACLE_KINDS}, found {ob.kind!r}")
         region = reach_region(info, self._anchor)
         self.view = fit_view(region, self.width / self.height, top=CAPTION_BAND, bottom=LEGEND_BAND)
         model = mujoco.MjModel.from_xml_string(scene_xml(
@@ -194,7 +194,7 @@ class FrameRenderer:
         if np.any(depth <= 0) or not np.all(np.isfinite(cols) & np.isfinite(rows)):
             return 0, 0, self.width, self.height
         # room for the arrow heads: their radius, seen at the nearest depth, and antialiasing
-        pad = 4 + 2.0 * self._shaft / float(np.min(depth)) * self.height / (2 * math.tan(math.radians(FOVY_DEG) / 2))
+        pad = 4 + 2.0 * self._moment_shaft / float(np.min(depth)) * self.height / (2 * math.tan(math.radians(FOVY_DEG) / 2))
         left, right = max(0, math.floor(cols.min() - pad)), min(self.width, math.ceil(cols.max() + pad))
         top, bottom = max(0, math.floor(rows.min() - pad)), min(self.height, math.ceil(rows.max() + pad))
         if right <= left or bottom <= top:
@@ -209,11 +209,9 @@ class FrameRenderer:
 
     @staticmethod
     def _path_points(info: RecordingInfo) -> np.ndarray | None:
-        if info.desired_path is None:
+        path = desired_path(info)
+        if path is None:
             return None
-        path = np.asarray(info.desired_path, dtype=float)
-        if path.ndim != 2 or path.shape[1] != 3:
-            raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
         step = max(1, math.ceil((len(path) - 1) / MAX_PATH_SEGMENTS))
         return np.concatenate([path[::step], path[-1:]]) if len(path) > 1 else path
 
@@ -227,24 +225,26 @@ class FrameRenderer:
         add = _GeomAdder(scene)
         base_rot = quat_to_matrix(info.base_quaternion)
         r0 = float(info.body_radii[0]) if len(info.body_names) else self._radius
-        add.solid(mujoco.mjtGeom.mjGEOM_BOX, [1.6 * r0, 1.6 * r0, 0.5 * r0],
-                  np.asarray(info.base_position, float) - 0.5 * r0 * base_rot[:, 2], base_rot, CLAMP_RGBA)
+        half = [s * r0 for s in STYLE.clamp.size]  # the clamp's size is in first-body diameters
+        add.solid(mujoco.mjtGeom.mjGEOM_BOX, half, np.asarray(info.base_position, float) - half[2] * base_rot[:, 2],
+                  base_rot, STYLE.clamp.rgba)
         for ob in info.obstacles:
             self._add_obstacle(add, ob)
         if self._path is not None:
             for a, b in zip(self._path[:-1], self._path[1:]):
-                add.connector(mujoco.mjtGeom.mjGEOM_CAPSULE, 0.25 * self._radius, a, b, PATH_RGBA)
+                add.connector(mujoco.mjtGeom.mjGEOM_CAPSULE, 0.5 * STYLE.path.width * self._thickness, a, b,
+                              STYLE.path.rgba)
         rots = [quat_to_matrix(q) for q in frame.body_quaternions]
         for p, rot, r, h in zip(frame.body_positions, rots, info.body_radii, info.body_lengths):
-            add.solid(mujoco.mjtGeom.mjGEOM_CAPSULE, [r, h / 2, 0.0], p + 0.5 * h * rot[:, 2], rot, TENTACLE_RGBA)
+            add.solid(mujoco.mjtGeom.mjGEOM_CAPSULE, [r, h / 2, 0.0], p + 0.5 * h * rot[:, 2], rot, STYLE.link.rgba)
         for m, centre in zip(info.magnets, frame.magnet_positions):
             rot = rots[m.body_index] if m.body_index >= 0 else base_rot
-            band = max(m.diameter / 2, self._radius_at(m)) * 1.06  # just outside the surface
-            add.solid(mujoco.mjtGeom.mjGEOM_CYLINDER, [band, m.length / 2, 0.0], centre, rot, MAGNET_RGBA)
+            band = max(m.diameter / 2, self._radius_at(m)) * STYLE.magnet_band  # just outside the surface
+            add.solid(mujoco.mjtGeom.mjGEOM_CYLINDER, [band, m.length / 2, 0.0], centre, rot, STYLE.magnet.rgba)
         self._add_moments(add, frame)
         tip = self._anchor + self._field_scale * np.asarray(frame.field, dtype=float)
         if np.all(np.isfinite(tip)) and np.linalg.norm(tip - self._anchor) > 1e-3 * self._moment_len:
-            add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._shaft, self._anchor, tip, FIELD_RGBA)
+            add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._field_shaft, self._anchor, tip, STYLE.field.rgba)
 
     def _add_moments(self, add: _GeomAdder, frame: Frame) -> list[np.ndarray]:
         """Add the moment arrows; their tails and tips [m]."""
@@ -253,7 +253,7 @@ class FrameRenderer:
             norm = float(np.linalg.norm(moment))
             if norm > 0 and math.isfinite(norm) and np.all(np.isfinite(centre)):
                 tip = centre + self._moment_len * np.asarray(moment) / norm
-                add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._shaft, centre, tip, MOMENT_RGBA)
+                add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._moment_shaft, centre, tip, STYLE.moment.rgba)
                 ends += [np.asarray(centre, dtype=float), tip]
         return ends
 
@@ -266,13 +266,14 @@ class FrameRenderer:
     def _add_obstacle(add: _GeomAdder, ob) -> None:
         rot = quat_to_matrix(ob.quaternion)
         size = np.asarray(ob.size, dtype=float)
+        rgba = STYLE.obstacle.rgba
         if ob.kind == "box":
-            add.solid(mujoco.mjtGeom.mjGEOM_BOX, size, ob.position, rot, OBSTACLE_RGBA)
+            add.solid(mujoco.mjtGeom.mjGEOM_BOX, size, ob.position, rot, rgba)
         elif ob.kind == "capsule":
-            add.solid(mujoco.mjtGeom.mjGEOM_CAPSULE, [size[0], size[1], 0.0], ob.position, rot, OBSTACLE_RGBA)
-        elif ob.kind == "plane":  # a thin slab: MuJoCo's plane is drawn infinite and one-sided
-            thickness = 1e-3 * max(float(size[0]), float(size[1]))
-            add.solid(mujoco.mjtGeom.mjGEOM_BOX, [size[0], size[1], thickness], ob.position, rot, OBSTACLE_RGBA)
+            add.solid(mujoco.mjtGeom.mjGEOM_CAPSULE, [size[0], size[1], 0.0], ob.position, rot, rgba)
+        else:  # a plane, as a thin slab: MuJoCo's plane is drawn infinite and one-sided
+            add.solid(mujoco.mjtGeom.mjGEOM_BOX, [size[0], size[1], 0.5 * STYLE.plane_thickness], ob.position, rot,
+                      rgba)
 
     # -- caption ---------------------------------------------------------------------------------
 
@@ -289,17 +290,18 @@ class FrameRenderer:
         draw = ImageDraw.Draw(picture, "RGBA")
         pad = max(4, self.height // 80)
         line_h = getattr(font, "size", 11) + pad // 2
-        draw.rectangle([0, 0, self.width, 2 * pad + line_h * len(lines)], fill=(255, 255, 255, 190))
+        text_colour = rgba8(PALETTE.caption_text)
+        draw.rectangle([0, 0, self.width, 2 * pad + line_h * len(lines)], fill=rgba8(PALETTE.caption_band))
         for k, text in enumerate(lines):
-            draw.text((pad, pad + k * line_h), text, fill=(20, 20, 20), font=font)
+            draw.text((pad, pad + k * line_h), text, fill=text_colour, font=font)
         # legend of the arrows, bottom left
         y = self.height - pad - line_h
         x = pad
-        for label, rgba in (("field B", FIELD_RGBA), ("magnet moment m", MOMENT_RGBA)):
-            colour = tuple(round(255 * c) for c in rgba[:3])
+        for label, rgba in (("field B", STYLE.field.rgba), ("magnet moment m", STYLE.moment.rgba)):
+            colour = rgba8(rgba)[:3]
             draw.rectangle([x, y + line_h // 2 - 2, x + 3 * pad, y + line_h // 2 + 2], fill=colour)
             x += 4 * pad
-            draw.text((x, y), label, fill=(20, 20, 20), font=font)
+            draw.text((x, y), label, fill=text_colour, font=font)
             x += round(draw.textlength(label, font=font)) + 3 * pad
         return np.asarray(picture)
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from tentacle_sim.geometry.rotations import quat_to_matrix
 from tentacle_sim.recorders.base import RecordingInfo
+from tentacle_sim.recorders.style import tentacle_length
 
 __all__ = ["View", "fit_view", "camera_axes", "reach_region", "tentacle_length", "AZIMUTH_DEG", "ELEVATION_DEG",
            "FOVY_DEG", "REACH_WIDTH", "FILL"]
@@ -117,12 +118,6 @@ def fit_view(points: np.ndarray, aspect: float, *, azimuth: float = AZIMUTH_DEG,
     # the window's centre sits (bottom - top) of the half-height above the image centre
     shift = (bottom - top) * distance * tan_half
     return View(centre - shift * up, distance, azimuth, elevation)
-
-
-def tentacle_length(info: RecordingInfo) -> float:
-    """Sum of the body lengths [m]; 0.05 m when the recording has none."""
-    length = float(np.sum(info.body_lengths)) if len(info.body_names) else 0.0
-    return length if length > 0 else 0.05
 
 
 def reach_region(info: RecordingInfo, anchor: np.ndarray) -> np.ndarray:

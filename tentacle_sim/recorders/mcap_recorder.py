@@ -17,9 +17,11 @@ Topics (log time = publish time = simulation time in [ns], epoch 0):
   out of that frame's message, never written as ``null``: the schema says number, and Foxglove's
   Plot panel skips a frame that lacks the field instead of plotting a value it cannot read.
 
-The file also carries one metadata record ``tentacle_sim`` (scenario name, tentacle_sim version)
-and every `RecordingInfo.attachments` entry as an attachment (create and log time 0). Nothing in
-the file depends on the wall clock: the same inputs give the same bytes.
+Colours, line widths and arrow sizes come from `style.STYLE` (whose values are the ones this
+recorder has always written). The file also carries one metadata record ``tentacle_sim``
+(scenario name, tentacle_sim version) and every `RecordingInfo.attachments` entry as an
+attachment (create and log time 0). Nothing in the file depends on the wall clock: the same
+inputs give the same bytes.
 """
 
 from __future__ import annotations
@@ -40,7 +42,6 @@ from foxglove_schemas_protobuf.KeyValuePair_pb2 import KeyValuePair
 from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
 from foxglove_schemas_protobuf.Point3_pb2 import Point3
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
-from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
@@ -54,7 +55,9 @@ from mcap_protobuf.schema import register_schema
 
 from tentacle_sim import __version__
 from tentacle_sim.geometry.rotations import quat_conjugate, quat_from_x_to, quat_multiply, quat_to_matrix
-from tentacle_sim.recorders.base import Frame, Recorder, RecordingInfo, check_frame, partial_path
+from tentacle_sim.recorders.base import (Frame, Recorder, RecordingInfo, check_frame, check_obstacles, desired_path,
+                                         partial_path)
+from tentacle_sim.recorders.style import STYLE, ArrowStyle, Rgba, drawn_scales
 from tentacle_sim.runs.signals import deferred
 
 __all__ = ["McapRecorder"]
@@ -79,12 +82,14 @@ _MEDIA_TYPES = {
     ".npz": "application/octet-stream",
 }
 
-_TENTACLE_COLOR = Color(r=0.85, g=0.55, b=0.35, a=1.0)
-_MAGNET_COLOR = Color(r=0.6, g=0.6, b=0.65, a=1.0)
-_MOMENT_COLOR = Color(r=0.9, g=0.1, b=0.1, a=1.0)
-_FIELD_COLOR = Color(r=0.1, g=0.4, b=0.95, a=1.0)
-_OBSTACLE_COLOR = Color(r=0.5, g=0.8, b=0.5, a=0.5)
-_PATH_COLOR = Color(r=0.95, g=0.8, b=0.1, a=1.0)
+
+def _color(rgba: Rgba) -> Color:
+    r, g, b, a = rgba
+    return Color(r=r, g=g, b=b, a=a)
+
+
+_COLOR = STYLE.colours(_color)
+"""`style.STYLE`'s colours as Foxglove messages, by item (sizes: `STYLE` itself)."""
 
 
 def media_type_for(name: str) -> str:
@@ -135,12 +140,7 @@ class McapRecorder(Recorder):
         chunk_size: Uncompressed chunk size [bytes]; a chunk is compressed and written to disk
             when full, so a hard kill loses at most one chunk.
         compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
-        moment_arrow_length: Drawn length of a magnet's moment arrow [m]; default a quarter of the
-            tentacle's length.
-        field_arrow_scale: Drawn length of the field arrow per tesla [m/T]; default half the
-            tentacle's length per 20 mT.
-        field_anchor: Tail of the field arrow, world frame [m], shape (3,); default beside the
-            base, offset by 0.4 tentacle lengths along world +x.
+        moment_arrow_length, field_arrow_scale, field_anchor: See `style.drawn_scales`.
 
     Raises:
         ValueError: ``compression`` is not one of the choices, or a frame's arrays do not match
@@ -193,16 +193,9 @@ class McapRecorder(Recorder):
         self._base_p = np.asarray(info.base_position, dtype=float)
         self._base_R = quat_to_matrix(self._base_q)
         self._base_q_conj = quat_conjugate(self._base_q / np.linalg.norm(self._base_q))
-        length = float(np.sum(info.body_lengths)) if nbody else 0.05
-        length = length if length > 0 else 0.05
-        self._moment_len = self._moment_arrow_length or 0.25 * length
-        self._field_scale = self._field_arrow_scale or 0.5 * length / 0.02
-        self._anchor = (
-            self._field_anchor
-            if self._field_anchor is not None
-            else self._base_p + np.array([0.4 * length, 0.0, 0.0])
-        )
-        self._thickness = 2.0 * float(np.mean(info.body_radii)) if nbody else 0.001
+        self._scales = drawn_scales(info, moment_arrow_length=self._moment_arrow_length,
+                                    field_arrow_scale=self._field_arrow_scale, field_anchor=self._field_anchor)
+        self._thickness = self._scales.thickness
         self._body_names = list(info.body_names)
 
         self._static_scene = self._static_entities(info).SerializeToString()  # checks, before any file
@@ -356,6 +349,8 @@ class McapRecorder(Recorder):
         return self._tf_template
 
     def _static_entities(self, info: RecordingInfo) -> SceneUpdate:
+        check_obstacles(info)
+        path = desired_path(info)
         entities = []
         for i, ob in enumerate(info.obstacles):
             pose = _pose(ob.position, ob.quaternion)
@@ -366,12 +361,12 @@ class McapRecorder(Recorder):
             )
             if ob.kind == "box":
                 entity.cubes.append(
-                    CubePrimitive(pose=pose, size=Vector3(x=2 * size[0], y=2 * size[1], z=2 * size[2]), color=_OBSTACLE_COLOR)
+                    CubePrimitive(pose=pose, size=Vector3(x=2 * size[0], y=2 * size[1], z=2 * size[2]), color=_COLOR["obstacle"])
                 )
             elif ob.kind == "capsule":
                 r, h = float(size[0]), float(size[1])
                 entity.cylinders.append(
-                    CylinderPrimitive(pose=pose, size=Vector3(x=2 * r, y=2 * r, z=2 * h), color=_OBSTACLE_COLOR)
+                    CylinderPrimitive(pose=pose, size=Vector3(x=2 * r, y=2 * r, z=2 * h), color=_COLOR["obstacle"])
                 )
                 axis = quat_to_matrix(ob.quaternion)[:, 2]
                 for sign in (-1.0, 1.0):
@@ -379,28 +374,22 @@ class McapRecorder(Recorder):
                         SpherePrimitive(
                             pose=_pose(np.asarray(ob.position, dtype=float) + sign * h * axis, ob.quaternion),
                             size=Vector3(x=2 * r, y=2 * r, z=2 * r),
-                            color=_OBSTACLE_COLOR,
+                            color=_COLOR["obstacle"],
                         )
                     )
-            elif ob.kind == "plane":
+            else:  # a plane: a thin slab
                 entity.cubes.append(
-                    CubePrimitive(pose=pose, size=Vector3(x=2 * size[0], y=2 * size[1], z=1e-4), color=_OBSTACLE_COLOR)
-                )
-            else:
-                raise ValueError(
-                    f"obstacle {ob.name or i}: kind must be 'box', 'capsule' or 'plane', found {ob.kind!r}"
+                    CubePrimitive(pose=pose, size=Vector3(x=2 * size[0], y=2 * size[1], z=STYLE.plane_thickness),
+                                  color=_COLOR["obstacle"])
                 )
             entities.append(entity)
-        if info.desired_path is not None:
-            path = np.asarray(info.desired_path, dtype=float)
-            if path.ndim != 2 or path.shape[1] != 3:
-                raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
+        if path is not None:
             entities.append(
                 SceneEntity(
                     frame_id=WORLD_FRAME,
                     id="desired_path",
                     lines=[_line_strip([Point3(x=p[0], y=p[1], z=p[2]) for p in path.tolist()],
-                                       0.25 * self._thickness, _PATH_COLOR)],
+                                       STYLE.path.width * self._thickness, _COLOR["path"])],
                 )
             )
         return SceneUpdate(entities=entities)
@@ -424,7 +413,7 @@ class McapRecorder(Recorder):
                         CylinderPrimitive(
                             pose=_pose(pos, quats[magnet.body_index] if magnet.body_index >= 0 else self._base_q),
                             size=Vector3(x=magnet.diameter, y=magnet.diameter, z=magnet.length),
-                            color=_MAGNET_COLOR,
+                            color=_COLOR["magnet"],
                         )
                     ],
                 )
@@ -434,7 +423,7 @@ class McapRecorder(Recorder):
                     timestamp=stamp,
                     frame_id=WORLD_FRAME,
                     id=f"{magnet.name}/moment",
-                    arrows=[self._arrow(pos, arrow_q[k], self._moment_len, _MOMENT_COLOR)],
+                    arrows=[self._arrow(pos, arrow_q[k], self._scales.moment_length, "moment")],
                     metadata=[KeyValuePair(key="moment_A_m2", value=repr(float(np.linalg.norm(moments[k]))))],
                 )
             )
@@ -445,7 +434,8 @@ class McapRecorder(Recorder):
                 timestamp=stamp,
                 frame_id=WORLD_FRAME,
                 id="field",
-                arrows=[self._arrow(self._anchor, arrow_q[-1], self._field_scale * b_norm, _FIELD_COLOR)]
+                arrows=[self._arrow(self._scales.field_anchor, arrow_q[-1], self._scales.field_scale * b_norm,
+                                    "field")]
                 if b_norm > 0
                 else [],
                 metadata=[KeyValuePair(key="field_T", value=repr(b_norm))],
@@ -461,14 +451,15 @@ class McapRecorder(Recorder):
         positions = np.asarray(frame.external_positions, dtype=float).reshape(-1, 3)
         moments = np.asarray(frame.external_moments, dtype=float).reshape(-1, 3)
         quats = quat_from_x_to(moments)
-        size = 4.0 * self._thickness
+        size = STYLE.external_magnet.diameter * self._thickness
         out = []
         for k, name in enumerate(names):
             out.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id=f"external/{name}",
                                    spheres=[SpherePrimitive(pose=_pose(positions[k]), size=Vector3(x=size, y=size, z=size),
-                                                            color=_MAGNET_COLOR)]))
+                                                            color=_COLOR["external_magnet"])]))
             out.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id=f"external/{name}/moment",
-                                   arrows=[self._arrow(positions[k], quats[k], 2.0 * self._moment_len, _MOMENT_COLOR)],
+                                   arrows=[self._arrow(positions[k], quats[k], self._scales.external_moment_length,
+                                                       "external_moment")],
                                    metadata=[KeyValuePair(key="moment_A_m2",
                                                           value=repr(float(np.linalg.norm(moments[k]))))]))
         return out
@@ -480,20 +471,23 @@ class McapRecorder(Recorder):
             entity = self._line_template = SceneEntity(
                 frame_id=WORLD_FRAME,
                 id="tentacle",
-                lines=[_line_strip([Point3() for _ in points], self._thickness, _TENTACLE_COLOR)],
+                lines=[_line_strip([Point3() for _ in points], STYLE.tentacle.width * self._thickness,
+                                   _COLOR["tentacle"])],
             )
         entity.timestamp.seconds, entity.timestamp.nanos = divmod(t_ns, 1_000_000_000)
         for point, p in zip(entity.lines[0].points, points):
             point.x, point.y, point.z = p
         return entity
 
-    def _arrow(self, tail, q, length: float, color: Color) -> ArrowPrimitive:
-        head = min(0.3 * length, 3.0 * self._thickness)
+    def _arrow(self, tail, q, length: float, item: str) -> ArrowPrimitive:
+        """An arrow `length` [m] long drawn as `STYLE`'s `item` (``"moment"``, ``"field"`` ...)."""
+        style: ArrowStyle = getattr(STYLE, item)
+        head = style.head(length, self._thickness)
         return ArrowPrimitive(
             pose=_pose(tail, q),
             shaft_length=max(length - head, 0.0),
-            shaft_diameter=0.3 * self._thickness,
+            shaft_diameter=style.shaft_diameter * self._thickness,
             head_length=head,
-            head_diameter=0.8 * self._thickness,
-            color=color,
+            head_diameter=style.head_diameter * self._thickness,
+            color=_COLOR[item],
         )

@@ -19,6 +19,7 @@ time in [s]). Entities (world frame, metres, z up):
   other than letters, digits, ``_``, ``-`` and ``.`` replaced by ``_``).
 - ``field/magnitude``, ``field/x``, ``field/y``, ``field/z`` (Scalars) [T].
 
+Colours and sizes come from `style.STYLE`, shared with the MCAP recorder and the video.
 The default blueprint puts a 3D view of ``world`` beside a column of time-series views (one per
 metric, one for the field). ``rerun`` is imported only when a recorder is opened.
 """
@@ -33,10 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.recorders.base import Frame, Recorder, RecordingInfo, check_frame, partial_path
-from tentacle_sim.runs.signals import deferred
 from tentacle_sim.geometry.rotations import quat_rotate
+from tentacle_sim.recorders.base import (Frame, Recorder, RecordingInfo, check_frame, check_obstacles, desired_path,
+                                         partial_path)
 from tentacle_sim.recorders.rerun_stream import end_released_streams, open_file_stream
+from tentacle_sim.recorders.style import STYLE, rgba8, drawn_scales
+from tentacle_sim.runs.signals import deferred
 
 __all__ = ["RerunRecorder", "metric_entity_path"]
 
@@ -46,17 +49,19 @@ _MAX_METRIC_VIEWS = 8
 _RTF_ENTITY = "perf/real_time_factor"
 _RTF_WINDOW = 10  # frames the real-time factor is averaged over
 
-_TENTACLE_COLOR = (217, 140, 89)
-_MAGNET_COLOR = (153, 153, 166)
-_MOMENT_COLOR = (230, 25, 25)
-_FIELD_COLOR = (25, 102, 242)
-_OBSTACLE_COLOR = (128, 204, 128, 128)
-_PATH_COLOR = (242, 204, 25)
+_COLOR = STYLE.colours(rgba8)
+"""`style.STYLE`'s colours in 8 bits, by item (sizes: `STYLE` itself; Rerun's radii are half its
+widths and diameters)."""
+
+
+def _entity_name(name: str) -> str:
+    """`name` with characters other than letters, digits, ``_``, ``-`` and ``.`` replaced by ``_``."""
+    return re.sub(r"[^A-Za-z0-9_.\-]", "_", name)
 
 
 def metric_entity_path(name: str) -> str:
     """Entity path of a metric's time series, for example ``"metrics/bend_magnet_1"``."""
-    return "metrics/" + (re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_")
+    return "metrics/" + (_entity_name(name) or "_")
 
 
 def _external(values, count: int) -> np.ndarray:
@@ -78,12 +83,7 @@ class RerunRecorder(Recorder):
             partial file and whatever was at `path` before.
         recording_id: Rerun recording id; default a fresh random one (recordings sharing an id are
             merged by the viewer).
-        moment_arrow_length: Drawn length of a magnet's moment arrow [m]; default a quarter of the
-            tentacle's length.
-        field_arrow_scale: Drawn length of the field arrow per tesla [m/T]; default half the
-            tentacle's length per 20 mT.
-        field_anchor: Tail of the field arrow, world frame [m], shape (3,); default beside the
-            base, offset by 0.4 tentacle lengths along world +x.
+        moment_arrow_length, field_arrow_scale, field_anchor: See `style.drawn_scales`.
         batch_frames: Frames per ``send_columns`` batch [-].
         batch_seconds: Wall time since the last batch after which the next `write` sends the
             buffered frames, however few [s].
@@ -133,14 +133,9 @@ class RerunRecorder(Recorder):
         if self._rec is not None or self._closed:
             raise RuntimeError(f"RerunRecorder({str(self.path)!r}) can be opened only once")
         self._info = info
-        nbody = len(info.body_names)
-        length = float(np.sum(info.body_lengths)) if nbody else 0.0
-        length = length if length > 0 else 0.05
-        self._moment_len = self._moment_arrow_length or 0.25 * length
-        self._field_scale = self._field_arrow_scale or 0.5 * length / 0.02
-        base = np.asarray(info.base_position, dtype=float)
-        self._anchor = self._field_anchor if self._field_anchor is not None else base + [0.4 * length, 0.0, 0.0]
-        self._thickness = 2.0 * float(np.mean(info.body_radii)) if nbody else 0.001
+        self._scales = drawn_scales(info, moment_arrow_length=self._moment_arrow_length,
+                                    field_arrow_scale=self._field_arrow_scale, field_anchor=self._field_anchor)
+        self._thickness = self._scales.thickness
         self._metric_paths = [metric_entity_path(n) for n in info.metric_names]
         if len(set(self._metric_paths)) != len(self._metric_paths):
             raise ValueError(
@@ -148,14 +143,14 @@ class RerunRecorder(Recorder):
             )
 
         # everything that can be refused is built before the file exists
+        check_obstacles(info)
+        path = desired_path(info)
         static = [("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)]
         static += [self._obstacle_entity(rr, ob, i) for i, ob in enumerate(info.obstacles)]
-        if info.desired_path is not None:
-            path = np.asarray(info.desired_path, dtype=float)
-            if path.ndim != 2 or path.shape[1] != 3:
-                raise ValueError(f"desired_path must have shape (n, 3), found {path.shape}")
+        if path is not None:
             static.append(("world/desired_path",
-                           rr.LineStrips3D([path], radii=0.125 * self._thickness, colors=[_PATH_COLOR])))
+                           rr.LineStrips3D([path], radii=0.5 * STYLE.path.width * self._thickness,
+                                           colors=[_COLOR["path"]])))
         blueprint = self._blueprint()
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -264,13 +259,13 @@ class RerunRecorder(Recorder):
         )
 
     def _obstacle_entity(self, rr, ob, i: int) -> tuple:
-        """(entity path, archetype) of one obstacle; ValueError for an unknown kind."""
-        entity = f"world/obstacles/{re.sub(r'[^A-Za-z0-9_.-]', '_', ob.name) if ob.name else i}"
+        """(entity path, archetype) of one obstacle of a kind `check_obstacles` accepts."""
+        entity = f"world/obstacles/{_entity_name(ob.name) if ob.name else i}"
         q = _xyzw(ob.quaternion)
         size = np.asarray(ob.size, dtype=float)
         if ob.kind == "box":
             archetype = rr.Boxes3D(
-                centers=[ob.position], half_sizes=[size], quaternions=[q], colors=[_OBSTACLE_COLOR], fill_mode="solid"
+                centers=[ob.position], half_sizes=[size], quaternions=[q], colors=[_COLOR["obstacle"]], fill_mode="solid"
             )
         elif ob.kind == "capsule":
             r, h = float(size[0]), float(size[1])
@@ -281,18 +276,16 @@ class RerunRecorder(Recorder):
                 radii=[r],
                 translations=[np.asarray(ob.position, dtype=float) - h * axis],
                 quaternions=[q],
-                colors=[_OBSTACLE_COLOR],
+                colors=[_COLOR["obstacle"]],
             )
-        elif ob.kind == "plane":
+        else:  # a plane: a thin slab
             archetype = rr.Boxes3D(
                 centers=[ob.position],
-                half_sizes=[[size[0], size[1], 0.0]],
+                half_sizes=[[size[0], size[1], 0.5 * STYLE.plane_thickness]],
                 quaternions=[q],
-                colors=[_OBSTACLE_COLOR],
+                colors=[_COLOR["obstacle"]],
                 fill_mode="solid",
             )
-        else:
-            raise ValueError(f"obstacle {ob.name or i}: kind must be 'box', 'capsule' or 'plane', found {ob.kind!r}")
         return entity, archetype
 
     def _send_batch(self) -> None:
@@ -316,86 +309,42 @@ class RerunRecorder(Recorder):
         times = np.array([f[0] for f in frames])
         index = [rr.TimeColumn(TIMELINE, duration=times)]
 
+        half = 0.5 * self._thickness  # Rerun's radii: half the style's widths and diameters [m]
         if nbody:
-            pos = np.concatenate([f[1] for f in frames])
-            quat = _xyzw(np.concatenate([f[2] for f in frames]))
-            rec.send_columns(
-                "world/tentacle/bodies",
-                indexes=index,
-                columns=rr.Capsules3D.columns(
-                    translations=pos,
-                    quaternions=quat,
-                    lengths=np.tile(np.asarray(info.body_lengths, dtype=np.float32), n),
-                    radii=np.tile(np.asarray(info.body_radii, dtype=np.float32), n),
-                ).partition(np.full(n, nbody)),
-            )
-        rec.send_columns(
-            "world/tentacle/centreline",
-            indexes=index,
-            columns=rr.LineStrips3D.columns(
-                strips=[f[3] for f in frames], radii=np.full(n, 0.1 * self._thickness, dtype=np.float32)
-            ),
-        )
+            _send_items(rec, "world/tentacle/bodies", index, rr.Capsules3D, n, _COLOR["link"],
+                        translations=np.concatenate([f[1] for f in frames]),
+                        quaternions=_xyzw(np.concatenate([f[2] for f in frames])),
+                        lengths=np.tile(np.asarray(info.body_lengths, dtype=np.float32), n),
+                        radii=np.tile(np.asarray(info.body_radii, dtype=np.float32), n))
+        _send_items(rec, "world/tentacle/centreline", index, rr.LineStrips3D, n, _COLOR["centreline"],
+                    strips=[f[3] for f in frames], radii=np.full(n, STYLE.centreline.width * half, dtype=np.float32))
         if nmag:
             mpos = np.concatenate([f[4] for f in frames])
             body_idx = np.array([m.body_index for m in info.magnets])
             mquat = _xyzw(np.concatenate([f[2][body_idx] for f in frames]))
             # a magnet held by the clamp (body index -1) keeps the base's orientation
             mquat[np.tile(body_idx < 0, n)] = _xyzw(np.asarray(info.base_quaternion, float)[None])[0]
-            rec.send_columns(
-                "world/magnets",
-                indexes=index,
-                columns=rr.Cylinders3D.columns(
-                    centers=mpos,
-                    quaternions=mquat,
-                    lengths=np.tile([m.length for m in info.magnets], n),
-                    radii=np.tile([0.5 * m.diameter for m in info.magnets], n),
-                    colors=np.tile(np.array(_MAGNET_COLOR, dtype=np.uint8), (n * nmag, 1)),
-                ).partition(np.full(n, nmag)),
-            )
+            _send_items(rec, "world/magnets", index, rr.Cylinders3D, n, _COLOR["magnet"],
+                        centers=mpos, quaternions=mquat, lengths=np.tile([m.length for m in info.magnets], n),
+                        radii=np.tile([0.5 * m.diameter for m in info.magnets], n))
             unit = _unit_rows(np.concatenate([f[5] for f in frames]))
-            rec.send_columns(
-                "world/magnets/moments",
-                indexes=index,
-                columns=rr.Arrows3D.columns(
-                    origins=mpos,
-                    vectors=self._moment_len * unit,
-                    radii=np.full(n * nmag, 0.15 * self._thickness, dtype=np.float32),
-                    colors=np.tile(np.array(_MOMENT_COLOR, dtype=np.uint8), (n * nmag, 1)),
-                ).partition(np.full(n, nmag)),
-            )
+            _send_items(rec, "world/magnets/moments", index, rr.Arrows3D, n, _COLOR["moment"],
+                        origins=mpos, vectors=self._scales.moment_length * unit,
+                        radii=np.full(n * nmag, STYLE.moment.shaft_diameter * half, dtype=np.float32))
         fields = np.stack([f[6] for f in frames])
-        rec.send_columns(
-            "world/field",
-            indexes=index,
-            columns=rr.Arrows3D.columns(
-                origins=np.tile(self._anchor, (n, 1)),
-                vectors=self._field_scale * fields,
-                radii=np.full(n, 0.15 * self._thickness, dtype=np.float32),
-                colors=np.tile(np.array(_FIELD_COLOR, dtype=np.uint8), (n, 1)),
-            ),
-        )
+        _send_items(rec, "world/field", index, rr.Arrows3D, n, _COLOR["field"],
+                    origins=np.tile(self._scales.field_anchor, (n, 1)), vectors=self._scales.field_scale * fields,
+                    radii=np.full(n, STYLE.field.shaft_diameter * half, dtype=np.float32))
         next_ = len(info.external_magnets)
         if next_:  # external magnets (field sources): a ball at each centre and its moment's direction
             epos = np.concatenate([f[9] for f in frames])
             eunit = _unit_rows(np.concatenate([f[10] for f in frames]))
-            rec.send_columns(
-                "world/external_magnets",
-                indexes=index,
-                columns=rr.Points3D.columns(
-                    positions=epos, radii=np.full(n * next_, 2.0 * self._thickness, dtype=np.float32),
-                    colors=np.tile(np.array(_MAGNET_COLOR, dtype=np.uint8), (n * next_, 1)),
-                ).partition(np.full(n, next_)),
-            )
-            rec.send_columns(
-                "world/external_magnets/moments",
-                indexes=index,
-                columns=rr.Arrows3D.columns(
-                    origins=epos, vectors=2.0 * self._moment_len * eunit,
-                    radii=np.full(n * next_, 0.3 * self._thickness, dtype=np.float32),
-                    colors=np.tile(np.array(_MOMENT_COLOR, dtype=np.uint8), (n * next_, 1)),
-                ).partition(np.full(n, next_)),
-            )
+            _send_items(rec, "world/external_magnets", index, rr.Points3D, n, _COLOR["external_magnet"],
+                        positions=epos,
+                        radii=np.full(n * next_, STYLE.external_magnet.diameter * half, dtype=np.float32))
+            _send_items(rec, "world/external_magnets/moments", index, rr.Arrows3D, n, _COLOR["external_moment"],
+                        origins=epos, vectors=self._scales.external_moment_length * eunit,
+                        radii=np.full(n * next_, STYLE.external_moment.shaft_diameter * half, dtype=np.float32))
         metrics = np.stack([f[7] for f in frames]) if info.metric_names else np.zeros((n, 0))
         for j, entity in enumerate(self._metric_paths):
             rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=metrics[:, j]))
@@ -426,6 +375,19 @@ class RerunRecorder(Recorder):
         if first == 0:
             rtf[0] = rtf[1]
         return rtf
+
+
+def _send_items(rec, entity: str, index, archetype, n: int, colour, **components) -> None:
+    """Send `n` frames of one Rerun `archetype` (``rr.Arrows3D`` ...), each frame the same number of
+    items: every one of `components` holds that number times `n` rows, every item in `colour` (8 bits)."""
+    count = len(next(iter(components.values())))
+    columns = archetype.columns(colors=_colours(colour, count), **components)
+    rec.send_columns(entity, indexes=index, columns=columns.partition(np.full(n, count // n)))
+
+
+def _colours(rgba8_colour, count: int) -> np.ndarray:
+    """`count` rows of one 8-bit colour, shape (count, channels), uint8."""
+    return np.tile(np.array(rgba8_colour, dtype=np.uint8), (count, 1))
 
 
 def _unit_rows(v: np.ndarray) -> np.ndarray:

@@ -63,6 +63,19 @@ class ReplayResult:
         return self.diverged is None and not self.interrupted and all(e.passed for e in self.expectations)
 
 
+def lumen_summary(result: ReplayResult) -> dict | None:
+    """What a replay inside a lumen did to its wall, over the recorded frames: the fraction of frames
+    in contact (`lumen.in_contact`), the largest and mean total normal force [N], the smallest
+    clearance [m]; None for a run in free space."""
+    m = result.metrics
+    if "lumen.in_contact" not in m or not len(result.times):
+        return None
+    force = m["lumen.contact_force"]
+    return {"contact_fraction": float(np.mean(m["lumen.in_contact"] > 0.5)),
+            "max_contact_force": float(np.max(force)), "mean_contact_force": float(np.mean(force)),
+            "min_clearance": float(np.min(m["lumen.clearance"]))}
+
+
 def build_scenario_chain(scenario: Scenario, *, native: bool = False) -> Chain:
     """The chain for a scenario: its design at the scenario's base pose, introducer, obstacles
     (with the native m x B plugin inside the model when `native`; see `tentacle_sim.native`)."""

@@ -5,6 +5,7 @@ Files are read by `tentacle_sim.scenario.reader` (its docstring has the whole sc
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,7 +20,11 @@ from tentacle_sim.magnetics.sequences import KeyframeField, RotatingField
 from tentacle_sim.magnetics.sources import FieldError, FieldSource, PerturbedField
 from tentacle_sim.scenario.expectations import Expectation, metric_names
 
-__all__ = ["SimulationSettings", "Scenario", "InsertionSchedule", "MAX_STEPS", "MAX_FRAMES"]
+__all__ = ["SimulationSettings", "Scenario", "InsertionSchedule", "MAX_STEPS", "MAX_FRAMES", "NAME_PATTERN"]
+
+NAME_PATTERN = re.compile(r"[^\x00-\x1f\x7f/\\]{1,100}")
+"""A scenario's or a field source's name: 1 to 100 characters, no slashes or control characters
+(names become file and entity names in the recordings)."""
 
 MAX_STEPS = 10_000_000
 """Most simulation steps a scenario may ask for: at ~0.1-0.3 ms a step (the shipped chains) this is

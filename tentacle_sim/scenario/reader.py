@@ -69,25 +69,22 @@ Schema (every key other than those marked *required* is optional)::
 
 from __future__ import annotations
 
-import math
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 
 from tentacle_sim.errors import InputError
 from tentacle_sim.geometry.vectors import readonly as _readonly
-from tentacle_sim.geometry.vectors import unit_vector as _direction
 from tentacle_sim.scenario.expectations import Expectation, metric_names
-from tentacle_sim.magnetics.external import MAX_COIL_CURRENT, MAX_DIPOLE_MOMENT, ExternalMagnet, ExternalMagnets
-from tentacle_sim.magnetics.sequences import INTERPOLATIONS, KeyframeField, RotatingField, SumField
-from tentacle_sim.magnetics.sources import FIELD_LIMIT, MAX_FIELD, MAX_RELATIVE_ERROR, MAX_SEED, MIN_NOISE_INTERVAL, NOISE_INTERVAL_LIMIT, RELATIVE_ERROR_LIMIT, ConstantField, FieldError
+from tentacle_sim.magnetics.sequences import SumField
+from tentacle_sim.magnetics.sources import FIELD_LIMIT, MAX_FIELD, ConstantField
 from tentacle_sim.design.limits import MAX_POSITION, within_reach
 from tentacle_sim.chain.insertion import InsertionSchedule
 from tentacle_sim.chain.obstacles import MAX_OBSTACLE_SIZE, OBSTACLE_KINDS, Obstacle
-from tentacle_sim.tomlio import TableReader, check_number, read_toml_file
-from tentacle_sim.scenario.model import MAX_FRAMES, MAX_STEPS, Scenario, SimulationSettings
+from tentacle_sim.tomlio import TableReader, read_toml_file
+from tentacle_sim.scenario.fields import check_times, keyframe_rows, read_field, require
+from tentacle_sim.scenario.model import MAX_FRAMES, MAX_STEPS, NAME_PATTERN, Scenario, SimulationSettings
 
 __all__ = ["load_scenario", "parse_scenario", "OBSTACLE_KINDS"]
 
@@ -96,12 +93,6 @@ _TOP_KEYS = ("scenario", "design", "simulation", "field", "insertion", "obstacle
 _SCENARIO_KEYS = ("name", "description", "design")
 _SIMULATION_KEYS = ("duration", "timestep", "record_interval", "gravity", "base_position", "base_euler_deg",
                     "link_length", "magnet_interaction", "links_per_twist")
-_FIELD_KEYS = ("interpolation", "keyframes", "rotating", "error", "dipole", "coil")
-_DIPOLE_KEYS = ("name", "keyframes", "interpolation")
-_COIL_KEYS = ("name", "position", "moment_per_ampere", "currents", "interpolation")
-
-_ROTATING_KEYS = ("axis", "rate_deg", "magnitude", "initial", "start", "stop")
-_ERROR_KEYS = ("relative", "noise", "noise_interval", "seed")
 _INSERTION_KEYS = ("keyframes",)
 _OBSTACLE_KEYS = ("kind", "position", "size", "euler_deg", "name")
 _PATH_KEYS = ("points",)
@@ -111,7 +102,6 @@ _EXPECT_KEYS = ("metric", "at", "interval", "min", "max", "abs_max", "descriptio
 
 
 
-_NAME = re.compile(r"[^\x00-\x1f\x7f/\\]{1,100}")
 
 
 
@@ -155,14 +145,14 @@ def parse_scenario(table: dict, path: str | Path, *, scenario_text: bytes = b"")
     head = root.sub("scenario", {})
     head.check_keys(_SCENARIO_KEYS)
     name = head.string("name", path.stem)
-    if not _NAME.fullmatch(name) or name.strip(". ") == "":
+    if not NAME_PATTERN.fullmatch(name) or name.strip(". ") == "":
         raise head.error("name", "a name of 1 to 100 characters without slashes or control characters "
                          "(it names the recordings)", name)
     description = head.string("description", "")
 
     design, design_path, design_text = _read_design(root, head, path)
     simulation = _read_simulation(root.sub("simulation", {}), design)
-    keyframes, rotating, field_error, external = _read_field(root.sub("field", {}))
+    keyframes, rotating, field_error, external = read_field(root.sub("field", {}))
     parts = [p for p in (keyframes, rotating) if p is not None]
     if keyframes is not None and rotating is not None:
         peak = float(np.max(np.linalg.norm(keyframes.values, axis=1))) + rotating.magnitude
@@ -224,7 +214,7 @@ def _read_simulation(t: TableReader, design) -> SimulationSettings:
     from tentacle_sim.design.model import euler_xyz_to_quat
 
     t.check_keys(_SIMULATION_KEYS)
-    _require(t, "duration", "a positive number [s] (the simulated time)")
+    require(t, "duration", "a positive number [s] (the simulated time)")
     duration = t.number("duration", positive=True, unit="s")
     timestep = t.number("timestep", 1e-3, positive=True, unit="s")
     if timestep > duration:
@@ -279,185 +269,11 @@ def _links_per_twist(t: TableReader) -> int:
     return value
 
 
-def _require(t: TableReader, name: str, expected: str) -> None:
-    if not t.has(name):
-        raise t.error(name, expected, "<missing key>")
-
-
-def _rows(t: TableReader, name: str, width: int, units: tuple[str, ...], *, min_rows: int = 1) -> np.ndarray:
-    """An array of `width`-number rows, every entry checked; shape (n, width)."""
-    key = t.key(name)
-    value = t.raw(name)
-    layout = "[" + ", ".join(units) + "]"
-    if not isinstance(value, list) or len(value) < min_rows:
-        raise InputError(t.source, key, f"a list of at least {min_rows} rows {layout}", value)
-    out = np.empty((len(value), width))
-    for i, row in enumerate(value):
-        if not isinstance(row, list) or len(row) != width:
-            raise InputError(t.source, f"{key}[{i}]", f"a row of {width} numbers {layout}", row)
-        for j, entry in enumerate(row):
-            out[i, j] = check_number(entry, t.source, f"{key}[{i}][{j}]", unit=units[j].split(" ")[-1])
-    return out
-
-
-def _check_times(t: TableReader, name: str, times: np.ndarray) -> None:
-    key = t.key(name)
-    for i, ti in enumerate(times):
-        if ti < 0:
-            raise InputError(t.source, f"{key}[{i}][0]", "a time >= 0 [s]", float(ti))
-        if i and ti <= times[i - 1]:
-            raise InputError(t.source, f"{key}[{i}][0]",
-                             f"a time > {times[i - 1]:g} s (keyframe times strictly increasing)", float(ti))
-
-
-def _read_field(t: TableReader):
-    t.check_keys(_FIELD_KEYS)
-    interpolation = t.string("interpolation", "linear")
-    if interpolation not in INTERPOLATIONS:
-        raise t.error("interpolation", "one of " + ", ".join(f'"{v}"' for v in INTERPOLATIONS), interpolation)
-    keyframes = None
-    if t.has("keyframes"):
-        rows = _rows(t, "keyframes", 4, ("t s", "Bx T", "By T", "Bz T"))
-        _check_times(t, "keyframes", rows[:, 0])
-        with np.errstate(over="ignore"):  # 1e308 components: an infinite norm, refused just below
-            norms = np.linalg.norm(rows[:, 1:], axis=1)
-        for i, b in enumerate(norms):
-            if b > MAX_FIELD:
-                raise InputError(t.source, f"{t.key('keyframes')}[{i}]",
-                                 FIELD_LIMIT, rows[i].tolist())
-        keyframes = KeyframeField(rows[:, 0], rows[:, 1:], interpolation)
-    rotating = _read_rotating(t.sub("rotating")) if t.has("rotating") else None
-    error = FieldError()
-    if t.has("error"):
-        e = t.sub("error")
-        e.check_keys(_ERROR_KEYS)
-        error = FieldError(relative=_relative_error(e, "relative"),
-                           seed=_seed(e),
-                           noise=_relative_error(e, "noise"),
-                           noise_interval=_noise_interval(e))
-    return keyframes, rotating, error, _read_dipoles(t, interpolation)
-
-
-def _noise_interval(t: TableReader) -> float:
-    value = t.number("noise_interval", 0.01, positive=True, unit="s")
-    if value < MIN_NOISE_INTERVAL:
-        raise t.error("noise_interval", NOISE_INTERVAL_LIMIT, value)
-    return value
-
-
-def _relative_error(t: TableReader, name: str) -> float:
-    value = t.number(name, 0.0, nonnegative=True)
-    if value > MAX_RELATIVE_ERROR:
-        raise t.error(name, RELATIVE_ERROR_LIMIT, value)
-    return value
-
-
-def _read_dipoles(t: TableReader, default_interpolation: str) -> ExternalMagnets:
-    """The ``[[field.dipole]]`` tables: keyframed external point dipoles."""
-    out, names = [], {}
-    for i, d in enumerate(t.tables("dipole")):
-        name, interpolation = _source_header(d, _DIPOLE_KEYS, f"dipole_{i}", names, default_interpolation)
-        _require(d, "keyframes", "rows [t s, x m, y m, z m, mx A m^2, my A m^2, mz A m^2]")
-        rows = _rows(d, "keyframes", 7, ("t s", "x m", "y m", "z m", "mx A m^2", "my A m^2", "mz A m^2"))
-        _check_times(d, "keyframes", rows[:, 0])
-        for k, row in enumerate(rows):
-            if not within_reach(row[1:4]):
-                raise InputError(t.source, f"{d.key('keyframes')}[{k}]",
-                                 f"a position within {MAX_POSITION:g} m of the origin", row.tolist())
-            moment = float(np.linalg.norm(row[4:] / max(np.abs(row[4:]).max(), 1e-300))) * np.abs(row[4:]).max()
-            if not 0.0 < moment <= MAX_DIPOLE_MOMENT:
-                raise InputError(t.source, f"{d.key('keyframes')}[{k}]",
-                                 f"a non-zero moment of at most {MAX_DIPOLE_MOMENT:g} A m^2 (columns 5-7)",
-                                 row.tolist())
-        out.append(ExternalMagnet(name, rows[:, 0], rows[:, 1:4], rows[:, 4:], interpolation,
-                                  d.key("keyframes")))
-    out += _read_coils(t, default_interpolation, names)
-    return ExternalMagnets(tuple(out))
-
-
-def _source_header(t: TableReader, keys: tuple, default_name: str, names: dict, default_interpolation: str):
-    """Keys, a unique name (recorded in `names`) and the interpolation of a dipole or coil table."""
-    t.check_keys(keys)
-    name = t.string("name", default_name)
-    if not _NAME.fullmatch(name):
-        raise t.error("name", "a name of 1 to 100 characters without slashes or control characters", name)
-    if name in names:
-        raise t.error("name", f"a name not used by {names[name]}", name)
-    names[name] = t.key("name").rsplit(".", 1)[0]
-    interpolation = t.string("interpolation", default_interpolation)
-    if interpolation not in INTERPOLATIONS:
-        raise t.error("interpolation", "one of " + ", ".join(f'"{v}"' for v in INTERPOLATIONS), interpolation)
-    return name, interpolation
-
-
-def _read_coils(t: TableReader, default_interpolation: str, names: dict) -> list:
-    """The ``[[field.coil]]`` tables: fixed point dipoles with moment = calibration x current.
-
-    The field and its gradient at any point are then linear in the currents (the calibration of an
-    electromagnetic navigation system, to its dipole term); interpolating the current or the
-    moment is the same, since every interpolation here is homogeneous in the data.
-    """
-    out = []
-    for i, c in enumerate(t.tables("coil")):
-        name, interpolation = _source_header(c, _COIL_KEYS, f"coil_{i}", names, default_interpolation)
-        for key, what in (("position", "the coil's centre [m], world frame"),
-                          ("moment_per_ampere", "the coil's dipole moment per ampere [A m^2/A], world frame"),
-                          ("currents", "rows [t s, I A]")):
-            _require(c, key, what)
-        position = c.vector("position", 3)
-        if not within_reach(position):
-            raise c.error("position", f"a position within {MAX_POSITION:g} m of the origin", position.tolist())
-        per_ampere = c.vector("moment_per_ampere", 3, nonzero=True)
-        rows = _rows(c, "currents", 2, ("t s", "I A"))
-        _check_times(c, "currents", rows[:, 0])
-        worst = int(np.argmax(np.abs(rows[:, 1])))
-        if abs(rows[worst, 1]) > MAX_COIL_CURRENT:
-            raise InputError(t.source, f"{c.key('currents')}[{worst}]", f"a current of at most {MAX_COIL_CURRENT:g} A",
-                             rows[worst].tolist())
-        moments = rows[:, 1:2] * per_ampere[None, :]
-        if np.abs(moments).max() > MAX_DIPOLE_MOMENT:
-            raise c.error("moment_per_ampere", f"a calibration whose moment stays at most {MAX_DIPOLE_MOMENT:g} A m^2 "
-                          "at the largest current", per_ampere.tolist())
-        out.append(ExternalMagnet(name, rows[:, 0], np.repeat(position[None, :], len(rows), axis=0), moments,
-                                  interpolation, c.key("position")))
-    return out
-
-
-def _seed(t: TableReader) -> int:
-    seed = t.integer("seed", 0, minimum=0)
-    if seed > MAX_SEED:
-        raise t.error("seed", "a seed in [0, 2^63 - 1]", f"<an integer of {len(str(seed))} digits>")
-    return seed
-
-
-
-
-def _read_rotating(t: TableReader) -> RotatingField:
-    t.check_keys(_ROTATING_KEYS)
-    for key in ("axis", "rate_deg", "magnitude", "initial"):
-        _require(t, key, "axis, rate_deg [deg/s], magnitude [T] and initial (a direction)")
-    axis = t.vector("axis", 3, nonzero=True)
-    initial = t.vector("initial", 3, nonzero=True)
-    if np.linalg.norm(np.cross(_direction(axis), _direction(initial))) < 1e-9:
-        raise t.error("initial", "an initial field direction not parallel to axis", t.raw("initial"))
-    rate_deg = t.number("rate_deg", unit="deg/s")
-    magnitude = t.number("magnitude", nonnegative=True, unit="T")
-    if magnitude > MAX_FIELD:
-        raise t.error("magnitude", FIELD_LIMIT, magnitude)
-    start = t.number("start", 0.0, nonnegative=True, unit="s")
-    stop = math.inf
-    if t.has("stop"):
-        stop = t.number("stop", unit="s")
-        if stop <= start:
-            raise t.error("stop", f"a stop time > start ({start:g} s)", stop)
-    return RotatingField(axis, math.radians(rate_deg), magnitude, initial, start, stop)
-
-
 def _read_insertion(t: TableReader, design) -> InsertionSchedule:
     t.check_keys(_INSERTION_KEYS)
-    _require(t, "keyframes", "rows [t s, exposed length m]")
-    rows = _rows(t, "keyframes", 2, ("t s", "exposed length m"))
-    _check_times(t, "keyframes", rows[:, 0])
+    require(t, "keyframes", "rows [t s, exposed length m]")
+    rows = keyframe_rows(t, "keyframes", 2, ("t s", "exposed length m"))
+    check_times(t, "keyframes", rows[:, 0])
     total = design.total_length
     for i, s in enumerate(rows[:, 1]):
         if not 0.0 < s <= total * (1 + 1e-12):
@@ -474,7 +290,7 @@ def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
     for i, t in enumerate(root.tables("obstacle")):
         t.check_keys(_OBSTACLE_KEYS)
         for key in ("kind", "position", "size"):
-            _require(t, key, "kind, position [m] and size [m] for every obstacle")
+            require(t, key, "kind, position [m] and size [m] for every obstacle")
         kind = t.string("kind")
         if kind not in OBSTACLE_KINDS:
             raise t.error("kind", "one of " + ", ".join(f'"{k}"' for k in OBSTACLE_KINDS), kind)
@@ -497,8 +313,8 @@ def _read_obstacles(root: TableReader) -> tuple[Obstacle, ...]:
 
 def _read_path(t: TableReader) -> np.ndarray:
     t.check_keys(_PATH_KEYS)
-    _require(t, "points", "rows [x m, y m, z m], at least 2")
-    points = _rows(t, "points", 3, ("x m", "y m", "z m"), min_rows=2)
+    require(t, "points", "rows [x m, y m, z m], at least 2")
+    points = keyframe_rows(t, "points", 3, ("x m", "y m", "z m"), min_rows=2)
     with np.errstate(over="ignore", invalid="ignore"):
         length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
     if not np.isfinite(length):
@@ -522,7 +338,7 @@ def _read_expectations(root: TableReader, names: tuple[str, ...], duration: floa
     out = []
     for t in root.tables("expect"):
         t.check_keys(_EXPECT_KEYS)
-        _require(t, "metric", "a metric name (see expectations.metric_names)")
+        require(t, "metric", "a metric name (see expectations.metric_names)")
         metric = t.string("metric")
         if metric not in names:
             raise t.error("metric", "one of " + ", ".join(names), metric)
