@@ -53,7 +53,7 @@ JOIN_TOLERANCE = 1e-9
 WALL_BOUNDS = {"friction": (0.0, 10.0, "-"), "timeconst": (1e-5, 10.0, "s"), "dampratio": (1e-3, 100.0, "-")}
 """Allowed range (low, high, unit) of each `[lumen.wall]` key."""
 
-_LUMEN_KEYS = ("name", "description", "branch", "mesh", "mesh_scale", "wall")
+_LUMEN_KEYS = ("name", "description", "branch", "mesh", "mesh_scale", "wall", "entry")
 _BRANCH_KEYS = ("name", "parent", "points", "radius", "radii")
 
 
@@ -244,11 +244,12 @@ def _wall(t: TableReader | None) -> WallProperties:
     return WallProperties(**values)
 
 
-def _extracted(mesh, source: str) -> list[Branch]:
-    """The centreline tree extracted from `mesh`, named b0, b1, ... and checked like a file's."""
+def _extracted(mesh, source: str, entry: np.ndarray) -> list[Branch]:
+    """The centreline tree extracted from `mesh`, rooted at the free end nearest `entry` [m], named
+    b0, b1, ... and checked like a file's."""
     from tentacle_sim.anatomy.skeleton import extract_centreline
 
-    found = extract_centreline(mesh)
+    found = extract_centreline(mesh, root_hint=entry, source=source)
     if not found:
         raise InputError(source, "lumen.mesh", "a mesh whose centreline can be extracted", "<no branches>")
     raw, keys = [], []
@@ -310,7 +311,12 @@ def parse_lumen(table: dict, source: str) -> Lumen:
         mesh_file = (Path(source).parent / mesh_name).resolve()
         mesh = read_mesh(mesh_file, scale, source=source, key=t.key("mesh"))
         if tree is None:
-            tree = _extracted(mesh, source)
+            # where the introducer enters: the world origin, the default exit, unless the file says
+            entry = t.vector("entry", 3, [0.0, 0.0, 0.0], unit="m")
+            _check_points(entry.reshape(1, 3), source, t.key("entry"))
+            tree = _extracted(mesh, source, entry)
+        elif t.has("entry"):
+            raise t.error("entry", "no entry point beside a centreline tree (it roots an extracted one)", t.raw("entry"))
         else:
             _check_inside_box(tree, mesh, source, {r[0]: k for r, k in zip(raw, keys)})
     return Lumen(name, tuple(tree), source, wall, mesh_file, scale, description)
