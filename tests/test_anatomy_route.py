@@ -194,3 +194,19 @@ def test_a_route_does_not_back_up_into_a_sibling():
     assert info.value.key == "to_branch"
     r = route(lumen, exit_position=inside_b1, exit_direction=b1.points[1] - b1.points[0], to_branch="B111")
     assert r.branches == ("B1", "B11", "B111")
+
+
+def test_corner_deviation_widens_fillets_within_the_allowed_cut():
+    """With corner_deviation d, each sharp joint's fillet passes at most d inside the corner: the
+    route stays within d (plus the sampling sagitta) of the centreline and curves less."""
+    from tentacle_sim.anatomy.reader import load_lumen
+    from tentacle_sim.anatomy.route import route
+    from tentacle_sim.shipped import MODELS_DIR
+
+    lumen = load_lumen(MODELS_DIR / "anatomy" / "bronchial_tree.toml")
+    kw = dict(exit_position=np.zeros(3), exit_direction=[0.0, 0.0, -1.0], to_branch="B111")
+    sharp = route(lumen, **kw)
+    wide = route(lumen, **kw, corner_deviation=1e-3)
+    assert wide.max_curvature < 0.5 * sharp.max_curvature
+    assert np.max(lumen.distance(wide.points)) <= 1e-3 + 1e-5
+    assert np.max(lumen.distance(wide.points)) > 0.5e-3  # the cut is used, not ignored

@@ -37,6 +37,8 @@ SMOOTH_TOLERANCE = 0.05e-3
 """Largest deviation [m] from the polyline of the rounding at a gentle corner."""
 SHARP_DEG = 10.0
 """A corner sharper than this [deg] (a joint, usually) gets a fillet of radius rho."""
+MAX_CORNER_DEVIATION = 0.05
+"""Largest `route(corner_deviation=)` [m] (the lumen radius bounds it in practice)."""
 CORNER_ROOM = 2.1
 """Centreline vertices within this many fillet tangent lengths rho tan(theta/2) of a sharp corner are
 dropped (the fillet zone), so that the fillet has room on a finely sampled curve [-]."""
@@ -174,14 +176,22 @@ def _sample(pieces: list[tuple], spacing: float) -> tuple[np.ndarray, np.ndarray
     return np.array(points), np.array(arcs)
 
 
-def _fillet_radii(lumen: Lumen, vertices: np.ndarray) -> np.ndarray:
-    """(n,) fillet radius rho at each vertex: the smaller lumen radius at its two pieces' midpoints [m]."""
+def _fillet_radii(lumen: Lumen, vertices: np.ndarray, corner_deviation: float = 0.0) -> np.ndarray:
+    """(n,) fillet radius rho at each vertex [m]: the smaller lumen radius at its two pieces'
+    midpoints, or at a sharp corner the larger radius whose arc passes `corner_deviation` [m] inside
+    the corner, rho (sec(theta/2) - 1) = corner_deviation."""
     mids = lumen.locate((vertices[1:] + vertices[:-1]) / 2).radius
-    return np.concatenate([[0.0], np.minimum(mids[:-1], mids[1:]), [0.0]])
+    rho = np.concatenate([[0.0], np.minimum(mids[:-1], mids[1:]), [0.0]])
+    if corner_deviation > 0:
+        theta = np.minimum(_turns(vertices), 3.0)
+        sec = 1.0 / np.cos(theta / 2) - 1.0
+        wide = np.divide(corner_deviation, sec, out=np.zeros_like(sec), where=sec > 1e-12)
+        rho = np.maximum(rho, np.where(theta > math.radians(SHARP_DEG), wide, 0.0))
+    return rho
 
 
 def route(lumen: Lumen, *, exit_position, exit_direction, to_branch: str | None = None, target=None,
-          min_length: float | None = None, spacing: float = DEFAULT_SPACING) -> Route:
+          min_length: float | None = None, spacing: float = DEFAULT_SPACING, corner_deviation: float = 0.0) -> Route:
     """The smooth route from the introducer exit to a branch's end or to a target.
 
     Args:
@@ -193,6 +203,11 @@ def route(lumen: Lumen, *, exit_position, exit_direction, to_branch: str | None 
             tube the target is deepest in; it must be inside the lumen, downstream of the exit.
         min_length: Shortest acceptable route [m] (the tentacle's length), or None.
         spacing: Largest distance between route points [m].
+        corner_deviation: How far [m] the route may pass inside a sharp joint (a turn over
+            `SHARP_DEG`): its fillet is then as wide as that allows (0: fillets of the lumen
+            radius, the route within 0.1 mm of the centreline away from joints). A body of
+            limited curvature follows a wider fillet; keep it below the lumen radius minus the
+            body radius.
 
     Without `to_branch` and `target` an unbranched lumen is routed to its far end.
 
@@ -254,8 +269,12 @@ def route(lumen: Lumen, *, exit_position, exit_direction, to_branch: str | None 
     onto = np.array([np.interp(lead, arc, centre[:, i]) for i in range(3)])
     vertices = _dedupe(np.vstack([exit_position, exit_position + lead / 2 * direction, onto,
                                   centre[arc > lead + 1e-9]]))
-    vertices = _open_corners(vertices, _fillet_radii(lumen, vertices), keep=2)
-    rho = _fillet_radii(lumen, vertices)
+    corner_deviation = check_number(corner_deviation, src, "corner_deviation", nonnegative=True, unit="m")
+    if corner_deviation > MAX_CORNER_DEVIATION:
+        raise InputError(src, "corner_deviation", f"a corner deviation in [0, {MAX_CORNER_DEVIATION:g}] m",
+                         corner_deviation)
+    vertices = _open_corners(vertices, _fillet_radii(lumen, vertices, corner_deviation), keep=2)
+    rho = _fillet_radii(lumen, vertices, corner_deviation)
     try:
         pieces = _pieces(vertices, rho)
     except ValueError as exc:

@@ -18,10 +18,14 @@ from tentacle_sim.design.model import Design
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["LumenWallEdit", "WALL_NAME", "wall_mesh", "BodySamples", "BODY_SAMPLE_SPACING"]
+__all__ = ["LumenWallEdit", "WALL_NAME", "wall_mesh", "BodySamples", "BODY_SAMPLE_SPACING",
+           "IN_CONTACT_DISTANCE"]
 
 WALL_NAME = "lumen"
 """Name prefix of the wall's asset and geoms in the compiled model."""
+
+IN_CONTACT_DISTANCE = 5e-5
+"""A body point this close to the wall [m] counts as touching it (metric `lumen.in_contact`)."""
 
 BODY_SAMPLE_SPACING = 5e-4
 """Largest spacing of the body points where the lumen clearance is measured [m]."""

@@ -227,7 +227,7 @@ class FrameMetrics:
     def _lumen_metrics(self, data: mujoco.MjData, values: np.ndarray, tip: np.ndarray) -> None:
         """`LUMEN_METRICS` of this frame into `values`."""
         from tentacle_sim.anatomy.wall import wall_contact_forces
-        from tentacle_sim.scenario.expectations import IN_CONTACT_DISTANCE
+        from tentacle_sim.chain.lumen_wall import IN_CONTACT_DISTANCE
 
         s = self.samples
         out = s.exposed(self._exposed(data), self.chain.design.total_length)

@@ -25,6 +25,9 @@ def register(subparsers) -> None:
     p.add_argument("--design", default=str(DEFAULT_DESIGN),
                    help=f"design whose base pose is the exit and whose length the route must reach "
                         f"(default: {DEFAULT_DESIGN.name})")
+    p.add_argument("--corner-deviation", type=float, default=0.0, metavar="M",
+                   help="how far the route may pass inside a sharp joint [m], for wider, followable fillets "
+                        "(default 0: fillets of the lumen radius, the route on the centreline)")
     p.add_argument("--out", metavar="PATH.toml", help="path file to write (default: logs/<lumen>_<end>.toml)")
     p.add_argument("--plot", metavar="PNG", help="also draw the lumen's centrelines and the route")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -48,7 +51,8 @@ def run(args) -> int:
     design = load_design(args.design)
     exit_direction = quat_to_matrix(design.base_quaternion)[:, 2]
     r = route(lumen, exit_position=np.asarray(design.base_position, float), exit_direction=exit_direction,
-              to_branch=args.to, target=target, min_length=design.total_length)
+              to_branch=args.to, target=target, min_length=design.total_length,
+              corner_deviation=args.corner_deviation)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomically(out, route_path_toml(r, out.stem))
     summary = {"lumen": lumen.name, "length": r.length, "branches": list(r.branches), "min_radius": r.min_radius,

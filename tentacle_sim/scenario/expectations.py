@@ -40,11 +40,8 @@ GLOBAL_METRICS = ("tip.x", "tip.y", "tip.z", "field.magnitude", "contact.force",
 LUMEN_METRICS = ("lumen.clearance", "lumen.contact_force", "lumen.in_contact", "target.error")
 """Metrics of a run inside a lumen: the smallest clearance of the exposed body [m] (local radius
 minus distance to the centreline minus body radius; negative is in the wall), the total normal force
-on the wall [N], 1 when any body point is within `IN_CONTACT_DISTANCE` of the wall or touches it,
-and the tip's distance to the route's end [m]."""
-
-IN_CONTACT_DISTANCE = 5e-5
-"""A body point this close to the wall [m] counts as touching it (`lumen.in_contact`)."""
+on the wall [N], 1 when any body point is within `tentacle_sim.chain.lumen_wall.IN_CONTACT_DISTANCE`
+of the wall or touches it, and the tip's distance to the route's end [m]."""
 
 
 def metric_names(magnet_names: Iterable[str], *, lumen: bool = False) -> tuple[str, ...]:

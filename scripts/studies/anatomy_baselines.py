@@ -1,0 +1,147 @@
+"""Navigation in the shipped bronchial tree: contact-aware plans against three baselines.
+
+For each route from the introducer exit (in the trachea, 30 mm above the carina) to a
+generation-3 or -4 bronchus of ``models/anatomy/bronchial_tree.toml``, the 80 mm x 2 mm catheter
+(``models/designs/bronchial_80x2.toml``) is deployed four ways, and each is REPLAYED inside the
+lumen, with wall contact:
+
+- ``contact-aware``: `plan_navigation` with the lumen (wall penalty) and the magnetization
+  directions co-designed (``--optimize-magnetization``);
+- ``free-space``: the same co-designed plan made without the lumen, replayed in it;
+- ``axial, length``: all four segments magnetized along the body, tip-tangent steering
+  (B = b_max along the route's tangent at the tip);
+- ``axial, tip``: only the distal 20 mm magnetized along the body (``bronchial_80x2_tip.toml``),
+  tip-tangent steering.
+
+Per run: tracking error (the replayed FTL error, RMS and max over the recorded frames of the
+deployment), the fraction of frames in wall contact, the largest total contact force and the
+target error (tip to the route's end at the last frame). Prints a Markdown table (the one in
+README.md and docs/anatomy.md) and writes ``logs/anatomy_study/results.json``.
+
+    python scripts/studies/anatomy_baselines.py            # 5 routes, about 15-30 min on 2 cores
+    python scripts/studies/anatomy_baselines.py --routes B111 --steps 8   # one quick route
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tentacle_sim.anatomy.reader import load_lumen
+from tentacle_sim.anatomy.route import route, route_path_toml
+from tentacle_sim.design.reader import load_design
+from tentacle_sim.design.writer import design_table
+from tentacle_sim.geometry.path import parse_path
+from tentacle_sim.geometry.rotations import quat_to_matrix
+from tentacle_sim.planning import plan_navigation
+from tentacle_sim.planning.baselines import tip_tangent_fields
+from tentacle_sim.planning.scenario_writer import plan_scenario_table
+from tentacle_sim.runs.replay import lumen_summary, run_replay
+from tentacle_sim.scenario.reader import parse_scenario
+from tentacle_sim.shipped import DESIGNS_DIR, MODELS_DIR
+from tentacle_sim.tomlio import dumps_toml, read_toml
+
+LUMEN = MODELS_DIR / "anatomy" / "bronchial_tree.toml"
+DESIGN = DESIGNS_DIR / "bronchial_80x2.toml"
+TIP_DESIGN = DESIGNS_DIR / "bronchial_80x2_tip.toml"
+ROUTES = ("B111", "B212", "B1111", "B1222", "B2211")
+"""Destinations: two generation-3 and three generation-4 bronchi, in both lungs."""
+VARIANTS = ("contact-aware", "free-space", "axial, length", "axial, tip")
+OUT = Path("logs") / "anatomy_study"
+
+
+def _route_path(lumen, design, branch: str, corner_deviation: float):
+    exit_direction = quat_to_matrix(design.base_quaternion)[:, 2]
+    r = route(lumen, exit_position=np.asarray(design.base_position, float), exit_direction=exit_direction,
+              to_branch=branch, min_length=design.total_length, corner_deviation=corner_deviation)
+    text = route_path_toml(r, f"route_{branch}")
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"route_{branch}.toml").write_text(text)
+    import tomllib
+
+    path = parse_path(tomllib.loads(text), str(OUT / f"route_{branch}.toml"), base_position=design.base_position,
+                      base_quaternion=design.base_quaternion)
+    return r, path
+
+
+def _replay(plan, design, name: str, *, speed: float, b_max: float) -> dict:
+    """Replay `plan` (fields per insertion step) of `design` inside the lumen; its metrics."""
+    table = plan_scenario_table(plan, name=name, design=design_table(design), speed=speed, b_max=b_max)
+    table.pop("expect", None)
+    table["lumen"] = {"file": str(LUMEN.resolve())}
+    path = OUT / f"{name}.toml"
+    text = dumps_toml(table)
+    path.write_text(text)
+    scenario = parse_scenario(read_toml(path), path, scenario_text=text.encode())
+    result = run_replay(scenario)
+    m = result.metrics
+    ftl = m["ftl.error"][np.isfinite(m["ftl.error"])]
+    out = {"ftl_rms": float(np.sqrt(np.mean(ftl ** 2))), "ftl_max": float(np.max(ftl)),
+           "target_error": float(m["target.error"][-1]), "diverged": result.diverged,
+           "replay_seconds": result.wall_seconds, "sim_seconds": result.sim_seconds}
+    out.update(lumen_summary(result))
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--routes", nargs="+", default=list(ROUTES), help=f"destination branches (default {ROUTES})")
+    parser.add_argument("--steps", type=int, default=12, help="insertion steps of every plan (default 12)")
+    parser.add_argument("--speed", type=float, default=0.01, help="insertion speed of the replays [m/s] (default 0.01)")
+    parser.add_argument("--corner-deviation", type=float, default=1e-3,
+                        help="how far routes cut inside a joint [m] (default 1e-3: the 2 mm body in a >= 2.25 mm bronchus)")
+    parser.add_argument("--b-max", type=float, default=0.02, help="field limit [T] (default 0.02)")
+    args = parser.parse_args(argv)
+    lumen = load_lumen(LUMEN)
+    design, tip_design = load_design(DESIGN), load_design(TIP_DESIGN)
+    results = {}
+    for branch in args.routes:
+        r, path = _route_path(lumen, design, branch, args.corner_deviation)
+        print(f"route to {branch}: {' > '.join(r.branches)}, {r.length * 1e3:.1f} mm", file=sys.stderr)
+        runs = {}
+        t0 = time.perf_counter()
+        aware = plan_navigation(design, path, steps=args.steps, lumen=lumen, optimize_magnetization=True,
+                                lumen_file=str(LUMEN))
+        free = plan_navigation(design, path, steps=args.steps, optimize_magnetization=True)
+        print(f"  planned in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+        runs["contact-aware"] = _replay(aware.plan, aware.plan.design, f"{branch}_aware", speed=args.speed,
+                                        b_max=args.b_max)
+        runs["free-space"] = _replay(free.plan, free.plan.design, f"{branch}_free", speed=args.speed,
+                                     b_max=args.b_max)
+        for variant, d in (("axial, length", design), ("axial, tip", tip_design)):
+            fields = tip_tangent_fields(path, aware.plan.insertions, args.b_max)
+            baseline = dataclasses.replace(aware.plan, design=d, fields=fields)
+            runs[variant] = _replay(baseline, d, f"{branch}_{variant.replace(', ', '_')}", speed=args.speed,
+                                    b_max=args.b_max)
+        for v, res in runs.items():
+            print(f"  {v:14s} FTL rms {res['ftl_rms'] * 1e3:6.2f} mm, contact {res['contact_fraction']:5.0%}, "
+                  f"max force {res['max_contact_force'] * 1e3:7.2f} mN, target {res['target_error'] * 1e3:6.2f} mm",
+                  file=sys.stderr)
+        results[branch] = {"route": {"branches": list(r.branches), "length": r.length}, "runs": runs}
+    (OUT / "results.json").write_text(json.dumps(results, indent=2))
+    print("| route | deployment | tracking error RMS / max [mm] | contact [% of frames] | max contact force [mN] "
+          "| target error [mm] |")
+    print("|---|---|---|---|---|---|")
+    for branch, res in results.items():
+        for v in VARIANTS:
+            x = res["runs"][v]
+            print(f"| {branch} | {v} | {x['ftl_rms'] * 1e3:.2f} / {x['ftl_max'] * 1e3:.2f} | "
+                  f"{x['contact_fraction'] * 100:.0f} | {x['max_contact_force'] * 1e3:.2f} | {x['target_error'] * 1e3:.2f} |")
+    print("\nMean over routes:")
+    for v in VARIANTS:
+        xs = [res["runs"][v] for res in results.values()]
+        print(f"- {v}: tracking RMS {np.mean([x['ftl_rms'] for x in xs]) * 1e3:.2f} mm, contact "
+              f"{np.mean([x['contact_fraction'] for x in xs]) * 100:.0f} % of frames, max force "
+              f"{np.mean([x['max_contact_force'] for x in xs]) * 1e3:.2f} mN, target "
+              f"{np.mean([x['target_error'] for x in xs]) * 1e3:.2f} mm")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
