@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -200,7 +201,7 @@ def test_style_table():
         PALETTE.magnet = (0.0, 0.0, 0.0, 1.0)  # type: ignore[misc]
     assert rgba8((0.1, 0.5, 0.9, 1.0)) == (26, 128, 230, 255)  # halves round up
     assert rgba8(STYLE.magnet.rgba) == (153, 153, 166, 255)
-    # entries for coming features: a lumen wall, contacts, external magnets as boxes
+    # a lumen wall and its contacts (drawn with a lumen), external magnets as boxes (a coming feature)
     assert STYLE.lumen_wall.rgba == (0.85, 0.55, 0.55, 0.25)
     assert STYLE.contact.rgba[0] > 0.9 and STYLE.contact.diameter > 0
     assert STYLE.contact_force_scale.per_unit(0.05) == pytest.approx(2.5)  # [m/N]: 10 mN, half of 50 mm
@@ -650,6 +651,164 @@ def test_rrd_batches_do_not_change_the_values(tmp_path):
     for entity, values in one.scalars.items():
         np.testing.assert_allclose(many.scalars[entity], values, rtol=1e-12, err_msg=entity)
     assert len(one.scalars["/perf/real_time_factor"]) == 40
+
+
+# ---------------------------------------------------------------------------------------- lumen
+
+
+def box_mesh(lo=(-0.01, -0.01, -0.05), hi=(0.01, 0.01, 0.005)):
+    """A closed box round the synthetic tentacle, outward triangles: (vertices (8, 3), faces (12, 3))."""
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return corners, faces
+
+
+def lumen_info() -> RecordingInfo:
+    import dataclasses
+
+    from tentacle_sim.recorders import LumenMesh
+
+    return dataclasses.replace(make_info(), lumen_wall=LumenMesh(*box_mesh()))
+
+
+def contact_frame(k: int, n: int) -> Frame:
+    """`make_frame` with k % 3 wall contacts on the centreline: forces (k + 1) mN, then 0 (a contact
+    within the margin + gap that carries nothing), then 2 (k + 1) mN."""
+    import dataclasses
+
+    frame = make_frame(k, n)
+    count = k % 3
+    forces = np.array([1e-3 * (k + 1), 0.0, 2e-3 * (k + 1)])[:count]
+    normals = np.tile([[0.6, 0.0, 0.8]], (count, 1))
+    return dataclasses.replace(frame, contact_points=frame.centreline[1:1 + count].copy(), contact_normals=normals,
+                               contact_forces=forces)
+
+
+def test_lumen_mesh_checks_its_arrays_and_has_outward_normals():
+    from tentacle_sim.recorders import LumenMesh
+
+    vertices, faces = box_mesh()
+    mesh = LumenMesh(vertices, faces)
+    normals = mesh.vertex_normals()
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    centre = vertices.mean(axis=0)
+    assert np.all(np.sum(normals * (vertices - centre), axis=1) > 0)  # outward at every corner
+    with pytest.raises(ValueError, match="vertices"):
+        LumenMesh(vertices[:, :2], faces)
+    with pytest.raises(ValueError, match="faces"):
+        LumenMesh(vertices, faces + 1)  # index 8 of 8 vertices
+
+
+def test_frames_carry_no_contact_by_default_and_their_shapes_are_checked():
+    import dataclasses
+
+    from tentacle_sim.recorders.base import check_frame
+
+    frame = make_frame(0, 2)
+    assert frame.contact_points.shape == (0, 3) and frame.contact_forces.shape == (0,)
+    assert make_info().lumen_wall is None
+    check_frame(lumen_info(), contact_frame(2, 5))
+    bad = dataclasses.replace(contact_frame(2, 5), contact_normals=np.zeros((1, 3)))
+    with pytest.raises(ValueError, match=r"frame.contact_normals must have shape \(2, 3\), found \(1, 3\)"):
+        check_frame(make_info(), bad)
+
+
+def test_mcap_draws_the_lumen_once_and_the_loaded_contacts_every_frame(tmp_path):
+    from tentacle_sim.recorders import McapRecorder, read_mcap
+    from tentacle_sim.recorders.base import loaded_contacts
+    from tentacle_sim.recorders.style import STYLE, drawn_scales
+
+    n = 7
+    frames = [contact_frame(k, n) for k in range(n)]
+    info = lumen_info()
+    recorder = McapRecorder(tmp_path / "lumen.mcap")
+    recorder.open(info)
+    for f in frames:
+        recorder.write(f)
+    recorder.close()
+    contents = read_mcap(tmp_path / "lumen.mcap")
+    assert contents.schemas["/lumen"] == contents.schemas["/contacts"] == "foxglove.SceneUpdate"
+    [(t_ns, message)] = contents.topics["/lumen"]
+    assert t_ns == 0
+    [triangles] = message.entities[0].triangles
+    vertices, faces = box_mesh()
+    np.testing.assert_array_equal([[p.x, p.y, p.z] for p in triangles.points], vertices)
+    assert list(triangles.indices) == faces.ravel().tolist()
+    assert (triangles.color.r, triangles.color.g, triangles.color.b, triangles.color.a) == pytest.approx(
+        STYLE.lumen_wall.rgba)
+    scales = drawn_scales(info)
+    per_newton = STYLE.contact_force_scale.per_unit(scales.length)
+    assert [t for t, _ in contents.topics["/contacts"]] == [round(f.time * 1e9) for f in frames]
+    for (_, message), frame in zip(contents.topics["/contacts"], frames):
+        [entity] = message.entities
+        points, normals, forces = loaded_contacts(frame)
+        meta = {kv.key: kv.value for kv in entity.metadata}
+        assert json.loads(meta["normal_forces_N"]) == forces.tolist()  # to the last bit
+        assert float(meta["total_N"]) == float(np.sum(frame.contact_forces))
+        assert len(entity.spheres) == len(entity.arrows) == len(forces)  # the unloaded contact is not drawn
+        for sphere, arrow, p, u, f in zip(entity.spheres, entity.arrows, points, normals, forces):
+            assert [sphere.pose.position.x, sphere.pose.position.y, sphere.pose.position.z] == pytest.approx(p)
+            assert sphere.size.x == pytest.approx(STYLE.contact.diameter * scales.thickness)
+            q = arrow.pose.orientation
+            direction = _quat_rotate([q.w, q.x, q.y, q.z], [1.0, 0.0, 0.0])
+            length = arrow.shaft_length + arrow.head_length
+            tail = np.array([arrow.pose.position.x, arrow.pose.position.y, arrow.pose.position.z])
+            np.testing.assert_allclose(direction, u, atol=1e-12)
+            assert length == pytest.approx(per_newton * f, rel=1e-12)
+            np.testing.assert_allclose(tail + length * direction, p, atol=1e-12)  # the arrow ends at the contact
+
+
+def test_contacts_are_not_recorded_without_a_lumen(tmp_path):
+    from tentacle_sim.recorders import McapRecorder, RerunRecorder, read_mcap, read_rrd
+
+    for recorder in (McapRecorder(tmp_path / "free.mcap"), RerunRecorder(tmp_path / "free.rrd")):
+        recorder.open(make_info())
+        for k in range(4):
+            recorder.write(contact_frame(k, 4))
+        recorder.close()
+    assert set(read_mcap(tmp_path / "free.mcap").schemas) == {"/tf", "/scene", "/metrics"}
+    entities = read_rrd(tmp_path / "free.rrd").entity_rows
+    assert not [e for e in entities if "lumen" in e or "contacts" in e]
+
+
+def test_rrd_draws_the_lumen_and_the_contacts_of_every_batch(tmp_path):
+    import dataclasses
+
+    from tentacle_sim.recorders import RerunRecorder, read_rrd, read_rrd_entity
+    from tentacle_sim.recorders.base import loaded_contacts
+    from tentacle_sim.recorders.style import STYLE, rgba8
+
+    n = 7
+    frames = [contact_frame(k, n) for k in range(n)]
+    frames = [frames[0], frames[3]] + frames[1:3] + frames[4:]  # a first batch without any contact
+    frames = [dataclasses.replace(f, time=0.01 * k) for k, f in enumerate(frames)]
+    path = tmp_path / "lumen.rrd"
+    recorder = RerunRecorder(path, batch_frames=2, batch_seconds=1e6)
+    recorder.open(lumen_info())
+    for f in frames:
+        recorder.write(f)
+    recorder.close()
+    contents = read_rrd(path)
+    assert "/world/lumen" in contents.static_entities
+    lumen = read_rrd_entity(path, "world/lumen")
+    vertices, faces = box_mesh()
+    np.testing.assert_allclose(lumen["Mesh3D:vertex_positions"][0], vertices, rtol=1e-6)
+    assert lumen["Mesh3D:triangle_indices"][0] == faces.tolist()
+    r, g, b, a = rgba8(STYLE.lumen_wall.rgba)
+    assert lumen["Mesh3D:albedo_factor"] == [[(r << 24) | (g << 16) | (b << 8) | a]] and a < 255
+    points = read_rrd_entity(path, "world/contacts")
+    arrows = read_rrd_entity(path, "world/contacts/forces")
+    assert len(points["normal_force_N"]) == len(arrows["Arrows3D:vectors"]) == n
+    for k, frame in enumerate(frames):
+        p, _, forces = loaded_contacts(frame)
+        assert points["normal_force_N"][k] == forces.tolist()
+        np.testing.assert_allclose(np.reshape(points["Points3D:positions"][k], (-1, 3)), p, atol=1e-7)
+        origins = np.reshape(arrows["Arrows3D:origins"][k], (-1, 3))
+        vectors = np.reshape(arrows["Arrows3D:vectors"][k], (-1, 3))
+        np.testing.assert_allclose(origins + vectors, p, atol=1e-6)  # the arrows end at the contacts
+        np.testing.assert_allclose(np.linalg.norm(vectors, axis=1),
+                                   STYLE.contact_force_scale.per_unit(NBODY * BODY_LENGTH) * forces, rtol=1e-6)
 
 
 _KILLED_CHILD = textwrap.dedent(

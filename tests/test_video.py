@@ -254,6 +254,55 @@ def test_moments_inside_the_tentacle_show_through(gl, tmp_path, monkeypatch):
     assert red(hidden[above_legend]).sum() == 0
 
 
+def magenta(image: np.ndarray) -> np.ndarray:
+    """The contact-force arrows' colour (0.75, 0.1, 0.55)."""
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    return (r - g > 80) & (b - g > 50)
+
+
+def pink(image: np.ndarray) -> np.ndarray:
+    """The translucent lumen wall over the floor and the sky: red above green = blue."""
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    return (r - g > 10) & (r - g < 50) & (np.abs(g - b) < 8)
+
+
+def test_lumen_wall_and_contacts_are_drawn(gl):
+    """A translucent tube round the straight tentacle, and a 10 mN contact: a magenta arrow along
+    its normal (a contact without force is not drawn); without a lumen, contacts draw nothing."""
+    from dataclasses import replace
+
+    import trimesh
+
+    from tentacle_sim.recorders.base import LumenMesh
+    from tentacle_sim.recorders.frame_render import LEGEND_BAND, FrameRenderer
+
+    tube = trimesh.creation.cylinder(radius=0.006, segment=[[0.0, 0.0, 0.004], [0.0, 0.0, -0.045]], sections=32)
+    info = make_info()
+    with_lumen = replace(info, lumen_wall=LumenMesh(tube.vertices, tube.faces))
+    straight = make_frame(0, 5, field=0.0)
+    touching = replace(straight, contact_points=np.array([[RADIUS, 0.0, -0.03], [-RADIUS, 0.0, -0.01]]),
+                       contact_normals=np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+                       contact_forces=np.array([0.01, 0.0]))
+    unloaded = replace(touching, contact_forces=np.array([0.0, 0.0]))
+
+    def render(recording, frame):
+        renderer = FrameRenderer(recording, W, H)
+        try:
+            return renderer.render(frame)
+        finally:
+            renderer.close()
+
+    above_legend = slice(0, round((1 - LEGEND_BAND) * H))
+    plain = render(info, straight)
+    wall = render(with_lumen, straight)
+    assert pink(wall).sum() > pink(plain).sum() + 500
+    assert orange(wall).sum() > 100  # the tentacle shows through the wall
+    pushed = render(with_lumen, touching)
+    assert magenta(pushed[above_legend]).sum() > 30 and magenta(wall[above_legend]).sum() == 0
+    np.testing.assert_array_equal(render(with_lumen, unloaded), wall)
+    np.testing.assert_array_equal(render(info, touching), plain)
+
+
 def test_projection_matches_the_rendered_picture(gl):
     """`View.project` of the straight tentacle's two ends against where MuJoCo drew it."""
     from tentacle_sim.recorders.frame_render import FrameRenderer

@@ -13,6 +13,7 @@ import importlib
 
 _SOURCES = {
     "Frame": "base",
+    "LumenMesh": "base",
     "MagnetInfo": "base",
     "Recorder": "base",
     "RecordingInfo": "base",
@@ -26,6 +27,7 @@ _SOURCES = {
     "read_mcap": "readback",
     "mcap_log_times": "readback",
     "read_rrd": "readback",
+    "read_rrd_entity": "readback",
     "STYLE": "style",
     "PALETTE": "style",
 }

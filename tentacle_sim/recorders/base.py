@@ -22,7 +22,8 @@ from tentacle_sim.chain.obstacles import OBSTACLE_KINDS
 if TYPE_CHECKING:
     from tentacle_sim.chain.obstacles import Obstacle
 
-__all__ = ["MagnetInfo", "RecordingInfo", "Frame", "Recorder", "check_frame", "check_obstacles", "desired_path",
+__all__ = ["MagnetInfo", "LumenMesh", "RecordingInfo", "Frame", "Recorder", "check_frame", "check_obstacles", "desired_path",
+           "loaded_contacts",
            "partial_path", "PARTIAL_SUFFIX", "OBSTACLE_KINDS"]
 
 PARTIAL_SUFFIX = ".partial"
@@ -49,6 +50,41 @@ class MagnetInfo:
     offset: np.ndarray
 
 
+@dataclass(frozen=True, eq=False)
+class LumenMesh:
+    """The closed cavity surface of a lumen's wall, world frame.
+
+    Attributes:
+        vertices: Vertex positions [m], shape (V, 3).
+        faces: Triangles as vertex indices, counter-clockwise seen from outside the cavity
+            (outward normals), shape (F, 3).
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    def __post_init__(self):
+        vertices = np.asarray(self.vertices, dtype=float)
+        faces = np.asarray(self.faces, dtype=np.int64)
+        if vertices.ndim != 2 or vertices.shape[1] != 3:
+            raise ValueError(f"lumen mesh vertices must have shape (V, 3), found {vertices.shape}")
+        inside = faces.size == 0 or (faces.min() >= 0 and faces.max() < len(vertices))
+        if faces.ndim != 2 or faces.shape[1] != 3 or not inside:
+            raise ValueError(f"lumen mesh faces must have shape (F, 3) and index the {len(vertices)} vertices")
+        object.__setattr__(self, "vertices", vertices)
+        object.__setattr__(self, "faces", faces)
+
+    def vertex_normals(self) -> np.ndarray:
+        """Unit outward normal at each vertex, the area-weighted mean of its faces', shape (V, 3)."""
+        v, f = self.vertices, self.faces
+        face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # length: twice the area
+        normals = np.zeros_like(v)
+        for k in range(3):
+            np.add.at(normals, f[:, k], face_n)
+        norm = np.linalg.norm(normals, axis=1, keepdims=True)
+        return np.divide(normals, norm, out=np.zeros_like(normals), where=norm > 0)
+
+
 @dataclass(frozen=True)
 class RecordingInfo:
     """What stays fixed during a run.
@@ -66,6 +102,8 @@ class RecordingInfo:
         base_position: Clamp/introducer exit position [m], world frame.
         base_quaternion: Clamp orientation (w, x, y, z).
         external_magnets: Names of the external permanent magnets (field sources), in order.
+        lumen_wall: The wall of the lumen the run is in (drawn translucent), or None in free space.
+            Only a recording with a lumen draws `Frame`'s wall contacts.
     """
 
     name: str
@@ -80,6 +118,15 @@ class RecordingInfo:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0, 0.0]))
     external_magnets: tuple[str, ...] = ()
+    lumen_wall: LumenMesh | None = None
+
+
+def _no_points() -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+def _no_values() -> np.ndarray:
+    return np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -99,6 +146,12 @@ class Frame:
             byte-reproducible anyway (Rerun) use it, for the real-time factor.
         external_positions: Centres of the external magnets [m], shape (nexternal, 3), or None.
         external_moments: Their moments, world frame [A m^2], shape (nexternal, 3), or None.
+        contact_points: The frame's active contacts with the lumen wall [m], shape (k, 3) (none
+            without a lumen).
+        contact_normals: Their unit normals, from the wall into the lumen (the direction of the
+            wall's push on the tentacle), shape (k, 3).
+        contact_forces: Their normal forces [N], >= 0, shape (k,); the sum is the frame's
+            ``lumen.contact_force`` metric.
     """
 
     time: float
@@ -112,6 +165,9 @@ class Frame:
     wall_time: float | None = None
     external_positions: np.ndarray | None = None
     external_moments: np.ndarray | None = None
+    contact_points: np.ndarray = field(default_factory=_no_points)
+    contact_normals: np.ndarray = field(default_factory=_no_points)
+    contact_forces: np.ndarray = field(default_factory=_no_values)
 
 
 class Recorder(abc.ABC):
@@ -154,6 +210,26 @@ def check_frame(info: RecordingInfo, frame: Frame) -> None:
     cl = np.shape(frame.centreline)
     if len(cl) != 2 or cl[1] != 3:
         raise ValueError(f"frame.centreline must have shape (npoint, 3), found {cl}")
+    k = np.shape(frame.contact_forces)
+    if len(k) != 1:
+        raise ValueError(f"frame.contact_forces must have shape (k,), found {k}")
+    for key in ("contact_points", "contact_normals"):
+        found = np.shape(getattr(frame, key))
+        if found != (k[0], 3):
+            raise ValueError(f"frame.{key} must have shape {(k[0], 3)}, found {found}")
+
+
+def loaded_contacts(frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The wall contacts of `frame` that carry a normal force (> 0), the ones recorders draw:
+    points (k, 3) [m], normals (k, 3), forces (k,) [N], float arrays in the frame's order.
+
+    MuJoCo keeps a contact from the wall's margin + gap on, with no force outside the margin: such
+    a contact is near the wall, not on it.
+    """
+    forces = np.asarray(frame.contact_forces, dtype=float).reshape(-1)
+    loaded = forces > 0
+    return (np.asarray(frame.contact_points, dtype=float).reshape(-1, 3)[loaded],
+            np.asarray(frame.contact_normals, dtype=float).reshape(-1, 3)[loaded], forces[loaded])
 
 
 def check_obstacles(info: RecordingInfo) -> None:

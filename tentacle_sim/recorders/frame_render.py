@@ -10,6 +10,10 @@ sky), so a picture needs neither the physics nor its model. Drawn, world frame, 
 - each magnet's moment as a red arrow of fixed length from its centre;
 - the applied field as a blue arrow from a fixed anchor beside the base, length ∝ |B|;
 - obstacles (translucent green) and the desired path (yellow), when the recording has them;
+- a lumen's wall, translucent (a mesh geom of the scene's own model), and the frame's wall
+  contacts that carry a force: a red ball at each and a magenta arrow along its normal that ends
+  at it (the wall's push), length ∝ its normal force (at most `MAX_CONTACTS` contacts, the largest
+  forces); the floor lies below the wall too;
 - a caption: the scenario's name, time [s], |B| [mT] and each magnet's twist [deg].
 
 Colours and sizes come from `style.STYLE`, shared with the MCAP and Rerun recorders.
@@ -27,7 +31,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.geometry.rotations import quat_to_matrix
-from tentacle_sim.recorders.base import Frame, RecordingInfo, check_obstacles, desired_path
+from tentacle_sim.recorders.base import Frame, RecordingInfo, check_obstacles, desired_path, loaded_contacts
 from tentacle_sim.recorders.framing import FOVY_DEG, fit_view, reach_region
 from tentacle_sim.recorders.offscreen import OffscreenRenderer
 from tentacle_sim.recorders.style import PALETTE, STYLE, drawn_scales, rgba8
@@ -50,6 +54,10 @@ XRAY_WEIGHT = 0.6
 """Opacity [-] of the moment arrows drawn over what hides them."""
 XRAY_THRESHOLD = 8
 """Brightest channel above which a pixel of the arrows-only pass counts as an arrow [0-255]."""
+MAX_CONTACTS = 100
+"""Wall contacts drawn per frame at most (those of the largest normal forces)."""
+LUMEN_GEOM = "lumen"
+"""Name of the lumen wall's mesh and geom in the scene's model."""
 _SKYBOX = mujoco.mjtRndFlag.mjRND_SKYBOX.value
 
 
@@ -143,8 +151,13 @@ class FrameRenderer:
         self._path = self._path_points(info)
         region = reach_region(info, self._anchor)
         self.view = fit_view(region, self.width / self.height, top=CAPTION_BAND, bottom=LEGEND_BAND)
-        model = mujoco.MjModel.from_xml_string(scene_xml(
-            self.width, self.height, self.view.lookat, float(region[:, 2].min()) - 0.1 * length, length))
+        wall = info.lumen_wall
+        self._contact_scale = STYLE.contact_force_scale.per_unit(length)  # [m/N]
+        self._contact_shaft = 0.5 * STYLE.contact_force.shaft_diameter * scales.thickness  # [m]
+        lowest = float(region[:, 2].min()) if wall is None else min(float(region[:, 2].min()),
+                                                                    float(wall.vertices[:, 2].min()))
+        xml = scene_xml(self.width, self.height, self.view.lookat, lowest - 0.1 * length, length)
+        model = mujoco.MjModel.from_xml_string(xml) if wall is None else _with_lumen(xml, wall)
         self._renderer = OffscreenRenderer(model, self.width, self.height, max_geom=self._geom_count() + 16)
         self._camera = self.view.camera()
         self._font = None
@@ -218,7 +231,8 @@ class FrameRenderer:
     def _geom_count(self) -> int:
         info = self.info
         path = 0 if self._path is None else len(self._path) - 1
-        return len(info.body_names) + 2 * len(info.magnets) + len(info.obstacles) + path + 2
+        contacts = 2 * MAX_CONTACTS if info.lumen_wall is not None else 0
+        return len(info.body_names) + 2 * len(info.magnets) + len(info.obstacles) + path + 2 + contacts
 
     def _add_geoms(self, scene: mujoco.MjvScene, frame: Frame) -> None:
         info = self.info
@@ -245,6 +259,23 @@ class FrameRenderer:
         tip = self._anchor + self._field_scale * np.asarray(frame.field, dtype=float)
         if np.all(np.isfinite(tip)) and np.linalg.norm(tip - self._anchor) > 1e-3 * self._moment_len:
             add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._field_shaft, self._anchor, tip, STYLE.field.rgba)
+        if info.lumen_wall is not None:
+            self._add_contacts(add, frame)
+
+    def _add_contacts(self, add: _GeomAdder, frame: Frame) -> None:
+        """A ball at each loaded wall contact and an arrow along its normal that ends there (out of
+        the wall, outside the tentacle), ∝ its force (the largest `MAX_CONTACTS` forces)."""
+        points, normals, forces = loaded_contacts(frame)
+        keep = np.argsort(-forces, kind="stable")[:MAX_CONTACTS]
+        radius = 0.5 * STYLE.contact.diameter * self._thickness
+        for i in keep:
+            if not (np.all(np.isfinite(points[i])) and math.isfinite(forces[i])):
+                continue
+            add.solid(mujoco.mjtGeom.mjGEOM_SPHERE, [radius, 0.0, 0.0], points[i], np.eye(3), STYLE.contact.rgba)
+            tail = points[i] - self._contact_scale * forces[i] * normals[i]
+            if np.all(np.isfinite(tail)) and np.linalg.norm(tail - points[i]) > 1e-3 * self._moment_len:
+                add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._contact_shaft, tail, points[i],
+                              STYLE.contact_force.rgba)
 
     def _add_moments(self, add: _GeomAdder, frame: Frame) -> list[np.ndarray]:
         """Add the moment arrows; their tails and tips [m]."""
@@ -297,13 +328,28 @@ class FrameRenderer:
         # legend of the arrows, bottom left
         y = self.height - pad - line_h
         x = pad
-        for label, rgba in (("field B", STYLE.field.rgba), ("magnet moment m", STYLE.moment.rgba)):
+        legend = [("field B", STYLE.field.rgba), ("magnet moment m", STYLE.moment.rgba)]
+        if self.info.lumen_wall is not None:
+            legend.append(("wall contact force", STYLE.contact_force.rgba))
+        for label, rgba in legend:
             colour = rgba8(rgba)[:3]
             draw.rectangle([x, y + line_h // 2 - 2, x + 3 * pad, y + line_h // 2 + 2], fill=colour)
             x += 4 * pad
             draw.text((x, y), label, fill=text_colour, font=font)
             x += round(draw.textlength(label, font=font)) + 3 * pad
         return np.asarray(picture)
+
+
+def _with_lumen(xml: str, wall) -> mujoco.MjModel:
+    """The backdrop `xml` compiled with the lumen's wall `wall` (`base.LumenMesh`) added: a
+    translucent mesh geom (`STYLE.lumen_wall`) that collides with nothing."""
+    spec = mujoco.MjSpec.from_string(xml)
+    mesh = spec.add_mesh(name=LUMEN_GEOM, uservert=wall.vertices.ravel().tolist(),
+                         userface=wall.faces.ravel().tolist())
+    mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL  # drawn only: any inertia will do
+    spec.worldbody.add_geom(name=LUMEN_GEOM, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=LUMEN_GEOM,
+                            rgba=list(STYLE.lumen_wall.rgba), contype=0, conaffinity=0)
+    return spec.compile()
 
 
 class _GeomAdder:

@@ -11,6 +11,18 @@ Topics (log time = publish time = simulation time in [ns], epoch 0):
   every external magnet of ``[[field.dipole]]``, ``obstacle/<name>`` (cube; cylinder and two spheres for a capsule;
   thin cube for a plane) and ``desired_path`` (line strip). Static entities are repeated in every
   message so that seeking in Foxglove never loses them (serialized once; zstd shrinks the repeats).
+- ``/lumen`` (protobuf ``foxglove.SceneUpdate``), only in a recording with a lumen: one message,
+  at the first frame's time, with the entity ``lumen``: the wall's cavity surface as one indexed
+  triangle list (the mesh's vertices and faces, world frame), translucent. Foxglove shows the last
+  message of a topic before the playback time, so the wall stays after a seek.
+- ``/contacts`` (protobuf ``foxglove.SceneUpdate``), only in a recording with a lumen: one message a
+  frame with the entity ``contacts``: a sphere at each of the frame's wall contacts that carries a
+  force (`base.loaded_contacts`) and an arrow along the contact normal that ends at it (the wall's
+  push on the tentacle, coming out of the wall: a tip at the contact stays outside the tentacle),
+  its length the normal force times `style.Style.contact_force_scale`; metadata ``normal_forces_N`` (a JSON list of those forces [N],
+  in the order of the spheres and arrows, to the last bit) and ``total_N`` (the sum of the frame's
+  contact forces: its ``lumen.contact_force`` metric). A frame without contact has an empty entity
+  (it clears the previous one).
 - ``/metrics`` (JSON with a JSON schema): ``time`` [s], one number per
   `RecordingInfo.metric_names` entry and ``field`` with ``x``, ``y``, ``z``, ``magnitude`` [T].
   A metric that is undefined in a frame (not finite: ``path.error`` without a ``[path]``) is left
@@ -46,6 +58,7 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from foxglove_schemas_protobuf.TriangleListPrimitive_pb2 import TriangleListPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.well_known import MessageEncoding, SchemaEncoding
@@ -56,7 +69,7 @@ from mcap_protobuf.schema import register_schema
 from tentacle_sim import __version__
 from tentacle_sim.geometry.rotations import quat_conjugate, quat_from_x_to, quat_multiply, quat_to_matrix
 from tentacle_sim.recorders.base import (Frame, Recorder, RecordingInfo, check_frame, check_obstacles, desired_path,
-                                         partial_path)
+                                         loaded_contacts, partial_path)
 from tentacle_sim.recorders.style import STYLE, ArrowStyle, Rgba, drawn_scales
 from tentacle_sim.runs.signals import deferred
 
@@ -67,6 +80,8 @@ BASE_FRAME = "base"
 TOPIC_TF = "/tf"
 TOPIC_SCENE = "/scene"
 TOPIC_METRICS = "/metrics"
+TOPIC_LUMEN = "/lumen"
+TOPIC_CONTACTS = "/contacts"
 METADATA_NAME = "tentacle_sim"
 _RESERVED_METRIC_KEYS = ("time", "field")
 
@@ -174,6 +189,8 @@ class McapRecorder(Recorder):
         self._frame_count = 0
         self._tf_template: FrameTransforms | None = None
         self._line_template: SceneEntity | None = None
+        self._schema_ids: dict = {}
+        self._lumen_scene: bytes | None = None
 
     # -- Recorder interface ----------------------------------------------------------------------
 
@@ -199,6 +216,9 @@ class McapRecorder(Recorder):
         self._body_names = list(info.body_names)
 
         self._static_scene = self._static_entities(info).SerializeToString()  # checks, before any file
+        if info.lumen_wall is not None:
+            self._lumen_scene = self._lumen_entities(info).SerializeToString()
+            self._contact_scale = STYLE.contact_force_scale.per_unit(self._scales.length)  # [m/N]
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         index_types = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
@@ -233,9 +253,13 @@ class McapRecorder(Recorder):
                 TOPIC_SCENE: self._register_protobuf(TOPIC_SCENE, SceneUpdate),
                 TOPIC_METRICS: self._register_json_metrics(info.metric_names),
             }
+            if self._lumen_scene is not None:  # nothing of these in a recording without a lumen
+                self._channels[TOPIC_LUMEN] = self._register_protobuf(TOPIC_LUMEN, SceneUpdate)
+                self._channels[TOPIC_CONTACTS] = self._register_protobuf(TOPIC_CONTACTS, SceneUpdate)
 
     def write(self, frame: Frame) -> None:
-        """Write one frame: one message on each of ``/tf``, ``/scene`` and ``/metrics``."""
+        """Write one frame: one message on each of ``/tf``, ``/scene`` and ``/metrics`` (and, with a
+        lumen, ``/contacts``, and ``/lumen`` with the first frame)."""
         if self._writer is None or self._closed:
             raise RuntimeError(f"McapRecorder({str(self.path)!r}): write() needs an open recorder")
         info = self._info
@@ -248,9 +272,14 @@ class McapRecorder(Recorder):
         scene = self._static_scene + self._dynamic_entities(frame, t_ns).SerializeToString()
         metrics = _metrics_message(frame.time, info.metric_names, frame.metrics, frame.field)
         metrics_bytes = json.dumps(metrics, separators=(",", ":"), allow_nan=False).encode()
+        messages = [(TOPIC_TF, tf), (TOPIC_SCENE, scene), (TOPIC_METRICS, metrics_bytes)]
+        if self._lumen_scene is not None:
+            if self._frame_count == 0:
+                messages.insert(0, (TOPIC_LUMEN, self._lumen_scene))
+            messages.append((TOPIC_CONTACTS, self._contact_entities(frame, t_ns).SerializeToString()))
         seq = self._frame_count
         with deferred():
-            for topic, data in ((TOPIC_TF, tf), (TOPIC_SCENE, scene), (TOPIC_METRICS, metrics_bytes)):
+            for topic, data in messages:
                 self._writer.add_message(
                     channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns, sequence=seq
                 )
@@ -284,7 +313,10 @@ class McapRecorder(Recorder):
     # -- helpers ---------------------------------------------------------------------------------
 
     def _register_protobuf(self, topic: str, message_class) -> int:
-        schema_id = register_schema(self._writer, message_class)
+        """A channel on `topic`; the message's schema is written once, for its first channel."""
+        schema_id = self._schema_ids.get(message_class)
+        if schema_id is None:
+            schema_id = self._schema_ids[message_class] = register_schema(self._writer, message_class)
         return self._writer.register_channel(
             topic=topic, message_encoding=MessageEncoding.Protobuf, schema_id=schema_id
         )
@@ -393,6 +425,37 @@ class McapRecorder(Recorder):
                 )
             )
         return SceneUpdate(entities=entities)
+
+    @staticmethod
+    def _lumen_entities(info: RecordingInfo) -> SceneUpdate:
+        """The ``/lumen`` message: the wall's cavity surface as one indexed triangle list."""
+        wall = info.lumen_wall
+        triangles = TriangleListPrimitive(
+            pose=_pose((0.0, 0.0, 0.0)),
+            points=[Point3(x=p[0], y=p[1], z=p[2]) for p in wall.vertices.tolist()],
+            color=_COLOR["lumen_wall"],
+            indices=wall.faces.ravel().tolist(),
+        )
+        kv = [KeyValuePair(key="vertex_count", value=str(len(wall.vertices))),
+              KeyValuePair(key="face_count", value=str(len(wall.faces)))]
+        return SceneUpdate(entities=[SceneEntity(frame_id=WORLD_FRAME, id="lumen", triangles=[triangles],
+                                                 metadata=kv)])
+
+    def _contact_entities(self, frame: Frame, t_ns: int) -> SceneUpdate:
+        """The ``/contacts`` message of `frame`: a sphere and a force arrow per loaded wall contact."""
+        points, normals, forces = loaded_contacts(frame)
+        quats = quat_from_x_to(normals)
+        size = STYLE.contact.diameter * self._thickness
+        entity = SceneEntity(
+            timestamp=_timestamp(t_ns), frame_id=WORLD_FRAME, id="contacts",
+            spheres=[SpherePrimitive(pose=_pose(p), size=Vector3(x=size, y=size, z=size), color=_COLOR["contact"])
+                     for p in points.tolist()],
+            arrows=[self._arrow(p - self._contact_scale * f * n, q, self._contact_scale * f, "contact_force")
+                    for p, n, q, f in zip(points, normals, quats, forces.tolist())],
+            metadata=[KeyValuePair(key="normal_forces_N", value=json.dumps(forces.tolist())),
+                      KeyValuePair(key="total_N", value=repr(float(np.sum(frame.contact_forces))))],
+        )
+        return SceneUpdate(entities=[entity])
 
     def _dynamic_entities(self, frame: Frame, t_ns: int) -> SceneUpdate:
         info = self._info

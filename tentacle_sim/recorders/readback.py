@@ -3,7 +3,8 @@
 `read_mcap` decodes every message of an MCAP file (protobuf through mcap-protobuf-support's
 decoder, JSON through `json`); `mcap_log_times` reads an MCAP front to back, also one that a hard
 kill cut short; `read_rrd` summarizes an .rrd with Rerun's own loader (`rerun.chunk.RrdReader`),
-with or without its footer. All import their libraries only when called.
+with or without its footer, and `read_rrd_entity` returns one entity's component values. All import
+their libraries only when called.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["McapContents", "RrdContents", "read_mcap", "mcap_log_times", "read_rrd"]
+__all__ = ["McapContents", "RrdContents", "read_mcap", "mcap_log_times", "read_rrd", "read_rrd_entity"]
 
 
 @dataclass(frozen=True)
@@ -217,3 +218,43 @@ def read_rrd(path: str | Path) -> RrdContents:
         blueprint_count=len(reader.blueprints()),
         scalars=scalars,
     )
+
+
+def read_rrd_entity(path: str | Path, entity: str) -> dict[str, list]:
+    """The values of one entity of an .rrd file's first recording, row by row.
+
+    Args:
+        path: The file.
+        entity: Entity path, with or without the leading ``/`` (for example ``"world/lumen"``).
+
+    Returns:
+        Component column name (for example ``"Mesh3D:vertex_positions"``) -> one Python value per
+        row that logged it (usually a list of the row's instances), static rows first, then in
+        the order of the first timeline. Absent entity: an empty dict.
+
+    Raises:
+        ValueError: The file holds no recording.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    wanted = "/" + entity.lstrip("/")
+    reader = RrdReader(str(path))
+    recordings = reader.recordings()
+    if not recordings:
+        raise ValueError(f"{path}: expected at least one recording, found none")
+    parts: dict[str, list[tuple[tuple, Any]]] = defaultdict(list)
+    for chunk in reader.stream(store=recordings[0]).to_chunks():
+        if chunk.is_empty or chunk.entity_path != wanted:
+            continue
+        batch = chunk.to_record_batch()
+        keys = [(0, i) for i in range(batch.num_rows)]
+        if chunk.timeline_names:
+            column = batch.column(chunk.timeline_names[0])
+            times = column.cast(pa.int64()).to_pylist() if pa.types.is_duration(column.type) else column.to_pylist()
+            keys = [(1, t) for t in times]
+        for name in batch.schema.names:
+            if name.startswith("rerun.controls") or name in chunk.timeline_names:
+                continue
+            parts[name].extend((k, v) for k, v in zip(keys, batch.column(name).to_pylist()) if v is not None)
+    return {name: [v for _, v in sorted(rows, key=lambda kv: kv[0])] for name, rows in parts.items()}

@@ -15,6 +15,13 @@ time in [s]). Entities (world frame, metres, z up):
 - ``world/field`` (Arrows3D): the applied field, anchored beside the base, length ∝ |B|.
 - ``world/obstacles/<name>`` (static Boxes3D; Capsules3D for a capsule; a thin box for a plane).
 - ``world/desired_path`` (static LineStrips3D), when given.
+- ``world/lumen`` (static Mesh3D), in a recording with a lumen: the wall's cavity surface (vertex
+  normals for the shading), translucent (the alpha of its albedo factor).
+- ``world/contacts`` (Points3D), in a recording with a lumen: the frame's wall contacts that carry a
+  force (`base.loaded_contacts`), with their
+  normal forces [N] as a float64 component ``normal_force_N`` (AnyValues); ``world/contacts/forces``
+  (Arrows3D): along each one's normal, ending at it (the wall's push), length ∝ its normal force. A frame
+  without contact logs empty lists (nothing drawn).
 - ``metrics/<name>`` (Scalars): every `RecordingInfo.metric_names` entry (the name with characters
   other than letters, digits, ``_``, ``-`` and ``.`` replaced by ``_``).
 - ``field/magnitude``, ``field/x``, ``field/y``, ``field/z`` (Scalars) [T].
@@ -36,7 +43,7 @@ import numpy as np
 
 from tentacle_sim.geometry.rotations import quat_rotate
 from tentacle_sim.recorders.base import (Frame, Recorder, RecordingInfo, check_frame, check_obstacles, desired_path,
-                                         partial_path)
+                                         loaded_contacts, partial_path)
 from tentacle_sim.recorders.rerun_stream import end_released_streams, open_file_stream
 from tentacle_sim.recorders.style import STYLE, rgba8, drawn_scales
 from tentacle_sim.runs.signals import deferred
@@ -151,6 +158,9 @@ class RerunRecorder(Recorder):
             static.append(("world/desired_path",
                            rr.LineStrips3D([path], radii=0.5 * STYLE.path.width * self._thickness,
                                            colors=[_COLOR["path"]])))
+        if info.lumen_wall is not None:
+            static.append(("world/lumen", self._lumen_entity(rr, info.lumen_wall)))
+            self._contact_scale = STYLE.contact_force_scale.per_unit(self._scales.length)  # [m/N]
         blueprint = self._blueprint()
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -171,6 +181,8 @@ class RerunRecorder(Recorder):
             raise RuntimeError(f"RerunRecorder({str(self.path)!r}): write() needs an open recorder")
         info = self._info
         check_frame(info, frame)
+        # the drawn wall contacts, copies (points, normals, forces); none without a lumen
+        contacts = loaded_contacts(frame) if info.lumen_wall is not None else (None, None, None)
         self._frames.append(
             (
                 float(frame.time),
@@ -184,6 +196,7 @@ class RerunRecorder(Recorder):
                 np.nan if frame.wall_time is None else float(frame.wall_time),
                 _external(frame.external_positions, len(info.external_magnets)),
                 _external(frame.external_moments, len(info.external_magnets)),
+                *contacts,
             )
         )
         self._frame_count += 1
@@ -257,6 +270,14 @@ class RerunRecorder(Recorder):
             ),
             collapse_panels=True,
         )
+
+    @staticmethod
+    def _lumen_entity(rr, wall):
+        """The lumen's wall as a translucent mesh (alpha from `STYLE.lumen_wall`)."""
+        return rr.Mesh3D(vertex_positions=wall.vertices.astype(np.float32),
+                         triangle_indices=wall.faces.astype(np.uint32),
+                         vertex_normals=wall.vertex_normals().astype(np.float32),
+                         albedo_factor=_COLOR["lumen_wall"])
 
     def _obstacle_entity(self, rr, ob, i: int) -> tuple:
         """(entity path, archetype) of one obstacle of a kind `check_obstacles` accepts."""
@@ -345,6 +366,8 @@ class RerunRecorder(Recorder):
             _send_items(rec, "world/external_magnets/moments", index, rr.Arrows3D, n, _COLOR["external_moment"],
                         origins=epos, vectors=self._scales.external_moment_length * eunit,
                         radii=np.full(n * next_, STYLE.external_moment.shaft_diameter * half, dtype=np.float32))
+        if info.lumen_wall is not None:
+            self._send_contacts(rec, index, frames, half)
         metrics = np.stack([f[7] for f in frames]) if info.metric_names else np.zeros((n, 0))
         for j, entity in enumerate(self._metric_paths):
             rec.send_columns(entity, indexes=index, columns=rr.Scalars.columns(scalars=metrics[:, j]))
@@ -354,6 +377,27 @@ class RerunRecorder(Recorder):
         magnitude = np.linalg.norm(fields, axis=1)
         for name, values in (("magnitude", magnitude), ("x", fields[:, 0]), ("y", fields[:, 1]), ("z", fields[:, 2])):
             rec.send_columns(f"field/{name}", indexes=index, columns=rr.Scalars.columns(scalars=values))
+
+    def _send_contacts(self, rec, index, frames: list[tuple], half: float) -> None:
+        """Each frame's wall contacts (any number, none included): points, forces, force arrows."""
+        import pyarrow as pa
+        import rerun as rr
+
+        counts = np.array([len(f[13]) for f in frames])
+        points = np.concatenate([f[11] for f in frames]).reshape(-1, 3).astype(np.float32)
+        forces = np.concatenate([f[13] for f in frames])
+        vectors = (self._contact_scale * forces[:, None] * np.concatenate([f[12] for f in frames]).reshape(-1, 3))
+        total = len(forces)
+        columns = rr.Points3D.columns(positions=points, colors=_colours(_COLOR["contact"], total),
+                                      radii=np.full(total, STYLE.contact.diameter * half, dtype=np.float32))
+        # float64, the forces to the last bit; typed, so that a batch without contact still logs its empty rows
+        values = rr.AnyValues.columns(normal_force_N=pa.array(forces, type=pa.float64()))
+        rec.send_columns("world/contacts", indexes=index,
+                         columns=[*columns.partition(counts), *values.partition(counts)])
+        arrows = rr.Arrows3D.columns(origins=points - vectors.astype(np.float32), vectors=vectors.astype(np.float32),
+                                     colors=_colours(_COLOR["contact_force"], total),
+                                     radii=np.full(total, STYLE.contact_force.shaft_diameter * half, dtype=np.float32))
+        rec.send_columns("world/contacts/forces", indexes=index, columns=arrows.partition(counts))
 
     def _real_time_factor(self, times: np.ndarray, wall: np.ndarray) -> np.ndarray | None:
         """Simulated over wall seconds across a window of up to `_RTF_WINDOW` frames, one per frame.

@@ -1,7 +1,8 @@
 """The one palette and style table of every recorder: MCAP (Foxglove), Rerun (.rrd) and the video/PNG renderer.
 
 Each recorder draws the same items (the tentacle, its magnets and their moments, the field, the
-external magnets, obstacles, the desired path) with the values written here, and only here:
+external magnets, obstacles, the desired path, a lumen's wall and its contacts) with the values
+written here, and only here:
 
 - colours are RGBA in 0..1 (`Rgba`); Rerun takes them as 8 bits per channel (`rgba8`);
 - sizes of lines, arrows and spheres are in units of the tentacle's *thickness*, its mean section
@@ -14,7 +15,7 @@ external magnets, obstacles, the desired path) with the values written here, and
 The values are the ones the MCAP recorder wrote before this table existed, so its output is the
 same to the byte. Where another recorder drew differently, it adopted the MCAP value; what it drew
 before is noted at the entry ("was ..."). Entries marked *not drawn yet* are for coming features
-(a lumen wall, contact points and forces, external magnets as oriented boxes).
+(external magnets as oriented boxes).
 """
 
 from __future__ import annotations
@@ -51,9 +52,9 @@ class Palette:
         path: The desired path. Was (0.95, 0.75, 0.1) in the video; Rerun: was (242, 204, 25)/255,
             now 26 for blue.
         clamp: The clamp block at the base (video only).
-        lumen_wall: A vessel's lumen wall, translucent (not drawn yet).
-        contact: Contact points between the tentacle and a wall (not drawn yet).
-        contact_force: Contact-force arrows (not drawn yet).
+        lumen_wall: A lumen's wall, translucent (opacity 0.25).
+        contact: Contact points between the tentacle and a lumen's wall.
+        contact_force: Contact-force arrows.
         external_magnet: External permanent magnets drawn as oriented boxes (not drawn yet; today
             they are spheres of `magnet`).
         caption_band: The video caption's background.
@@ -200,16 +201,19 @@ class Style:
         plane_thickness: A plane obstacle is drawn as a slab this thick [m]. Rerun: was 0 (a flat
             box); video: was 2e-3 of the plane's larger half-size.
         path: The desired path (Rerun radius 0.125, video tube radius 0.125 thickness).
-        lumen_wall: A vessel's lumen wall (not drawn yet).
-        contact: Contact points (not drawn yet).
-        contact_force: Contact-force arrows (not drawn yet).
+        lumen_wall: A lumen's wall: its cavity surface mesh (MCAP triangle list, Rerun Mesh3D,
+            video mesh geom).
+        contact: The lumen wall's contacts that carry a force: balls (MCAP spheres, Rerun points,
+            video spheres).
+        contact_force: Their normal forces: arrows along the contact normal ending at the contact
+            (the wall's push on the tentacle, coming out of the wall).
         moment_length: Drawn length of a moment arrow, in tentacle lengths [-] (moments are
             drawn with a fixed length, whatever their magnitude).
         external_moment_length: Drawn length of an external magnet's moment arrow, in moment
             arrow lengths [-].
         field_scale: The field arrow's length: half a tentacle length per 20 mT.
         contact_force_scale: A contact-force arrow's length: half a tentacle length per 10 mN
-            (`ArrowScale.per_unit` gives m per N; not drawn yet).
+            (`ArrowScale.per_unit` gives m per N).
         field_anchor: The field arrow's tail, from the base along world +x, in tentacle
             lengths [-].
     """

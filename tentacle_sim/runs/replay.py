@@ -17,7 +17,7 @@ from tentacle_sim.chain.insertion import Introducer
 from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.chain.metrics import FrameMetrics, centreline, magnet_poses
 from tentacle_sim.chain.obstacles import Obstacle, ObstacleEdit
-from tentacle_sim.recorders.base import Frame, MagnetInfo, Recorder, RecordingInfo
+from tentacle_sim.recorders.base import Frame, LumenMesh, MagnetInfo, Recorder, RecordingInfo
 from tentacle_sim.runs.signals import deferred, signal_of, stop_on
 from tentacle_sim.scenario.model import Scenario
 from tentacle_sim.chain.simulator import Simulator
@@ -119,6 +119,12 @@ def recording_info(scenario: Scenario, chain: Chain) -> RecordingInfo:
         centre = np.asarray(chain.design.base_position, float) - 0.5 * length * rot.reshape(3, 3)[:, 2]
         obstacles += (Obstacle("capsule", centre, np.asarray(chain.design.base_quaternion, float),
                                np.array([1.25 * layout.bodies[0].radius, 0.5 * length]), "introducer"),)
+    lumen_wall = None
+    if scenario.lumen is not None:  # the cavity surface the wall's geoms were made of (built once per lumen)
+        from tentacle_sim.chain.lumen_wall import wall_mesh
+
+        mesh = wall_mesh(scenario.lumen)
+        lumen_wall = LumenMesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
     return RecordingInfo(
         name=scenario.name,
         body_names=tuple(b.name for b in layout.bodies),
@@ -132,7 +138,15 @@ def recording_info(scenario: Scenario, chain: Chain) -> RecordingInfo:
         base_position=np.asarray(chain.design.base_position, float),
         base_quaternion=np.asarray(chain.design.base_quaternion, float),
         external_magnets=tuple(m.name for m in scenario.external.magnets),
+        lumen_wall=lumen_wall,
     )
+
+
+def _wall_geom_ids(model: mujoco.MjModel) -> np.ndarray:
+    """Ids of the lumen wall's geoms (names starting with `lumen_wall.WALL_NAME`)."""
+    from tentacle_sim.chain.lumen_wall import WALL_NAME
+
+    return np.array([i for i in range(model.ngeom) if model.geom(i).name.startswith(WALL_NAME)], dtype=int)
 
 
 def frame_schedule(settings) -> tuple[int, int]:
@@ -216,6 +230,8 @@ class StoredFrame:
         metrics: The frame's metric row (`metrics.FrameMetrics`).
         wall_time: Wall-clock time since the loop started [s].
         external_positions, external_moments: External magnets [m], [A m^2], shape (n, 3).
+        contact_points, contact_normals, contact_forces: The lumen wall's contacts after the
+            step (`anatomy.wall.wall_contact_forces`), or None without a lumen.
     """
 
     time: float
@@ -225,6 +241,9 @@ class StoredFrame:
     wall_time: float
     external_positions: np.ndarray
     external_moments: np.ndarray
+    contact_points: np.ndarray | None = None
+    contact_normals: np.ndarray | None = None
+    contact_forces: np.ndarray | None = None
 
 
 def frame_from_state(chain: Chain, data: mujoco.MjData, stored: StoredFrame) -> Frame:
@@ -232,6 +251,9 @@ def frame_from_state(chain: Chain, data: mujoco.MjData, stored: StoredFrame) -> 
     mujoco.mj_setState(chain.model, data, stored.state, _STATE)
     mujoco.mj_kinematics(chain.model, data)
     poses = magnet_poses(chain, data)
+    contacts = {} if stored.contact_forces is None else {
+        "contact_points": stored.contact_points, "contact_normals": stored.contact_normals,
+        "contact_forces": stored.contact_forces}
     return Frame(
         time=stored.time,
         body_positions=data.xpos[chain.body_ids].copy(),
@@ -244,6 +266,7 @@ def frame_from_state(chain: Chain, data: mujoco.MjData, stored: StoredFrame) -> 
         wall_time=stored.wall_time,
         external_positions=stored.external_positions,
         external_moments=stored.external_moments,
+        **contacts,
     )
 
 
@@ -290,6 +313,9 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
     opened = []
     block: list[StoredFrame] = []  # simulated frames not yet handed to the recorders
     scratch = mujoco.MjData(chain.model) if recorders else None
+    wall_ids = _wall_geom_ids(chain.model) if recorders and scenario.lumen is not None else None
+    if wall_ids is not None:
+        from tentacle_sim.anatomy.wall import wall_contact_forces
     try:
         for rec in recorders:
             opened.append(rec)  # closed even if open() stops half-way (an interrupt)
@@ -316,8 +342,10 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
             times.append(t)
             rows.append(values)
             if opened:
+                # the wall's contacts of the step, as the lumen metrics read them (mj_kinematics keeps them)
+                contacts = wall_contact_forces(chain.model, sim.data, wall_ids) if wall_ids is not None else ()
                 block.append(StoredFrame(t, _state(chain.model, sim.data), b, values, time.perf_counter() - t_start,
-                                         dipoles.positions, dipoles.moments))
+                                         dipoles.positions, dipoles.moments, *contacts))
                 if len(block) >= RECORD_BLOCK:
                     write_stored_frames(chain, scratch, block, opened)
             if progress is not None:
