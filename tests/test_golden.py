@@ -2,7 +2,7 @@
 
 These numbers are the code's own output at the time they were recorded, kept so that a change to
 them is noticed: they are NOT independent references (the physics tests are). Regenerate them
-with `python scripts/paper_two_segment.py` (twist, bend, critical field) and
+with `python scripts/studies/paper_two_segment.py` (twist, bend, critical field) and
 `tentacle-sim homogenize --helices 2 --angle-deg 85 --fiber PLA --fiber-diameter 400e-6` (GJ/GJ0)
 and update this file and the README together.
 """
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from tentacle_sim.statics.field_response import critical_field, static_equilibrium
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.materials import section_torsional_stiffness
 from tentacle_sim.design.stiffness import segment_stiffness
@@ -25,7 +25,7 @@ DESIGNS = Path(__file__).resolve().parents[1] / "models" / "designs"
 FIELD = np.array([0.02, 0.0, 0.0])
 
 GOLDEN = {  # lower magnet at 20 mT, 2 % field error seed 1: twist [deg], bend [deg]; critical |B| [T]
-    # with the magnet-magnet interaction (on by default); scripts/interaction_table.py prints them
+    # with the magnet-magnet interaction (on by default); scripts/studies/interaction_table.py prints them
     # with it off too. The reinforced values are those of homogenization METHOD_VERSION 3 (beam
     # fibres, mesh level 12); version 2 (truss, level 10) gave (103.82357817236597,
     # 23.225529044031394, 0.011951236724853515) and GJ/GJ0 1.672

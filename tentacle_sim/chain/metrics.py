@@ -171,7 +171,8 @@ class FrameMetrics:
     """Computes the metric vector of one frame (names from `expectations.metric_names`)."""
 
     def __init__(self, names: Sequence[str], chain: Chain, introducer: Introducer | None, stability_interval: float,
-                 *, path: np.ndarray | None = None, lumen: Lumen | None = None):
+                 *, path: np.ndarray | None = None, lumen: Lumen | None = None,
+                 deployed_length: float | None = None):
         """
         Args:
             names: Metric names, in order (`scenario.expectations.metric_names`).
@@ -180,12 +181,17 @@ class FrameMetrics:
             stability_interval: Time between stability checks [s].
             path: Desired path points (n, 3) [m], world frame, or None.
             lumen: The lumen the run is in, or None.
+            deployed_length: The longest exposed length [m] (the target is the path point this
+                far from the exit, or the path's end); None: the path's end.
         """
         self.names = tuple(names)
         self.index = {n: i for i, n in enumerate(self.names)}
         self.chain = chain
         self.path = path
         self.path_curve = DesiredPath.from_points(self.path) if self.path is not None else None
+        # the target: where the deployment ends on the path, at the longest exposed length
+        self.target = (None if self.path is None else
+                       self.path_curve.points(np.array([min(deployed_length or np.inf, self.path_curve.length)]))[0])
         self.introducer = introducer
         self.axis = quat_to_matrix(chain.design.base_quaternion)[:, 2]  # the introducer's axis, fixed
         self.state = ChainState.create(chain)
@@ -238,7 +244,7 @@ class FrameMetrics:
         values[self.index["lumen.contact_force"]] = float(forces.sum())
         values[self.index["lumen.in_contact"]] = float(clearance < IN_CONTACT_DISTANCE or forces.size > 0)
         if self.path is not None:
-            values[self.index["target.error"]] = float(np.linalg.norm(tip - self.path[-1]))
+            values[self.index["target.error"]] = float(np.linalg.norm(tip - self.target))
 
     def _exposed(self, data: mujoco.MjData) -> float:
         """Length outside the introducer [m], from where the carriage is now."""

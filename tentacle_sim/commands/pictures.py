@@ -44,7 +44,7 @@ def video_size(text: str) -> tuple[int, int]:
 MAX_VIDEO_FRAMES = 20_000
 """Most recorded frames --video renders (about 15 minutes of CPU at 640x480 in software OpenGL)."""
 CPU_PER_FRAME = 0.04
-"""Rendering and encoding cost of a 640x480 frame in software OpenGL [s] (scripts/bench_video.py);
+"""Rendering and encoding cost of a 640x480 frame in software OpenGL [s] (scripts/benchmarks/bench_video.py);
 larger frames cost in proportion to their pixels. For the estimate in the refusal only."""
 
 

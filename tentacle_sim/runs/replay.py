@@ -304,7 +304,8 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
         introducer.before_step(sim.data, 0.0)
         mujoco.mj_forward(chain.model, sim.data)
     metrics = FrameMetrics(scenario.metric_names, chain, introducer, stability_interval,
-                           path=scenario.desired_path, lumen=scenario.lumen)
+                           path=scenario.desired_path, lumen=scenario.lumen,
+                           deployed_length=scenario.deployed_length)
     settings = scenario.simulation
     total_steps, steps_per_frame = frame_schedule(settings)
     times, rows = [], []

@@ -108,7 +108,8 @@ def rollout_replays(samples: Sequence, *, threads: int = 1,
         mujoco.mj_forward(m, d)
         mujoco.mj_getState(m, d, state[i], spec)
     thread_data = [mujoco.MjData(models[0]) for _ in range(max(1, threads))]
-    metric = [FrameMetrics(s.metric_names, c, None, 0.1, path=s.desired_path, lumen=s.lumen)
+    metric = [FrameMetrics(s.metric_names, c, None, 0.1, path=s.desired_path, lumen=s.lumen,
+                           deployed_length=s.deployed_length)
               for s, c in zip(samples, chains)]
     rows = [[] for _ in samples]
     diverged: list[str | None] = [None] * len(samples)

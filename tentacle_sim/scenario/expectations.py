@@ -41,7 +41,8 @@ LUMEN_METRICS = ("lumen.clearance", "lumen.contact_force", "lumen.in_contact", "
 """Metrics of a run inside a lumen: the smallest clearance of the exposed body [m] (local radius
 minus distance to the centreline minus body radius; negative is in the wall), the total normal force
 on the wall [N], 1 when any body point is within `tentacle_sim.chain.lumen_wall.IN_CONTACT_DISTANCE`
-of the wall or touches it, and the tip's distance to the route's end [m]."""
+of the wall or touches it, and the tip's distance to the target [m]: the desired path's point at the
+longest exposed length (where a deployment along the path ends), or the path's end."""
 
 
 def metric_names(magnet_names: Iterable[str], *, lumen: bool = False) -> tuple[str, ...]:

@@ -107,6 +107,11 @@ class Scenario:
     lumen_path: Path | None = None
 
     @property
+    def deployed_length(self) -> float:
+        """The longest exposed length of the run [m]: the insertion's largest, or the whole tentacle."""
+        return self.insertion.max_length if self.insertion is not None else self.design.total_length
+
+    @property
     def applied_field(self) -> PerturbedField:
         """The field the tentacle feels: `field` with `field_error` applied [T]."""
         return PerturbedField(self.field, self.field_error)
