@@ -17,7 +17,7 @@ from tentacle_sim.chain.insertion import Introducer
 from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.chain.metrics import FrameMetrics, centreline, magnet_poses
 from tentacle_sim.chain.obstacles import Obstacle, ObstacleEdit
-from tentacle_sim.recorders.base import Frame, LumenMesh, MagnetInfo, Recorder, RecordingInfo
+from tentacle_sim.runs.recording import Frame, LumenMesh, MagnetInfo, Recorder, RecordingInfo
 from tentacle_sim.runs.signals import deferred, signal_of, stop_on
 from tentacle_sim.scenario.model import Scenario
 from tentacle_sim.chain.simulator import Simulator
