@@ -134,3 +134,43 @@ def test_the_limit_check_can_fail(tmp_path):
     src = tmp_path / "m.py"
     src.write_text("def f(x):\n    if x > 37.5:\n        raise ValueError\n    g = lambda v: v <= 37.5\n")
     assert [v for v, _ in _validation_literals(src)] == [37.5, 37.5]
+
+
+LAYERS = [
+    {"errors", "constants", "materials", "tomlio", "shipped", "threads", "figures"},
+    {"geometry", "native"},
+    {"design", "homogenization", "anatomy"},
+    {"magnetics"},
+    {"chain"},
+    {"statics"},
+    {"scenario"},
+    {"runs", "planning"},
+    {"recorders"},
+    {"commands", "cli", "__main__", "testing"},
+]
+"""The package's folders bottom up (docs/architecture.md): a module imports only its own folder and
+folders of lower layers. The package root (`tentacle_sim/__init__.py`, lazy re-exports) may import
+anything."""
+
+
+def _layer(module: str) -> int | None:
+    parts = module.split(".")
+    if len(parts) < 2:
+        return None  # the package root
+    found = [i for i, names in enumerate(LAYERS) if parts[1] in names]
+    assert found, f"{module}: a folder docs/architecture.md and LAYERS do not place"
+    return found[0]
+
+
+def test_imports_only_run_down_the_layers():
+    modules = _modules()
+    upward = []
+    for m, p in modules.items():
+        own = _layer(m)
+        if own is None:
+            continue
+        for dep in _imports(p, m, set(modules)):
+            theirs = _layer(dep)
+            if theirs is not None and theirs > own and dep.split(".")[1] != m.split(".")[1]:
+                upward.append(f"{m} -> {dep}")
+    assert not upward, "imports that run up the layers:\n" + "\n".join(sorted(upward))

@@ -9,14 +9,14 @@ import pytest
 from tentacle_sim.native import build
 from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.runs.replay import build_scenario_chain, run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 from tentacle_sim.chain.simulator import Simulator
 from test_replay import ROOT
 
 if build.plugin_unavailable_reason():
     pytest.skip(build.plugin_unavailable_reason(), allow_module_level=True)
 
-from tentacle_sim.native.plugin import PluginField, build_native_chain  # noqa: E402
+from tentacle_sim.chain.native_wrench import PluginField, build_native_chain  # noqa: E402
 
 FIG7 = ROOT / "models" / "scenarios" / "fig7_unreinforced.toml"
 

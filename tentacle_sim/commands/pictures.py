@@ -24,8 +24,6 @@ def add_picture_args(parser) -> None:
                         help="image size of --video and --snapshot [pixels], even numbers (default 640x480)")
 
 
-MAX_IMAGE_SIDE = 4096
-"""Largest --video-size side [pixels]."""
 _SUFFIXES = {"video": ".mp4", "snapshot": ".png"}
 
 
@@ -35,8 +33,10 @@ def video_size(text: str) -> tuple[int, int]:
 
     match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
     size = tuple(int(v) for v in match.groups()) if match else None
-    if size is None or any(v < 16 or v > MAX_IMAGE_SIDE or v % 2 for v in size):
-        raise InputError("command line", "--video-size", f"WIDTHxHEIGHT in pixels, even numbers from 16 to "
+    from tentacle_sim.recorders.offscreen import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, valid_image_size
+
+    if size is None or not valid_image_size(*size):
+        raise InputError("command line", "--video-size", f"WIDTHxHEIGHT in pixels, even numbers from {MIN_IMAGE_SIDE} to "
                          f"{MAX_IMAGE_SIDE} (for example 640x480)", str(text))
     return size
 

@@ -149,7 +149,7 @@ def run(args) -> int:
 def _native_available(scenario) -> bool:
     """Whether the native plugin loads and models `scenario`; a one-line notice on stderr when not."""
     from tentacle_sim.native.build import plugin_unavailable_reason
-    from tentacle_sim.native.plugin import unsupported_by_plugin
+    from tentacle_sim.chain.native_wrench import unsupported_by_plugin
 
     reason = unsupported_by_plugin(scenario) or plugin_unavailable_reason()
     if reason:

@@ -109,6 +109,6 @@ def _mjcf(chain, field) -> str:
     if reason:
         print(f"tentacle-sim: {reason}; --mjcf writes the chain without the m x B load", file=sys.stderr)
         return chain.to_xml()
-    from tentacle_sim.native.plugin import viewer_mjcf
+    from tentacle_sim.chain.native_wrench import viewer_mjcf
 
     return viewer_mjcf(chain, field)

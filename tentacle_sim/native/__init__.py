@@ -1,7 +1,10 @@
-"""The m x B load as a native MuJoCo engine plugin (C), and what drives it.
+"""Compiled MuJoCo engine plugins: the m x B load (C, `magnetic_plugin.c`) and their build.
 
 - `build`: finds, compiles (system C compiler, mujoco wheel headers) and loads the plugin library;
-- `plugin`: the spec edit that puts it in a chain, and the field written as controls.
+- `library`: the library's names and MuJoCo's plugin entry point.
+
+What puts the m x B plugin in a chain, and writes the field as controls, is
+`tentacle_sim.chain.native_wrench` (this folder sits below the chain and knows nothing of it).
 
 The numpy `tentacle_sim.chain.wrench.MagneticWrench` stays the reference: both give the same steps
 (tests/test_native.py).

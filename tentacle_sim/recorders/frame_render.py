@@ -33,7 +33,7 @@ import numpy as np
 from tentacle_sim.geometry.rotations import quat_to_matrix
 from tentacle_sim.recorders.base import Frame, RecordingInfo, check_obstacles, desired_path, loaded_contacts
 from tentacle_sim.recorders.framing import FOVY_DEG, fit_view, reach_region
-from tentacle_sim.recorders.offscreen import OffscreenRenderer
+from tentacle_sim.recorders.offscreen import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, OffscreenRenderer, valid_image_size
 from tentacle_sim.recorders.style import PALETTE, STYLE, drawn_scales, rgba8
 
 __all__ = ["FrameRenderer", "caption_lines", "scene_xml",
@@ -124,16 +124,16 @@ class FrameRenderer:
 
     Raises:
         NotAvailableError: No OpenGL backend works here.
-        ValueError: A size is not an even number >= 16, a desired path is not (n, 3), or an
+        ValueError: A size is not an even number in [16, 4096], a desired path is not (n, 3), or an
             obstacle's kind is unknown.
     """
 
     def __init__(self, info: RecordingInfo, width: int, height: int, *,
                  moment_arrow_length: float | None = None, field_arrow_scale: float | None = None,
                  field_anchor: np.ndarray | None = None):
-        for name, value in (("width", width), ("height", height)):
-            if int(value) != value or value < 16 or value % 2:
-                raise ValueError(f"{name} must be an even number of pixels >= 16, found {value!r}")
+        if not valid_image_size(width, height):
+            raise ValueError(f"width and height must be even numbers of pixels in [{MIN_IMAGE_SIDE}, "
+                             f"{MAX_IMAGE_SIDE}], found {width!r} x {height!r}")
         self.info = info
         self.width, self.height = int(width), int(height)
         scales = drawn_scales(info, moment_arrow_length=moment_arrow_length, field_arrow_scale=field_arrow_scale,

@@ -23,7 +23,18 @@ import numpy as np
 
 from tentacle_sim.errors import NotAvailableError
 
-__all__ = ["BACKENDS", "OffscreenRenderer", "open_gl_context"]
+__all__ = ["BACKENDS", "OffscreenRenderer", "open_gl_context", "MIN_IMAGE_SIDE", "MAX_IMAGE_SIDE", "valid_image_size"]
+
+MIN_IMAGE_SIDE = 16
+"""Smallest image side [pixels] (video encoders work on 16-pixel macroblocks)."""
+
+MAX_IMAGE_SIDE = 4096
+"""Largest image side [pixels] (offscreen buffers and encoders beyond this are not portable)."""
+
+
+def valid_image_size(width, height) -> bool:
+    """Whether (width, height) are even whole numbers of pixels in [MIN_IMAGE_SIDE, MAX_IMAGE_SIDE]."""
+    return all(int(v) == v and MIN_IMAGE_SIDE <= v <= MAX_IMAGE_SIDE and v % 2 == 0 for v in (width, height))
 
 BACKENDS = ("egl", "osmesa")
 """Headless backends tried in order when ``MUJOCO_GL`` names none."""

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from tentacle_sim.errors import NotAvailableError
+from tentacle_sim.recorders.offscreen import MAX_IMAGE_SIDE, MIN_IMAGE_SIDE, valid_image_size
 from tentacle_sim.recorders.base import Frame, Recorder, RecordingInfo, check_frame, partial_path
 from tentacle_sim.runs.signals import deferred
 
@@ -62,8 +63,8 @@ def _frame_rate(fps: float) -> Fraction:
 
 def _check_size(size) -> tuple[int, int]:
     width, height = (int(v) for v in size)
-    if (width, height) != tuple(size) or min(width, height) < 16 or width % 2 or height % 2:
-        raise ValueError(f"size must be two even numbers of pixels >= 16, found {size!r}")
+    if (width, height) != tuple(size) or not valid_image_size(width, height):
+        raise ValueError(f"size must be two even numbers of pixels in [{MIN_IMAGE_SIDE}, {MAX_IMAGE_SIDE}], found {size!r}")
     return width, height
 
 

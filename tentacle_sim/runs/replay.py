@@ -87,7 +87,7 @@ def build_scenario_chain(scenario: Scenario, *, native: bool = False) -> Chain:
         design = dataclasses.replace(design, magnet_interaction=sim.magnet_interaction)
     build = build_chain
     if native:
-        from tentacle_sim.native.plugin import build_native_chain as build
+        from tentacle_sim.chain.native_wrench import build_native_chain as build
     try:
         return build(design, timestep=sim.timestep, gravity=sim.gravity,
                      insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
@@ -291,7 +291,7 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
     introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
     hooks = [introducer] if introducer else []
     if native:  # the load is inside mj_step; Python only writes B(t) into the controls
-        from tentacle_sim.native.plugin import PluginField, unsupported_by_plugin
+        from tentacle_sim.chain.native_wrench import PluginField, unsupported_by_plugin
 
         reason = unsupported_by_plugin(scenario)
         if reason:

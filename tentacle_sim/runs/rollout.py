@@ -31,7 +31,7 @@ __all__ = ["rollout_unsupported", "rollout_replays", "RolloutReplay"]
 
 def rollout_unsupported(scenario: Scenario) -> str | None:
     """Why `scenario` cannot run on `mujoco.rollout` (one line), or None."""
-    from tentacle_sim.native.plugin import unsupported_by_plugin
+    from tentacle_sim.chain.native_wrench import unsupported_by_plugin
 
     if scenario.insertion is not None:
         return "an [insertion] needs Python every step (the introducer's carriage and stiffening)"
@@ -80,7 +80,7 @@ def rollout_replays(samples: Sequence, *, threads: int = 1,
     from tentacle_sim.scenario.expectations import evaluate_all
     from tentacle_sim.chain.metrics import FrameMetrics
     from tentacle_sim.runs.replay import build_scenario_chain, frame_steps
-    from tentacle_sim.native.plugin import field_controls
+    from tentacle_sim.chain.native_wrench import field_controls
 
     reason = rollout_unsupported(samples[0])
     if reason:
