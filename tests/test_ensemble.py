@@ -9,11 +9,11 @@ import pytest
 
 from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.cli import main
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.runs.ensemble import Variation, parse_variation, perturb_design, run_ensemble, wilson_interval
 from tentacle_sim.errors import InputError
 from tentacle_sim.runs.replay import run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 from test_replay import ROOT, shipped_text
 
 # 1.5 s of the Fig. 7 run: the twist has chosen its sign by then; the expectation asks for a positive one

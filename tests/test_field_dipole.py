@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tentacle_sim.errors import InputError
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 
 DESIGN = Path(__file__).resolve().parents[1] / "models" / "designs" / "single_segment_20mm.toml"
 BASE = ("[scenario]\ndesign = '{design}'\n[simulation]\nduration = 0.2\ngravity = false\n"

@@ -1,6 +1,6 @@
 """Fewer twist hinges (`links_per_twist`): the closed forms still hold, and bad input is refused.
 
-Speed is measured by scripts/bench_link_count.py (docs/performance.md), never here.
+Speed is measured by scripts/benchmarks/bench_link_count.py (docs/performance.md), never here.
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ timestep = 5e-3
 
 def _scenario(tmp_path, line):
     from helpers import DESIGNS
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     path = tmp_path / "s.toml"
     path.write_text(SCENARIO.format(design=(DESIGNS / "single_segment_20mm.toml").as_posix(), line=line))

@@ -13,7 +13,7 @@ import pytest
 
 from tentacle_sim.statics.field_response import static_equilibrium
 from tentacle_sim.chain.builder import build_chain
-from tentacle_sim.design.model import load_design, parse_design
+from tentacle_sim.design.reader import load_design, parse_design
 from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
 from tentacle_sim.magnetics.external import DipoleSet, ExternalMagnet, ExternalMagnets
 from tentacle_sim.magnetics.sources import ConstantField

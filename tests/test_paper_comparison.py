@@ -12,7 +12,7 @@ import pytest
 from tentacle_sim.statics.field_response import static_equilibrium
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.runs.replay import build_scenario_chain, run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "models" / "scenarios"
 

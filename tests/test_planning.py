@@ -16,7 +16,7 @@ from helpers import n52_moment
 from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.cli import main
 from tentacle_sim.constants import MU0
-from tentacle_sim.design.model import load_design, parse_design
+from tentacle_sim.design.reader import load_design, parse_design
 from tentacle_sim.geometry.path import load_path
 from tentacle_sim.chain.energy import gradient, set_hinges
 from tentacle_sim.statics.equilibrium import solve_equilibrium
@@ -33,7 +33,8 @@ from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_co
                                                point_jacobian)
 from tentacle_sim.planning.steps import step_result
 from tentacle_sim.chain.metrics import ftl_error
-from tentacle_sim.scenario.model import InsertionSchedule, parse_scenario
+from tentacle_sim.scenario.model import InsertionSchedule
+from tentacle_sim.scenario.reader import parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "models" / "designs"
@@ -333,7 +334,7 @@ def test_plan_beats_both_baselines_on_every_shipped_path(two_segment, path_name,
 
 def test_shipped_plan_scenarios_are_current(two_segment):
     """Regression: models/scenarios/ftl_j_curve.toml holds today's plan (regenerate with
-    `python scripts/plan_shipped_paths.py --write`)."""
+    `python scripts/studies/plan_shipped_paths.py --write`)."""
     plan = plan_navigation(two_segment, _path(two_segment, "j_curve"), steps=20).plan
     table = tomllib.loads((ROOT / "models" / "scenarios" / "ftl_j_curve.toml").read_text())
     written = np.array(table["field"]["keyframes"])[1:, 1:]

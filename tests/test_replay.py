@@ -16,7 +16,7 @@ import pytest
 from tentacle_sim.recorders import McapRecorder, RerunRecorder, partial_path
 from tentacle_sim.recorders.readback import mcap_log_times, read_mcap, read_rrd
 from tentacle_sim.runs.replay import run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "models" / "scenarios").glob("*.toml"))

@@ -12,7 +12,8 @@ import pytest
 from tentacle_sim.errors import InputError
 from tentacle_sim.magnetics.sequences import KeyframeField, RotatingField, SumField
 from tentacle_sim.magnetics.sources import ConstantField, FieldError, PerturbedField
-from tentacle_sim.scenario.model import InsertionSchedule, load_scenario
+from tentacle_sim.scenario.model import InsertionSchedule
+from tentacle_sim.scenario.reader import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 FIXTURES = REPO / "tests" / "data" / "scenarios"

@@ -9,14 +9,14 @@ import pytest
 
 from helpers import DESIGNS, n52_moment, tip_magnet_design
 from tentacle_sim.chain.builder import build_chain
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.errors import SimulationDiverged
 from tentacle_sim.magnetics.sources import ConstantField
 from tentacle_sim.chain.wrench import MagneticWrench, dipole_force, dipole_torque
 from tentacle_sim.recorders import McapRecorder
 from tentacle_sim.recorders.readback import read_mcap
 from tentacle_sim.runs.replay import run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 from tentacle_sim.chain.simulator import Simulator
 
 ROOT = DESIGNS.parents[1]
