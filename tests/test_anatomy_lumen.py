@@ -401,8 +401,10 @@ def test_mesh_without_tree_uses_the_extracted_centreline(tmp_path, monkeypatch):
     mesh.export(tmp_path / "tube.stl")
     found = [types.SimpleNamespace(points=np.array([[0, 0, 0.01], [0, 0, -0.07]]), radii=np.full(2, 0.004), parent=None),
              types.SimpleNamespace(points=np.array([[0, 0, -0.07], [0, 0, -0.15]]), radii=np.full(2, 0.004), parent=0)]
-    monkeypatch.setattr(skeleton, "extract_centreline", lambda m: found)
+    seen = {}
+    monkeypatch.setattr(skeleton, "extract_centreline", lambda m, **kw: seen.update(kw) or found)
     lumen = parse_lumen({"lumen": {"name": "m", "mesh": "tube.stl"}}, str(tmp_path / "m.toml"))
+    np.testing.assert_array_equal(seen["root_hint"], [0.0, 0.0, 0.0])  # rooted at the default entry
     assert [(b.name, b.parent) for b in lumen.branches] == [("b0", None), ("b1", "b0")]
     found[1].radii = np.full(2, 4.0)  # an extraction in the wrong units is refused like a file's
     with pytest.raises(InputError) as info:

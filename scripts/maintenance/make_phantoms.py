@@ -92,7 +92,12 @@ def write_phantom(name: str, out_dir: Path) -> tuple[Path, Path, Path, int]:
 
 
 def main(argv: list[str]) -> int:
-    out_dir = Path(argv[0]) if argv else ROOT / "models" / "anatomy"
+    import argparse
+
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
+    parser.add_argument("out_dir", nargs="?", default=str(ROOT / "models" / "anatomy"),
+                        help="folder for the lumen files and meshes/ (default: models/anatomy)")
+    out_dir = Path(parser.parse_args(argv).out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in PHANTOMS:
         tree_file, stl_file, mesh_file, triangles = write_phantom(name, out_dir)

@@ -1,8 +1,9 @@
 """Navigation in the shipped bronchial tree: contact-aware plans against three baselines.
 
-For each route from the introducer exit (in the trachea, 30 mm above the carina) to a
-generation-3 or -4 bronchus of ``models/anatomy/bronchial_tree.toml``, the 80 mm x 2 mm catheter
-(``models/designs/bronchial_80x2.toml``) is deployed four ways, and each is REPLAYED inside the
+For each route to a generation-3 or -4 bronchus of ``models/anatomy/bronchial_tree.toml``, the
+introducer exit is carried down the airway (as a bronchoscope carries it) to where the fully
+deployed 80 mm x 2 mm catheter (``models/designs/bronchial_80x2.toml``) ends 0.5 mm short of the
+bronchus's end; from there the catheter is deployed four ways, and each is REPLAYED inside the
 lumen, with wall contact:
 
 - ``contact-aware``: `plan_navigation` with the lumen (wall penalty) and the magnetization
@@ -15,7 +16,7 @@ lumen, with wall contact:
 
 Per run: tracking error (the replayed FTL error, RMS and max over the recorded frames of the
 deployment), the fraction of frames in wall contact, the largest total contact force and the
-target error (tip to the route's end at the last frame). Prints a Markdown table (the one in
+target error (tip to the route's end at the last frame, the deployment's target). Prints a Markdown table (the one in
 README.md and docs/anatomy.md) and writes ``logs/anatomy_study/results.json``.
 
     python scripts/studies/anatomy_baselines.py            # 5 routes, about 15-30 min on 2 cores
@@ -54,6 +55,26 @@ ROUTES = ("B111", "B212", "B1111", "B1222", "B2211")
 """Destinations: two generation-3 and three generation-4 bronchi, in both lungs."""
 VARIANTS = ("contact-aware", "free-space", "axial, length", "axial, tip")
 OUT = Path("logs") / "anatomy_study"
+EXIT_MARGIN = 0.5e-3
+"""How far short of a route's end the deployed tip aims [m] (a route is at least the tentacle's length)."""
+
+
+def _placed(lumen, design, branch: str, corner_deviation: float):
+    """`design` with its introducer exit moved along the route to `branch` so that the catheter,
+    fully deployed, ends `EXIT_MARGIN` short of the branch's end (the bronchoscope carries the
+    introducer down the airway first, as in bronchoscopy), pointing along the route."""
+    import mujoco
+
+    exit_direction = quat_to_matrix(design.base_quaternion)[:, 2]
+    r = route(lumen, exit_position=np.asarray(design.base_position, float), exit_direction=exit_direction,
+              to_branch=branch, min_length=design.total_length, corner_deviation=corner_deviation)
+    s0 = max(0.0, r.length - design.total_length - EXIT_MARGIN)
+    position = np.array([np.interp(s0, r.arc, r.points[:, i]) for i in range(3)])
+    k = min(int(np.searchsorted(r.arc, s0)), len(r.arc) - 2)
+    tangent = r.points[k + 1] - r.points[k]
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, tangent / np.linalg.norm(tangent))
+    return dataclasses.replace(design, base_position=position, base_quaternion=quat)
 
 
 def _route_path(lumen, design, branch: str, corner_deviation: float):
@@ -102,19 +123,22 @@ def main(argv=None) -> int:
     design, tip_design = load_design(DESIGN), load_design(TIP_DESIGN)
     results = {}
     for branch in args.routes:
-        r, path = _route_path(lumen, design, branch, args.corner_deviation)
+        placed = _placed(lumen, design, branch, args.corner_deviation)
+        placed_tip = dataclasses.replace(tip_design, base_position=placed.base_position,
+                                         base_quaternion=placed.base_quaternion)
+        r, path = _route_path(lumen, placed, branch, args.corner_deviation)
         print(f"route to {branch}: {' > '.join(r.branches)}, {r.length * 1e3:.1f} mm", file=sys.stderr)
         runs = {}
         t0 = time.perf_counter()
-        aware = plan_navigation(design, path, steps=args.steps, lumen=lumen, optimize_magnetization=True,
+        aware = plan_navigation(placed, path, steps=args.steps, lumen=lumen, optimize_magnetization=True,
                                 lumen_file=str(LUMEN))
-        free = plan_navigation(design, path, steps=args.steps, optimize_magnetization=True)
+        free = plan_navigation(placed, path, steps=args.steps, optimize_magnetization=True)
         print(f"  planned in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
         runs["contact-aware"] = _replay(aware.plan, aware.plan.design, f"{branch}_aware", speed=args.speed,
                                         b_max=args.b_max)
         runs["free-space"] = _replay(free.plan, free.plan.design, f"{branch}_free", speed=args.speed,
                                      b_max=args.b_max)
-        for variant, d in (("axial, length", design), ("axial, tip", tip_design)):
+        for variant, d in (("axial, length", placed), ("axial, tip", placed_tip)):
             fields = tip_tangent_fields(path, aware.plan.insertions, args.b_max)
             baseline = dataclasses.replace(aware.plan, design=d, fields=fields)
             runs[variant] = _replay(baseline, d, f"{branch}_{variant.replace(', ', '_')}", speed=args.speed,
