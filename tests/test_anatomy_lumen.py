@@ -28,6 +28,7 @@ from tentacle_sim.anatomy import (
     tube_mesh,
 )
 from tentacle_sim.anatomy.phantoms import ARC_STEP, WEIBEL_A
+from tentacle_sim.anatomy.lumen import WallProperties
 from tentacle_sim.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -418,7 +419,7 @@ def test_shipped_lumen_files_parse_and_name_their_generator():
         assert "make_phantoms.py" in text.splitlines()[0] and "seed" in text or name != "bronchial_tree"
         assert tomllib.loads(text)["lumen"]["name"] == name
     lumen = load_lumen(ANATOMY / "bronchial_tree.toml")
-    assert len(lumen.branches) == 63 and lumen.wall.timeconst == 0.02
+    assert len(lumen.branches) == 63 and lumen.wall == WallProperties()  # the generator writes the documented defaults
     with pytest.raises(InputError) as info:
         load_lumen(ANATOMY / "no_such.toml")
     assert info.value.key == "<file>"

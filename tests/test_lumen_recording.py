@@ -70,15 +70,7 @@ def run(tmp_path_factory):
     no_gl = _gl_reason()
     if no_gl is None:
         recorders.append(SnapshotRecorder(files["png"], size=(320, 240)))
-    # the wall's default collision method is being added to anatomy.wall concurrently: until then, the sdf one
-    missing = not hasattr(wall, "DEFAULT_METHOD")
-    if missing:
-        wall.DEFAULT_METHOD = "sdf"
-    try:
-        result = run_replay(scenario, recorders)
-    finally:
-        if missing:
-            del wall.DEFAULT_METHOD
+    result = run_replay(scenario, recorders)
     assert result.diverged is None and not result.interrupted
     return {"result": result, "scenario": scenario, "files": files, "no_gl": no_gl}
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tentacle_sim.anatomy.wall import DEFAULT_DAMPRATIO, DEFAULT_FRICTION, DEFAULT_TIMECONST
 from tentacle_sim.errors import InputError
 
 __all__ = ["Branch", "Lumen", "WallProperties", "Location", "check_tree", "MIN_SEGMENT_LENGTH", "MAX_NAME_LENGTH",
@@ -49,14 +50,14 @@ class WallProperties:
         friction: Sliding friction coefficient between the body and the wall [-] (wet mucosa or
             endothelium on a silicone or polymer catheter, about 0.05-0.2).
         timeconst: Contact stiffness as MuJoCo's solref time constant [s]: the wall pushes a
-            penetration out over about this time (MuJoCo's default 0.02 s; keep it at least twice
-            the simulation time step).
+            penetration out over about this time (`anatomy.wall.DEFAULT_TIMECONST`, 0.01 s: twice
+            the 5 ms step, the stiffest every integrator honours; keep it at least twice the step).
         dampratio: Contact damping as MuJoCo's solref damping ratio [-] (1 = critical).
     """
 
-    friction: float = 0.1
-    timeconst: float = 0.02
-    dampratio: float = 1.0
+    friction: float = DEFAULT_FRICTION
+    timeconst: float = DEFAULT_TIMECONST
+    dampratio: float = DEFAULT_DAMPRATIO
 
 
 @dataclass(frozen=True, eq=False)

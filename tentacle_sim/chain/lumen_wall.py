@@ -62,16 +62,20 @@ class LumenWallEdit:
 
     Attributes:
         lumen: The lumen.
-        method: Collision method of `anatomy.wall.add_lumen_wall`, or None for its default.
+        method: Collision method of `anatomy.wall.add_lumen_wall`, or None: ``"sdf"`` (the mesh's
+            distance octree) for a lumen given by a mesh file, ``"tube_sdf"`` (the native plugin's
+            exact tube-tree distance) for a centreline tree.
     """
 
     lumen: Lumen
     method: str | None = None
 
     def __call__(self, spec: mujoco.MjSpec) -> None:
-        from tentacle_sim.anatomy.wall import DEFAULT_METHOD, add_lumen_wall
+        from tentacle_sim.anatomy.wall import add_lumen_wall
 
-        method = self.method or DEFAULT_METHOD
+        # a segmented surface is the wall itself; a centreline tree is exactly its tubes (measured
+        # in scripts/benchmarks/bench_lumen_contact.py: the exact tube distance never leaked)
+        method = self.method or ("sdf" if self.lumen.mesh_file is not None else "tube_sdf")
         wall = self.lumen.wall
         mesh = wall_mesh(self.lumen) if method != "tube_sdf" else None
         segments = wall_segments(self.lumen) if method != "sdf" else None

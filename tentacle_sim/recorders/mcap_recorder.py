@@ -68,6 +68,7 @@ from mcap_protobuf.schema import register_schema
 
 from tentacle_sim import __version__
 from tentacle_sim.geometry.rotations import quat_conjugate, quat_from_x_to, quat_multiply, quat_to_matrix
+from tentacle_sim.recorders.mcap_payload import media_type_for, metrics_message
 from tentacle_sim.recorders.base import (Frame, Recorder, RecordingInfo, check_frame, check_obstacles, desired_path,
                                          loaded_contacts, partial_path)
 from tentacle_sim.recorders.style import STYLE, ArrowStyle, Rgba, drawn_scales
@@ -85,17 +86,6 @@ TOPIC_CONTACTS = "/contacts"
 METADATA_NAME = "tentacle_sim"
 _RESERVED_METRIC_KEYS = ("time", "field")
 
-_MEDIA_TYPES = {
-    ".toml": "application/toml",
-    ".json": "application/json",
-    ".xml": "application/xml",
-    ".yaml": "application/yaml",
-    ".yml": "application/yaml",
-    ".txt": "text/plain",
-    ".md": "text/markdown",
-    ".csv": "text/csv",
-    ".npz": "application/octet-stream",
-}
 
 
 def _color(rgba: Rgba) -> Color:
@@ -105,11 +95,6 @@ def _color(rgba: Rgba) -> Color:
 
 _COLOR = STYLE.colours(_color)
 """`style.STYLE`'s colours as Foxglove messages, by item (sizes: `STYLE` itself)."""
-
-
-def media_type_for(name: str) -> str:
-    """Media type of an attachment from its file extension (a fixed table, not the OS's)."""
-    return _MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
 
 
 def time_to_ns(time: float) -> int:
@@ -125,18 +110,6 @@ def _pose(position, quaternion=(1.0, 0.0, 0.0, 0.0)) -> Pose:
 
 def _timestamp(t_ns: int) -> Timestamp:
     return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
-
-
-def _metrics_message(time: float, names, values, field) -> dict:
-    """One ``/metrics`` message: ``time`` [s], each finite metric under its name, and ``field``
-    (``x``, ``y``, ``z``, ``magnitude`` [T]); a non-finite value is left out (see the module doc)."""
-    message = {"time": float(time)}
-    message.update({name: float(v) for name, v in zip(names, np.asarray(values, dtype=float))
-                    if np.isfinite(v)})
-    b = np.asarray(field, dtype=float)
-    components = {"x": b[0], "y": b[1], "z": b[2], "magnitude": np.linalg.norm(b)}
-    message["field"] = {k: float(v) for k, v in components.items() if np.isfinite(v)}
-    return message
 
 
 def _line_strip(points: list, thickness: float, color) -> LinePrimitive:
@@ -270,7 +243,7 @@ class McapRecorder(Recorder):
         # Serialize first (an interrupt here leaves the writer untouched), then hand over.
         tf = self._transforms(frame, t_ns).SerializeToString()
         scene = self._static_scene + self._dynamic_entities(frame, t_ns).SerializeToString()
-        metrics = _metrics_message(frame.time, info.metric_names, frame.metrics, frame.field)
+        metrics = metrics_message(frame.time, info.metric_names, frame.metrics, frame.field)
         metrics_bytes = json.dumps(metrics, separators=(",", ":"), allow_nan=False).encode()
         messages = [(TOPIC_TF, tf), (TOPIC_SCENE, scene), (TOPIC_METRICS, metrics_bytes)]
         if self._lumen_scene is not None:
