@@ -189,7 +189,7 @@ def test_mesh_convergence_of_reinforced_section():
     12 radial elements; 12 = default): refinement lowers every stiffness (a conforming
     displacement FE is stiffer than the exact solution), the changes shrink level to level, and the
     observed order from np.polyfit(log h, log |Q_h - Q_12|) is positive. The default vs level 16
-    (14 GB) is measured by scripts/homogenization_convergence.py (too slow for the suite)."""
+    (14 GB) is measured by scripts/studies/homogenization_convergence.py (too slow for the suite)."""
     kw = dict(helices=2, angle=math.radians(85), fiber_diameter=4e-4, fiber="PLA")
     levels = [4, 8, "default"]
     res = [homogenize(ECO, mesh=n, **kw) for n in levels]
@@ -230,7 +230,7 @@ def test_fibres_at_the_neutral_angle_add_no_axial_or_bending_stiffness(tmp_path)
 
 
 def test_nested_hands_lie_at_r_minus_and_plus_half_d_and_touch_where_they_cross():
-    from tentacle_sim.homogenization.section import helix_fibers
+    from tentacle_sim.homogenization.cell import helix_fibers
 
     d = 4e-4
     design = make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=d, fiber="PLA")

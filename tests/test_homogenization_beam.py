@@ -155,7 +155,7 @@ def test_design_files_and_the_cli_select_the_fibre_model(tmp_path, capsys):
     import tomllib
 
     from tentacle_sim.cli import main
-    from tentacle_sim.design.model import parse_design
+    from tentacle_sim.design.reader import parse_design
     from tentacle_sim.errors import InputError
     from test_replay import ROOT
 

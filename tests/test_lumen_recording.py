@@ -56,7 +56,6 @@ def _gl_reason() -> str | None:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """The replay's result, scenario and files (the PNG only where OpenGL works)."""
-    from tentacle_sim.anatomy import wall
     from tentacle_sim.recorders import McapRecorder, RerunRecorder, SnapshotRecorder
     from tentacle_sim.runs.replay import run_replay
     from tentacle_sim.scenario.reader import load_scenario

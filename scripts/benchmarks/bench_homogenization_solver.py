@@ -4,7 +4,7 @@ Solves the same periodic cell (N = 2, E_f = 1 GPa, d = 200 um, 7 radial elements
 with both solvers and prints their factorize-and-solve times, the ratio, and the largest
 difference of the 4x4 section stiffness matrices (relative to its largest entry).
 
-Run: OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python scripts/bench_homogenization_solver.py [--angle-deg 70]
+Run: OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python scripts/benchmarks/bench_homogenization_solver.py [--angle-deg 70]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Per-step cost of the magnetic callback and of a replay, with the magnet interaction on and off.
 
-    python scripts/bench_interaction.py [SCENARIO] [--repeats N]
+    python scripts/benchmarks/bench_interaction.py [SCENARIO] [--repeats N]
 
 Times `MagneticWrench.apply` alone (the homogeneous field, plus the interaction when on) and the
 whole replay loop (recorders off) of one scenario, in the same run, best of N.
@@ -17,7 +17,7 @@ import mujoco
 from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.shipped import SCENARIOS_DIR
 from tentacle_sim.runs.replay import build_scenario_chain, run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 
 
 def _with_interaction(scenario, on: bool):

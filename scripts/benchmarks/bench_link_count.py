@@ -1,12 +1,13 @@
 """Per-step cost and accuracy of the chain against its number of links, and of the alternatives.
 
-    python scripts/bench_link_count.py [--links 10 20 40 80 160 320] [--variants NAME ...]
-                                       [--repeats 5] [--settle 0.6] [--no-accuracy] [--profile]
-    python scripts/bench_link_count.py --der-rod [--links ...] [--settle 2.0]
+    python scripts/benchmarks/bench_link_count.py [--links 10 20 40 80 160 320] [--variants NAME ...]
+                                                  [--repeats 5] [--settle 0.6] [--no-accuracy] [--profile]
+    python scripts/benchmarks/bench_link_count.py --der-rod [--links ...] [--settle 2.0]
 
-The tentacle is the paper's 20 mm single segment with its N52 tip magnet (tests/helpers.py), gravity
-off, at the default scenario step of 5 ms; n links means the clamp-to-magnet stretch (16.4 mm) is cut
-into n elements (link_length = 16.4 mm / n; the 0.4 mm beyond the magnet adds round(n / 41) more).
+The tentacle is the paper's 20 mm single segment with its N52 tip magnet
+(`tentacle_sim.testing.reference.tip_magnet_design`), gravity off, at the default scenario step of
+5 ms; n links means the clamp-to-magnet stretch (16.4 mm) is cut into n elements (link_length =
+16.4 mm / n; the 0.4 mm beyond the magnet adds round(n / 41) more).
 
 For every n and variant it prints:
   * the median cost of one `mj_step` and of one `Simulator.step` (m x B wrench in Python, then
@@ -15,7 +16,7 @@ For every n and variant it prints:
   * the relative error of the dynamic run settled for `--settle` seconds against the tip-couple
     closed forms theta = m B sin(phi - theta) l / K (bend: K = EI, twist: K = GJ; B = 10 mT, phi =
     90 deg), and of the tip angle of a hard-magnetic elastica (magnetized rod, lambda = 5, phi = 90
-    deg) against solve_bvp (tests/test_core_physics.py);
+    deg) against solve_bvp (`tentacle_sim.testing.reference`, as tests/test_core_physics.py);
   * how far the settled bend and twist under a field that does both (3D) lie from the default
     chain's at the same n and from the static equilibrium of a 320-link chain;
   * whether the run stayed finite (stability at the 5 ms step).
@@ -27,29 +28,25 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-from pathlib import Path
 from typing import Callable
 
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from helpers import magnetized_rod_design, n52_moment, tip_magnet_design  # noqa: E402
-from test_core_physics import EI0, ELASTIC_LENGTH, GJ0, closed_form_angle, elastica_tip_angle  # noqa: E402
-
-from tentacle_sim.chain.builder import Chain, build_chain  # noqa: E402
-from tentacle_sim.errors import SimulationDiverged  # noqa: E402
-from tentacle_sim.magnetics.sources import ConstantField  # noqa: E402
-from tentacle_sim.chain.wrench import MagneticWrench  # noqa: E402
-from tentacle_sim.materials import ELASTOMERS  # noqa: E402
-from tentacle_sim.chain.metrics import magnet_poses, quat_of_matrix, swing_twist  # noqa: E402
-from tentacle_sim.chain.simulator import Simulator  # noqa: E402
+from tentacle_sim.chain.builder import Chain, build_chain
+from tentacle_sim.chain.metrics import magnet_poses
+from tentacle_sim.chain.simulator import Simulator
+from tentacle_sim.chain.wrench import MagneticWrench
+from tentacle_sim.errors import SimulationDiverged
+from tentacle_sim.magnetics.sources import ConstantField
+from tentacle_sim.testing.reference import (DIAMETER, ECOFLEX, EI0, ELASTIC_LENGTH, ELASTICA_FIELD, GJ0,
+                                            SEGMENT_LENGTH, closed_form_angle, elastica_field,
+                                            elastica_rod_design, elastica_tip_angle, n52_moment,
+                                            rod_tip_angle, tip_couple_field, tip_magnet_design)
 
 TIMESTEP = 5e-3  # [s], the shipped scenarios' step
-FIELD = 0.010  # [T]
+FIELD = ELASTICA_FIELD  # [T], of the tip couples too
 PHI = math.pi / 2  # field angle from the moment [rad]
 ROD_LAMBDA = 5.0  # m B L^2 / EI of the hard-magnetic elastica
 
@@ -135,9 +132,8 @@ def settle(chain: Chain, field: np.ndarray, seconds: float) -> Simulator:
 def tip_couple_errors(chain: Chain, seconds: float) -> tuple[float, float]:
     """Relative errors of the settled bend and twist against the tip-couple closed forms."""
     out = []
-    for mode, field, stiffness in (("bend", [math.cos(PHI), 0.0, math.sin(PHI)], EI0),
-                                   ("twist", [math.cos(PHI), math.sin(PHI), 0.0], GJ0)):
-        sim = settle(chain, FIELD * np.array(field), seconds)
+    for mode, stiffness in (("bend", EI0), ("twist", GJ0)):
+        sim = settle(chain, tip_couple_field(FIELD, PHI, mode), seconds)
         pose = magnet_poses(chain, sim.data)[0]
         got = pose.bend if mode == "bend" else abs(pose.twist)
         want = closed_form_angle(n52_moment(), FIELD, PHI, ELASTIC_LENGTH, stiffness)
@@ -146,25 +142,18 @@ def tip_couple_errors(chain: Chain, seconds: float) -> tuple[float, float]:
 
 
 def rod_design(n: int):
-    length, diameter = 0.020, 0.006
-    area = math.pi * diameter**2 / 4
-    remanence = ROD_LAMBDA * EI0 * 4e-7 * math.pi / (area * FIELD * length**2)
-    return magnetized_rod_design(remanence, link_length=length / n)
+    return elastica_rod_design(ROD_LAMBDA, link_length=SEGMENT_LENGTH / n, b=FIELD)
 
 
 def rod_error(chain: Chain, reference: float, seconds: float) -> float:
     """Relative error of the settled tip angle of the magnetized rod against the elastica."""
-    field = FIELD * np.array([math.sin(PHI), 0.0, -math.cos(PHI)])  # rest tangent is world -z
-    sim = settle(chain, field, seconds)
-    r0 = np.diag([1.0, -1.0, -1.0])
-    tip = sim.data.xmat[chain.body_ids[-1]].reshape(3, 3)
-    got = swing_twist(quat_of_matrix(r0.T @ tip))[0]
-    return abs(got - reference) / reference
+    sim = settle(chain, elastica_field(FIELD, PHI), seconds)
+    return abs(rod_tip_angle(chain, sim.data) - reference) / reference
 
 
 def step_costs(chains: dict[str, Chain], repeats: int, steps: int) -> dict[str, tuple[float, float]]:
     """Median [s] of one `mj_step` and one `Simulator.step` per variant, timed interleaved."""
-    field = FIELD * np.array([math.cos(PHI), 0.0, math.sin(PHI)])
+    field = tip_couple_field(FIELD, PHI, "bend")
     sims = {}
     for name, chain in chains.items():
         sim = Simulator(chain, [MagneticWrench(chain, ConstantField(field))])
@@ -236,10 +225,6 @@ def pose_deviation(chain: Chain, references: list, seconds: float) -> tuple[tupl
     pose = magnet_poses(chain, settle(chain, OUT_OF_PLANE, seconds).data)[0]
     got = (pose.bend, pose.twist)
     return got, [math.nan if r is None else max(abs(got[0] - r[0]), abs(got[1] - r[1])) for r in references]
-
-
-ECOFLEX = ELASTOMERS["ecoflex-00-30"]  # the tests' EI0 and GJ0 come from it
-DIAMETER = 0.006  # [m]
 
 
 def der_rod_xml(n: int, timestep: float = TIMESTEP) -> str:

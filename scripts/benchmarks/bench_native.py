@@ -1,6 +1,6 @@
 """Per-step cost of the m x B paths and ensemble throughput of each engine, measured in one run.
 
-    python scripts/bench_native.py [SCENARIO] [--steps N] [--seeds N] [--threads T] [--repeats R]
+    python scripts/benchmarks/bench_native.py [SCENARIO] [--steps N] [--seeds N] [--threads T] [--repeats R]
 
 Per step (median of R repeats of N steps, one core): a bare ``mj_step`` of the native model (the
 engine's own cost, the load inside it), the project's loop on the numpy path (``MagneticWrench``:
@@ -22,10 +22,10 @@ import numpy as np
 from tentacle_sim.runs.ensemble import run_ensemble
 from tentacle_sim.chain.insertion import Introducer
 from tentacle_sim.chain.wrench import MagneticWrench
-from tentacle_sim.native.plugin import PluginField
+from tentacle_sim.chain.native_wrench import PluginField
 from tentacle_sim.shipped import SCENARIOS_DIR
 from tentacle_sim.runs.replay import build_scenario_chain
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 from tentacle_sim.chain.simulator import Simulator
 
 

@@ -1,6 +1,6 @@
 """Planning speed: a 20-step follow-the-leader plan of the two-segment tentacle, on one core.
 
-    python scripts/bench_plan.py [--paths j_curve arcs_3d] [--repeats 3]
+    python scripts/benchmarks/bench_plan.py [--paths j_curve arcs_3d] [--repeats 3]
 
 Prints, for the plan alone (fields per step + the quasi-static follow-through that reports every
 number) and for the whole `tentacle-sim plan` job (plus the two baselines), the wall time, the
@@ -14,7 +14,7 @@ import argparse
 import time
 
 from tentacle_sim.chain.builder import build_chain
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.geometry.path import load_path
 from tentacle_sim.shipped import DESIGNS_DIR, PATHS_DIR
 from tentacle_sim.planning import Planner, default_insertions, plan_navigation

@@ -1,6 +1,6 @@
 """Time the recorders: 1000 frames of a 40-body tentacle with 2 magnets and 1 obstacle.
 
-Usage: python scripts/bench_recorders.py [--frames N] [--bodies N] [--out DIR]
+Usage: python scripts/benchmarks/bench_recorders.py [--frames N] [--bodies N] [--out DIR]
 
 Prints, per recorder, the wall time of open + write + close [s], the per-frame cost [ms], the
 file size [bytes] and bytes per frame. Synthetic frames are built before the clock starts.

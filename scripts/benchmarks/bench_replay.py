@@ -1,6 +1,6 @@
 """Real-time factor of a replay with both recorders on and both off, in one run.
 
-    python scripts/bench_replay.py [SCENARIO] [--repeats N]
+    python scripts/benchmarks/bench_replay.py [SCENARIO] [--repeats N]
 
 Prints the real-time factor (simulated / wall seconds of the simulation loop) for each mode, the
 recording overhead as a ratio of wall times (on / off), and the file sizes per simulated second.
@@ -18,7 +18,7 @@ import numpy as np
 from tentacle_sim.shipped import SCENARIOS_DIR
 from tentacle_sim.recorders import McapRecorder, RerunRecorder
 from tentacle_sim.runs.replay import run_replay
-from tentacle_sim.scenario.model import load_scenario
+from tentacle_sim.scenario.reader import load_scenario
 
 
 def main() -> None:

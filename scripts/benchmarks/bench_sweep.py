@@ -2,26 +2,27 @@
 
 The paper's COMSOL sweep took 40 minutes on 16 cores. Run:
 
-    python scripts/bench_sweep.py [DESIGN]
+    python scripts/benchmarks/bench_sweep.py [DESIGN]
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
 import time
 
 import numpy as np
 
 from tentacle_sim.statics.field_response import field_sweep
 from tentacle_sim.chain.builder import build_chain
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.shipped import DEFAULT_DESIGN
 
 
 def main() -> None:
-    path = sys.argv[1] if len(sys.argv) > 1 else DEFAULT_DESIGN
-    design = load_design(path)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("design", nargs="?", default=str(DEFAULT_DESIGN), help="design file (default: %(default)s)")
+    design = load_design(parser.parse_args().design)
     mags = np.linspace(-0.02, 0.02, 41)
     times = []
     for _ in range(5):

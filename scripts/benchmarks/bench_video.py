@@ -1,6 +1,6 @@
 """Time the video output: the cost of a rendered frame, by part, and of a whole replay with --video.
 
-Usage: python scripts/bench_video.py [--scenario PATH] [--size WxH] [--repeat N] [--no-cli]
+Usage: python scripts/benchmarks/bench_video.py [--scenario PATH] [--size WxH] [--repeat N] [--no-cli]
 
 1. Replays the scenario (default: the default replay, fig7_unreinforced) without recorders and
    keeps its frames: the simulation's own wall time [s].
@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (scripts/benchmarks/ is two below)
 
 
 def clock(fn, items) -> tuple[float, float]:
@@ -37,7 +37,7 @@ def clock(fn, items) -> tuple[float, float]:
 def frames_of(scenario_path: str):
     from tentacle_sim.recorders.base import Recorder
     from tentacle_sim.runs.replay import run_replay
-    from tentacle_sim.scenario.model import load_scenario
+    from tentacle_sim.scenario.reader import load_scenario
 
     class Keep(Recorder):
         def __init__(self):

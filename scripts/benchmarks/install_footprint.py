@@ -1,6 +1,6 @@
 """Download and venv size of installing tentacle_sim (or an older checkout) into a fresh venv.
 
-    python scripts/install_footprint.py [SOURCE] [--extras fe,video]
+    python scripts/benchmarks/install_footprint.py [SOURCE] [--extras fe,video]
 
 SOURCE is a project folder (default: this repository). The script makes a new venv in a temporary
 folder, downloads what ``pip install SOURCE[extras]`` needs (``pip download``, so the count is the
@@ -16,6 +16,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+REPO = Path(__file__).resolve().parents[2]
+"""This repository (the script is in scripts/benchmarks/)."""
+
 
 def _megabytes(path: Path) -> float:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink()) / 1e6
@@ -23,7 +26,7 @@ def _megabytes(path: Path) -> float:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("source", nargs="?", default=str(Path(__file__).resolve().parents[1]))
+    ap.add_argument("source", nargs="?", default=str(REPO))
     ap.add_argument("--extras", default="", help="comma-separated extras, e.g. fe,video")
     args = ap.parse_args()
     spec = args.source + (f"[{args.extras}]" if args.extras else "")

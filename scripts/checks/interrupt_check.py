@@ -1,11 +1,11 @@
 """Interrupt a replay with SIGINT (or SIGTERM) mid-run and read its MCAP back to the last message.
 
-    python scripts/interrupt_check.py [--after SECONDS] [--signal INT|TERM]
+    python scripts/checks/interrupt_check.py [--after SECONDS] [--signal INT|TERM]
 
 Runs `tentacle-sim replay` on a 400 s version of fig9_twist_vs_field (several wall seconds),
 sends the signal the given delay after the recording starts (its ``.partial`` file appears),
 then reads the MCAP with the `mcap` reader and prints how many frames it holds and the last
-one's log time. See scripts/kill_check.py for SIGKILL and repeated, random kills.
+one's log time. See scripts/checks/kill_check.py for SIGKILL and repeated, random kills.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Kill replays at random moments and check what their recordings leave behind.
 
-    python scripts/kill_check.py [--runs 20] [--seed 0] [--duration 120]
+    python scripts/checks/kill_check.py [--runs 20] [--seed 0] [--duration 120]
 
 Each run replays fig7_unreinforced stretched to `--duration` simulated seconds (several wall
 seconds) with `tentacle-sim replay`, writing an MCAP and an RRD to targets that already hold an

@@ -1,6 +1,6 @@
 """Rename the stiffness cache's files to today's cache keys, without recomputing anything.
 
-    python scripts/rekey_stiffness_cache.py [CACHE_DIR]
+    python scripts/maintenance/rekey_stiffness_cache.py [CACHE_DIR]
 
 Each file holds the inputs it was computed for; this recomputes their key
 (`homogenization.cache.cache_key`) and moves the file there. Files whose inputs now share a key
@@ -11,6 +11,7 @@ the script says which. Run it after a change of the key's definition that leaves
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -19,8 +20,14 @@ from tentacle_sim.homogenization.cache import DEFAULT_CACHE_DIR, cache_key, cach
 from tentacle_sim.homogenization.section import METHOD_VERSION, HelixDesign
 
 
-def main() -> None:
-    folder = Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT_CACHE_DIR
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("cache_dir", nargs="?", default=str(DEFAULT_CACHE_DIR),
+                        help="stiffness cache folder (default: the shipped %(default)s)")
+    folder = Path(parser.parse_args().cache_dir)
+    if not folder.is_dir():
+        print(f"{folder}: not a folder (expected a stiffness cache folder)", file=sys.stderr)
+        return 2
     moved = kept = merged = 0
     for path in sorted(folder.glob("*.json")):
         data = json.loads(path.read_text())
@@ -43,7 +50,8 @@ def main() -> None:
         path.unlink()
         moved += 1
     print(f"{moved} renamed, {kept} already current, {merged} merged")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

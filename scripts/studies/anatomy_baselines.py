@@ -19,7 +19,7 @@ deployment), the fraction of frames in wall contact, the largest total contact f
 target error (tip to the route's end at the last frame, the deployment's target). Prints a Markdown table (the one in
 README.md and docs/anatomy.md) and writes ``logs/anatomy_study/results.json``.
 
-    python scripts/studies/anatomy_baselines.py            # 5 routes, about 15-30 min on 2 cores
+    python scripts/studies/anatomy_baselines.py            # 5 routes, about 10 min on 2 cores
     python scripts/studies/anatomy_baselines.py --routes B111 --steps 8   # one quick route
 """
 

@@ -1,27 +1,28 @@
 """Print the chain's errors against the closed forms and the hard-magnetic elastica (issue numbers).
 
-    python scripts/core_accuracy.py
+    python scripts/studies/core_accuracy.py
+
+The problems and their references are `tentacle_sim.testing.reference`, those of
+tests/test_core_physics.py: the tip-magnet cantilever (bend and twist) against theta = m B
+sin(phi - theta) l / K, the hard-magnetic elastica against solve_bvp, and the elastica's error
+against the link length (observed order).
 """
 
 from __future__ import annotations
 
+import argparse
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from helpers import n52_moment, tip_magnet_design  # noqa: E402
-from test_core_physics import (EI0, ELASTIC_LENGTH, GJ0, closed_form_angle,  # noqa: E402
-                               elastica_tip_angle, rod_tip_bend)
-
-from tentacle_sim.statics.field_response import static_equilibrium  # noqa: E402
-from tentacle_sim.chain.builder import build_chain  # noqa: E402
+from tentacle_sim.chain.builder import build_chain
+from tentacle_sim.statics.field_response import static_equilibrium
+from tentacle_sim.testing.reference import (EI0, ELASTIC_LENGTH, GJ0, closed_form_angle, elastica_tip_angle,
+                                            n52_moment, rod_tip_bend, tip_couple_field, tip_magnet_design)
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     chain = build_chain(tip_magnet_design(), gravity=False)
     print("Tip-magnet cantilever (20 mm, 1 mm links, gravity off) vs theta = m B sin(phi - theta) l / K")
     print(f"{'mode':>6} {'B [mT]':>7} {'phi [deg]':>9} {'closed [deg]':>12} {'chain [deg]':>12} {'rel. error':>11}")
@@ -30,11 +31,7 @@ def main() -> None:
         for b in (0.005, 0.010, 0.020):
             for phi_deg in (45.0, 90.0, 135.0):
                 phi = math.radians(phi_deg)
-                if mode == "bend":
-                    field = b * np.array([math.cos(phi), 0.0, math.sin(phi)])
-                else:
-                    field = b * np.array([math.cos(phi), math.sin(phi), 0.0])
-                r = static_equilibrium(chain, field)
+                r = static_equilibrium(chain, tip_couple_field(b, phi, mode))
                 got = r.magnets[0].bend if mode == "bend" else abs(r.magnets[0].twist)
                 want = closed_form_angle(n52_moment(), b, phi, ELASTIC_LENGTH, stiffness)
                 err = abs(got - want) / want

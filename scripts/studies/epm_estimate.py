@@ -1,6 +1,6 @@
 """Small-deflection estimate of the shipped EPM scenario's pull (models/scenarios/epm_pull_and_steer.toml).
 
-    python scripts/epm_estimate.py
+    python scripts/studies/epm_estimate.py
 
 An external magnet m_E x sits on the x axis through the tentacle's tip magnet (m_t x, at rest
 at distance d0 from it). On that axis B = 2 k m_E / d^3 x and dB_x/dx = -6 k m_E / d^4 (k = mu0/4pi),
@@ -16,6 +16,7 @@ axial pull stiffens the hanging tentacle by several per cent and is not in the e
 
 from __future__ import annotations
 
+import argparse
 import math
 
 from tentacle_sim.materials import ELASTOMERS, section_bending_stiffness
@@ -43,6 +44,7 @@ def estimate(ei: float) -> tuple[float, float, float]:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     ecoflex = ELASTOMERS["ecoflex-00-30"]
     ei = section_bending_stiffness(ecoflex.youngs_modulus, 0.006)
     delta, theta, tip = estimate(ei)

@@ -2,7 +2,7 @@
 fibres' axial, shear, torsion and bending rows, for truss fibres, beam fibres, and beams with
 either their bending/torsion or their shear stiffness switched off (x 1e-6).
 
-    OMP_NUM_THREADS=1 python scripts/fibre_energy_split.py [--mesh coarse]
+    OMP_NUM_THREADS=1 python scripts/studies/fibre_energy_split.py [--mesh coarse]
 
 Each energy is given as a share of GJ0 (twist) or EI0 (bend): they add up to GJ/GJ0 (EI1/EI0).
 Coarse mesh: ~1 min; default: ~5 min.
@@ -20,7 +20,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from tentacle_sim.homogenization import fe, make_design  # noqa: E402
-from tentacle_sim.homogenization.section import _mesh_for, helix_fibers  # noqa: E402
+from tentacle_sim.homogenization.cell import mesh_for  # noqa: E402
+from tentacle_sim.homogenization.cell import helix_fibers  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 
 ECO = ELASTOMERS["ecoflex-00-30"]
@@ -62,7 +63,7 @@ def main() -> None:
     mesh = int(args.mesh) if args.mesh.isdigit() else args.mesh
     design = make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=4e-4,
                          fiber="PLA", fiber_model="beam")
-    cell, seg = _mesh_for(design, mesh)
+    cell, seg = mesh_for(design, mesh)
     beams = helix_fibers(design, seg)[1]
     r = design.diameter / 2
     refs = {"twist": design.shear_modulus * math.pi * r**4 / 2,

@@ -1,6 +1,6 @@
 """Paper Fig. 9: lower-magnet twist against |B| (0-20 mT), unreinforced and reinforced, as a PNG.
 
-    python scripts/fig9_twist_vs_field.py [--out logs/fig9_twist_vs_field.png]
+    python scripts/studies/fig9_twist_vs_field.py [--out logs/fig9_twist_vs_field.png]
 
 Quasi-static continuation along B = |B| x (2 % out-of-plane error, seed 1) for both shipped
 two-segment designs; the paper's values at 20 mT (FE and experiment) are marked for comparison.
@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from tentacle_sim.statics.field_response import critical_field, field_sweep
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.shipped import DESIGNS_DIR, LOGS_DIR
 

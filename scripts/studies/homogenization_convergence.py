@@ -9,7 +9,7 @@ left out of a truss model.
 Levels are the named ones (``coarse`` 4, ``default`` 12, ``fine`` 14, ``finer`` 16, ``finest`` 20
 radial elements across the fibre ring) or plain integers; h is the radial element size.
 
-Run: OMP_NUM_THREADS=1 python scripts/homogenization_convergence.py
+Run: OMP_NUM_THREADS=1 python scripts/studies/homogenization_convergence.py
          [--levels coarse 8 default finer] [--fiber-model beam|truss] [--layout nested|coincident]
          [--design prototype] [--cache-dir DIR]
 

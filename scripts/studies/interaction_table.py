@@ -1,15 +1,16 @@
 """The paper's two-segment numbers with and without the magnet-magnet interaction (docs/magnetics.md).
 
-    python scripts/interaction_table.py
+    python scripts/studies/interaction_table.py
 
 For the unreinforced and the reinforced design at |B| = 20 mT along +x, as in
-scripts/paper_two_segment.py (quasi-static ramp, 2 % out-of-plane field error, seed 1, 1 mm links):
+scripts/studies/paper_two_segment.py (quasi-static ramp, 2 % out-of-plane field error, seed 1, 1 mm links):
 each magnet's twist and bend, the field of the lower magnet's partner at its centre, and the field at
 which the untwisted branch loses stability. Prints a Markdown table.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from tentacle_sim.statics.field_response import critical_field, static_equilibrium
 from tentacle_sim.chain.builder import build_chain
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.magnetics.dipoles import dipole_field
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.shipped import DESIGNS_DIR
@@ -42,6 +43,7 @@ def rows():
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     print("| design | interaction | lower twist [deg] | lower bend [deg] | upper twist [deg] | upper bend [deg] "
           "| upper magnet's field at the lower [mT] | critical field [mT] | stable |")
     print("|---|---|---|---|---|---|---|---|---|")

@@ -1,6 +1,6 @@
 """The paper's two-segment tentacle at |B| = 20 mT: ours against its FE and its experiment.
 
-    python scripts/paper_two_segment.py
+    python scripts/studies/paper_two_segment.py
 
 For the unreinforced and the reinforced design (both shipped), with a 2 % out-of-plane field
 error (seed 1): the lower magnet's bend and twist at 20 mT reached by ramping the field up
@@ -10,6 +10,7 @@ other link lengths (resolution check), and the dynamic replay's end state.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from tentacle_sim.statics.field_response import critical_field, static_equilibrium
 from tentacle_sim.chain.builder import build_chain
-from tentacle_sim.design.model import load_design
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.shipped import DESIGNS_DIR, SCENARIOS_DIR
 from tentacle_sim.design.stiffness import segment_stiffness
@@ -30,6 +31,7 @@ FIELD = np.array([0.02, 0.0, 0.0])
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     error = FieldError(0.02, seed=1)
     for name in ("two_segment_unreinforced", "two_segment_reinforced"):
         design = load_design(DESIGNS_DIR / f"{name}.toml")
@@ -58,7 +60,7 @@ def main() -> None:
         scenario = SCENARIOS_DIR / f"fig7_{name.removeprefix('two_segment_')}.toml"
         if scenario.exists():
             from tentacle_sim.runs.replay import run_replay
-            from tentacle_sim.scenario.model import load_scenario
+            from tentacle_sim.scenario.reader import load_scenario
 
             rr = run_replay(load_scenario(scenario))
             print(f"  replay {scenario.name} (dynamic, {rr.real_time_factor:.0f}x real time): lower twist "

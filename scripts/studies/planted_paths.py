@@ -1,6 +1,6 @@
 """Planted paths: plan along a design's own equilibrium centreline, where the answer is known.
 
-    python scripts/planted_paths.py
+    python scripts/studies/planted_paths.py
 
 For each (design, B*): deploy fully, ramp B* up, take the centreline as the path, plan 10 steps
 (|B| <= 20 mT) and report the final step's FTL error relative to the length (the planner must get
@@ -9,7 +9,9 @@ within 0.2 %) and the field it found.
 
 from __future__ import annotations
 
-from tentacle_sim.design.model import load_design
+import argparse
+
+from tentacle_sim.design.reader import load_design
 from tentacle_sim.shipped import DESIGNS_DIR
 from tentacle_sim.planning import plan_navigation
 from tentacle_sim.planning.planted import equilibrium_path
@@ -23,6 +25,7 @@ CASES = [  # design, B* [T], what it shows
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     print(f"{'design':>26} {'B* [mT]':>22} {'final FTL max / L':>18} {'found B [mT]':>24}  case")
     for name, field, what in CASES:
         design = load_design(DESIGNS_DIR / f"{name}.toml")

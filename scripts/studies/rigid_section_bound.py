@@ -1,6 +1,6 @@
 """How much stiffer the prototype cell gets if each fibre section is also rigid in its own plane.
 
-    OMP_NUM_THREADS=1 python scripts/rigid_section_bound.py [--mesh coarse] [--penalty 1e2 1e4]
+    OMP_NUM_THREADS=1 python scripts/studies/rigid_section_bound.py [--mesh coarse] [--penalty 1e2 1e4]
 
 The beam tie (``fiber_model = "beam"``) makes each bond ring follow the fibre's translation
 and rotation on average (its zeroth and first harmonics); the ring's other modes (ovalization
@@ -26,7 +26,8 @@ import numpy as np  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 
 from tentacle_sim.homogenization import beam, fe, make_design  # noqa: E402
-from tentacle_sim.homogenization.section import _mesh_for, helix_fibers  # noqa: E402
+from tentacle_sim.homogenization.cell import mesh_for  # noqa: E402
+from tentacle_sim.homogenization.cell import helix_fibers  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 
 ECO = ELASTOMERS["ecoflex-00-30"]
@@ -102,7 +103,7 @@ def main() -> None:
     design = make_design(ECO, helices=2, angle=math.radians(85), fiber_diameter=4e-4,
                          fiber="PLA", fiber_model="beam")
     mu, kappa = design.shear_modulus, design.bulk_modulus
-    cell, seg = _mesh_for(design, mesh)
+    cell, seg = mesh_for(design, mesh)
     fibers = helix_fibers(design, seg)[1]
     r = design.diameter / 2
     gj0, ei0 = mu * math.pi * r**4 / 2, design.youngs_modulus * math.pi * r**4 / 4

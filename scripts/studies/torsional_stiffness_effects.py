@@ -1,11 +1,11 @@
 """Per-effect table of the reinforced prototype's section stiffness (issue 12).
 
-    python scripts/torsional_stiffness_effects.py [--full] [--cache-dir DIR]
+    python scripts/studies/torsional_stiffness_effects.py [--full] [--cache-dir DIR]
 
 For each effect taken separately on top of the baseline (truss fibres, nested hands: the model of
 METHOD_VERSION 2, at today's default mesh): GJ/GJ0 and EI/EI0 of the prototype section (PLA,
 d = 400 um, 85 deg, N = 2) and the lower magnet's twist and bend of the shipped two-segment design
-at |B| = 20 mT (static, 2 % out-of-plane field error with seed 1, as scripts/paper_two_segment.py),
+at |B| = 20 mT (static, 2 % out-of-plane field error with seed 1, as scripts/studies/paper_two_segment.py),
 with the section stiffness of both segments replaced by the row's:
 
 * mesh limit: Richardson extrapolation from levels 8, 12, 16 (``--full``; truss and beam);
@@ -59,7 +59,7 @@ def homogenized(cache_dir: Path, mesh="default", **changes):
 
 def richardson(h, q):
     """Order p and limit from three levels (h decreasing), as homogenization_convergence.py."""
-    from homogenization_convergence import observed_rate
+    from homogenization_convergence import observed_rate  # its neighbour in scripts/studies/ (sys.path[0])
 
     return observed_rate(h, q)
 
@@ -67,7 +67,8 @@ def richardson(h, q):
 def two_segment(EI1: float, GJ: float, EI2: float) -> tuple[float, float]:
     """Lower magnet's (twist, bend) [deg] at 20 mT with both segments' stiffness replaced."""
     from tentacle_sim.statics.field_response import static_equilibrium
-    from tentacle_sim.design.model import Stiffness, load_design
+    from tentacle_sim.design.model import Stiffness
+    from tentacle_sim.design.reader import load_design
     from tentacle_sim.magnetics.sources import FieldError
     from tentacle_sim.shipped import DESIGNS_DIR
 
@@ -85,10 +86,11 @@ def finite_strain_bounds(cache_dir: Path, fiber_model: str) -> tuple[float, floa
     on the default mesh."""
     from tentacle_sim.homogenization.fe import solve_cell
     from tentacle_sim.homogenization.finite_strain import secant_check
-    from tentacle_sim.homogenization.section import _mesh_for, helix_fibers
+    from tentacle_sim.homogenization.cell import mesh_for
+    from tentacle_sim.homogenization.cell import helix_fibers
 
     design = make_design(ECO, fiber_model=fiber_model, **PROTOTYPE)
-    cell, seg = _mesh_for(design, "default")
+    cell, seg = mesh_for(design, "default")
     sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus,
                      helix_fibers(design, seg)[1], keep_fields=True)
     mu, kappa = design.shear_modulus, design.bulk_modulus
@@ -175,7 +177,4 @@ def steepness(cache_dir: Path) -> None:
 
 
 if __name__ == "__main__":
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     main()

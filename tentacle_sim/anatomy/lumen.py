@@ -22,18 +22,18 @@ import numpy as np
 from tentacle_sim.anatomy.wall import DEFAULT_DAMPRATIO, DEFAULT_FRICTION, DEFAULT_TIMECONST
 from tentacle_sim.errors import InputError
 
-__all__ = ["Branch", "Lumen", "WallProperties", "Location", "check_tree", "MIN_SEGMENT_LENGTH", "MAX_NAME_LENGTH",
+__all__ = ["Branch", "Lumen", "WallProperties", "Location", "check_tree", "MIN_SEGMENT_LENGTH", "MAX_LUMEN_NAME_LENGTH",
            "NAME_RULE", "valid_name"]
 
-MAX_NAME_LENGTH = 100
+MAX_LUMEN_NAME_LENGTH = 100
 """Longest lumen, branch or route name [characters]."""
 
-NAME_RULE = f"a printable name of 1 to {MAX_NAME_LENGTH} characters"
+NAME_RULE = f"a printable name of 1 to {MAX_LUMEN_NAME_LENGTH} characters"
 
 
 def valid_name(name) -> bool:
     """Whether `name` follows `NAME_RULE`."""
-    return isinstance(name, str) and 1 <= len(name) <= MAX_NAME_LENGTH and name.isprintable()
+    return isinstance(name, str) and 1 <= len(name) <= MAX_LUMEN_NAME_LENGTH and name.isprintable()
 
 
 MIN_SEGMENT_LENGTH = 1e-6

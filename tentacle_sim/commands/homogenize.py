@@ -107,8 +107,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(source, "--elastomer", f"one of {sorted(ELASTOMERS)}", args.elastomer)
     angle = None
     if args.angle_deg is not None:
-        if not math.isfinite(args.angle_deg) or not 0.0 < args.angle_deg <= 90.0:
-            raise InputError(source, "--angle-deg", "a fibre angle in (0, 90] deg",
+        from tentacle_sim.homogenization.section import FIBER_ANGLE_RULE, MAX_FIBER_ANGLE_DEG
+
+        if not math.isfinite(args.angle_deg) or not 0.0 < args.angle_deg <= MAX_FIBER_ANGLE_DEG:
+            raise InputError(source, "--angle-deg", FIBER_ANGLE_RULE,
                              args.angle_deg)
         angle = math.radians(args.angle_deg)
     kwargs = dict(diameter=args.diameter, helices=args.helices, angle=angle,

@@ -19,6 +19,7 @@ from tentacle_sim.design.limits import (DENSITY_RANGE, FIBER_MODULUS_RANGE, FLUS
                                         SECTION_STIFFNESS_RANGE, within_reach)
 from tentacle_sim.design.model import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness, euler_xyz_to_quat
 from tentacle_sim.errors import InputError
+from tentacle_sim.homogenization.section import FIBER_ANGLE_RULE, MAX_FIBER_ANGLE_DEG
 from tentacle_sim.geometry.vectors import unit_vector
 from tentacle_sim.materials import ELASTOMERS, Elastomer
 from tentacle_sim.tomlio import TableReader, read_toml
@@ -100,8 +101,8 @@ def _parse_reinforcement(t: TableReader) -> Reinforcement:
     if helices % 2:
         raise t.error("helices", "an even number of helices (pairs of left- and right-handed)", helices)
     angle_deg = t.number("angle_deg")
-    if not 0.0 < angle_deg <= 90.0:
-        raise t.error("angle_deg", "a fibre angle in (0, 90] degrees from the long axis", angle_deg)
+    if not 0.0 < angle_deg <= MAX_FIBER_ANGLE_DEG:
+        raise t.error("angle_deg", FIBER_ANGLE_RULE + " from the long axis", angle_deg)
     fiber = t.string("fiber", None) if t.has("fiber") else None
     if fiber is not None and fiber not in FIBERS:
         raise t.error("fiber", "one of " + ", ".join(FIBERS), fiber)

@@ -33,7 +33,7 @@ from tentacle_sim.materials import Elastomer
 from tentacle_sim.shipped import SHIPPED_STIFFNESS_DIR
 
 __all__ = ["DEFAULT_CACHE_DIR", "user_cache_dir", "cache_key", "cache_path", "cached_homogenize",
-           "section_stiffness_for", "load_cached"]
+           "section_stiffness_for", "load_cached", "store_result"]
 
 DEFAULT_CACHE_DIR = SHIPPED_STIFFNESS_DIR
 """The shipped results (read-only): ``models/stiffness``."""
@@ -112,7 +112,7 @@ def load_cached(design: HelixDesign, mesh="default", cache_dir=None):
     return None
 
 
-def _store(design: HelixDesign, mesh, result: HomogenizationResult, cache_dir) -> Path:
+def store_result(design: HelixDesign, mesh, result: HomogenizationResult, cache_dir) -> Path:
     path = cache_path(design, mesh, cache_dir)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"key": cache_key(design, mesh), "method_version": METHOD_VERSION,
@@ -147,17 +147,17 @@ def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
             helix_radius, ring_spacing, layout, fiber_model, fiber_poisson`` as for
             ``homogenize``.
     """
-    from tentacle_sim.homogenization.section import _check_mesh
+    from tentacle_sim.homogenization.cell import check_mesh
 
     design = make_design(elastomer, source=source, keys=keys, **design_kwargs)
-    _check_mesh(mesh, source, keys)
+    check_mesh(mesh, source, keys)
     if use_cache:
         hit = load_cached(design, mesh, cache_dir)
         if hit is not None:
             return hit
     result = homogenize_design(design, mesh=mesh, progress=progress)
     try:
-        _store(design, mesh, result, cache_dir)
+        store_result(design, mesh, result, cache_dir)
     except OSError:
         pass  # a read-only cache is not an error; the result is still returned
     return result

@@ -44,7 +44,8 @@ def homogenize_many(designs: Sequence[Mapping], *, processes: int = 2, progress:
     """
     from tqdm import tqdm
 
-    from tentacle_sim.homogenization.section import _check_mesh, make_design
+    from tentacle_sim.homogenization.cell import check_mesh
+    from tentacle_sim.homogenization.section import make_design
     from tentacle_sim.materials import ELASTOMERS
 
     for i, kw in enumerate(designs):  # validate everything up front
@@ -53,7 +54,7 @@ def homogenize_many(designs: Sequence[Mapping], *, processes: int = 2, progress:
         mesh = kw.pop("mesh", "default")
         kw.pop("source", None)
         make_design(el, source=f"designs[{i}]", **kw)
-        _check_mesh(mesh, f"designs[{i}]", None)
+        check_mesh(mesh, f"designs[{i}]", None)
     if progress is None:
         progress = sys.stderr.isatty()
     jobs = [(dict(kw), elastomer, cache_dir, use_cache) for kw in designs]

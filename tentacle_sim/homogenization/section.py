@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, asdict
+from dataclasses import dataclass, asdict
 from typing import Callable, Mapping
 
 import numpy as np
 
 from tentacle_sim.errors import InputError
+from tentacle_sim.homogenization.cell import ALPHA, RING_POINTS, check_mesh, helix_fibers, mesh_for
+from tentacle_sim.homogenization.result import HomogenizationResult
 from tentacle_sim.materials import (
     FIBERS,
     Elastomer,
@@ -87,11 +89,11 @@ DEFAULT_RING_SPACING = 1e-3
 """Axial spacing of the theta_H = 90 deg rings [m] (paper, Fig. 4A: rings at 1 mm centres), for
 N = 2; N helices at 90 deg give N/2 rings per spacing."""
 
-ALPHA = 0.25
-"""Bond-ring radius floor as a fraction of the local element size (see ``fe``)."""
 
-RING_POINTS = 8
-"""Points on each bond ring."""
+MAX_FIBER_ANGLE_DEG = 90.0
+"""Largest fibre angle from the long axis [deg]: 90 is a ring; beyond it the helix only changes hand."""
+
+FIBER_ANGLE_RULE = f"a fibre angle in (0, {MAX_FIBER_ANGLE_DEG:g}] deg"
 
 _DEFAULT_KEYS = {
     "helices": "helices", "angle": "angle", "fiber_diameter": "fiber_diameter",
@@ -342,12 +344,12 @@ def _fiber_angle(angle, source, keys) -> float:
         InputError: under key "angle" when missing, not a number, non-finite or out of range.
     """
     if angle is None:
-        raise _bad(source, keys, "angle", "a fibre angle in (0, 90] deg", None)
+        raise _bad(source, keys, "angle", FIBER_ANGLE_RULE, None)
     try:
         angle_v = float(angle)
     except (TypeError, ValueError):
-        raise _bad(source, keys, "angle", "a fibre angle in (0, 90] deg", angle) from None
-    if not math.isfinite(angle_v) or angle_v <= 0.0 or angle_v > math.pi / 2 + 1e-12:
+        raise _bad(source, keys, "angle", FIBER_ANGLE_RULE, angle) from None
+    if not math.isfinite(angle_v) or angle_v <= 0.0 or angle_v > math.radians(MAX_FIBER_ANGLE_DEG) + 1e-12:
         raise _bad(source, keys, "angle",
                    f"a fibre angle in (0, 90] deg, i.e. (0, {math.pi / 2:.6g}] rad",
                    f"{angle!r} rad ({math.degrees(angle_v) if math.isfinite(angle_v) else angle_v} deg)")
@@ -434,157 +436,6 @@ def _check_hand_spacing(design: HelixDesign, source, keys) -> None:
                    helices)
 
 
-@dataclass(frozen=True)
-class HomogenizationResult:
-    """Homogenized section stiffness of a helix-reinforced elastomer rod.
-
-    Attributes:
-        EI1: Bending stiffness about the section's x axis (d1) [N m^2].
-        EI2: Bending stiffness about the section's y axis (d2) [N m^2].
-        GJ: Torsional stiffness [N m^2].
-        EA: Axial stiffness [N].
-        EI0: Unreinforced E*pi*r^4/4 (closed form) [N m^2].
-        GJ0: Unreinforced mu*pi*r^4/2 (closed form) [N m^2].
-        EA0: Unreinforced E*pi*r^2 (closed form) [N].
-        stiffness_matrix: 4x4 K [N, N m, N m^2] for (axial strain, curvature x, curvature y,
-            twist rate); the values above are its diagonal (kinematic loading, other strains 0).
-        compliant: EA, EI1, EI2, GJ from 1/diag(K^-1) (the other generalized forces zero).
-        mesh: Mesh description (level, divisions, cell length, element/dof counts).
-        convergence: Discretization notes (e.g. closed-form check of the solid on this mesh).
-        runtime_s: Wall time of the solve [s] (0 for a cache hit's lookup itself, see
-            ``lookup_s``).
-        inputs: The validated inputs (``HelixDesign.to_dict()``).
-        provenance: Method, method version, package and scikit-fem versions.
-        from_cache: True when read from the cache.
-        lookup_s: Cache lookup time [s].
-    """
-
-    EI1: float
-    EI2: float
-    GJ: float
-    EA: float
-    EI0: float
-    GJ0: float
-    EA0: float
-    stiffness_matrix: tuple
-    compliant: dict
-    mesh: dict
-    convergence: dict
-    runtime_s: float
-    inputs: dict
-    provenance: dict
-    from_cache: bool = False
-    lookup_s: float = 0.0
-
-    @property
-    def EI(self) -> float:
-        """Mean bending stiffness (EI1 + EI2)/2 [N m^2]."""
-        return 0.5 * (self.EI1 + self.EI2)
-
-    @property
-    def bending_ratio(self) -> float:
-        """EI / EI0 [-]."""
-        return self.EI / self.EI0
-
-    @property
-    def twist_ratio(self) -> float:
-        """GJ / GJ0 [-]."""
-        return self.GJ / self.GJ0
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["EI"] = self.EI
-        d["EI_ratio"] = self.bending_ratio
-        d["GJ_ratio"] = self.twist_ratio
-        return d
-
-    @classmethod
-    def from_dict(cls, d: Mapping) -> "HomogenizationResult":
-        names = cls.__dataclass_fields__.keys()
-        kw = {k: d[k] for k in names if k in d}
-        kw["stiffness_matrix"] = tuple(tuple(float(v) for v in row) for row in kw["stiffness_matrix"])
-        return cls(**kw)
-
-
-def helix_fibers(design: HelixDesign, segment_length: float):
-    """Fibre polylines of one periodic cell.
-
-    Each hand's N/2 evenly phased helices, cut into one cell of length pitch/(N/2) and joined
-    across the periodic faces, form a single curve of one full turn; it is returned unwrapped.
-
-    Args:
-        design: Validated design (N > 0).
-        segment_length: Target truss member length [m].
-
-    Returns:
-        ``(cell_length, [FiberPath, ...])``.
-    """
-    from tentacle_sim.homogenization.fe import FiberPath
-
-    a, ea = design.fiber_diameter / 2.0, design.fiber_axial_stiffness
-    beam = design.fiber_beam_stiffness if design.fiber_model == "beam" else (0.0, 0.0, 0.0)
-    L = design.cell_length
-    nf = design.helices // 2
-    fibers = []
-    if design.is_rings:
-        R = design.helix_radius
-        n = max(24, int(math.ceil(2 * math.pi * R / segment_length)))
-        phi = np.linspace(0.0, 2 * math.pi, n + 1)
-        for j in range(nf):
-            z0 = (j + 0.5) * L / nf
-            pts = np.stack([R * np.cos(phi), R * np.sin(phi), np.full_like(phi, z0)], axis=1)
-            pts[-1] = pts[0]
-            fibers.append(FiberPath(pts, ea, a, *beam))
-        return L, fibers
-    p = design.pitch  # both hands advance one pitch per turn, whatever their radius
-    for hand, R in zip((+1.0, -1.0), design.hand_radii()):
-        length = math.hypot(2 * math.pi * R, p)
-        n = max(24, int(math.ceil(length / segment_length)))
-        phi = np.linspace(0.0, 2 * math.pi, n + 1)
-        z = hand * p * phi / (2 * math.pi) + (0.0 if hand > 0 else nf * L)
-        pts = np.stack([R * np.cos(phi), R * np.sin(phi), z], axis=1)
-        pts[-1, :2] = pts[0, :2]
-        fibers.append(FiberPath(pts, ea, a, *beam))
-    return L, fibers
-
-
-def _mesh_for(design: HelixDesign, level):
-    """Cell mesh and truss member length for ``level``.
-
-    The radial element size ``h_r`` across the outer ring sets the resolution of the fibres'
-    normal plane. A field varying along a fibre's in-surface normal over a length l is resolved
-    by z layers when ``h_z sin(theta_H) <~ l`` and by circumferential elements when
-    ``h_phi cos(theta_H) <~ l``. The z layers get ``h_z sin(theta_H) = max(h_r, h_phi
-    cos(theta_H))``: at 85 deg that is h_r; below about 80 deg the circumference is the limit and
-    ``n_z`` no longer grows with n_r (long low-angle cells are not refined in z beyond what the
-    circumferential elements can use).
-    """
-    from tentacle_sim.homogenization.mesh import (
-        INNER_FRACTION,
-        build_cell_mesh,
-        circumferential_divisions,
-        mesh_divisions,
-    )
-
-    n_r = mesh_divisions(level)
-    n_c = circumferential_divisions(n_r)
-    r = design.diameter / 2.0
-    h_c = 2 * math.pi * r / (4 * n_c)
-    h_r = r * (1.0 - INNER_FRACTION) / n_r
-    L = design.cell_length
-    if design.helices == 0:
-        n_z = 1
-    else:
-        s = 1.0 if design.is_rings else math.sin(design.angle)
-        h_phi = h_c * design.helix_radius / r  # circumferential element size at the helices
-        h_normal = max(h_r, h_phi * math.sqrt(max(0.0, 1.0 - s * s)))
-        n_z = max(2, int(math.ceil(L * s / h_normal)))
-    cell = build_cell_mesh(r, L, n_c, n_z, n_r)
-    seg = min(h_c * design.helix_radius / r, L / n_z / max(math.sin(design.angle), 1e-3)
-              if design.helices else h_c) / 3.0
-    return cell, seg
-
-
 def homogenize_design(design: HelixDesign, *, mesh="default", solver: str = "auto",
                       progress: Callable[[str], None] | None = None) -> HomogenizationResult:
     """Homogenize a validated design (see ``homogenize``; ``solver`` as for ``fe.solve_spd``,
@@ -595,7 +446,7 @@ def homogenize_design(design: HelixDesign, *, mesh="default", solver: str = "aut
     from tentacle_sim.homogenization.fe import solve_cell
 
     tic = time.perf_counter()
-    cell, seg = _mesh_for(design, mesh)
+    cell, seg = mesh_for(design, mesh)
     fibers = helix_fibers(design, seg)[1] if design.helices else []
     sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus, fibers,
                      ring_points=RING_POINTS, alpha=ALPHA, solver=solver, progress=progress)
@@ -672,15 +523,6 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
                          helix_radius=helix_radius, ring_spacing=ring_spacing, layout=layout,
                          fiber_model=fiber_model, fiber_poisson=fiber_poisson, source=source,
                          keys=keys)
-    _check_mesh(mesh, source, keys)
+    check_mesh(mesh, source, keys)
     return homogenize_design(design, mesh=mesh, progress=progress)
 
-
-def _check_mesh(mesh, source, keys):
-    from tentacle_sim.homogenization.mesh import MESH_LEVELS
-
-    ok = (isinstance(mesh, str) and mesh in MESH_LEVELS) or (
-        isinstance(mesh, (int, np.integer)) and not isinstance(mesh, bool) and mesh >= 2)
-    if not ok:
-        raise InputError(source, {**_DEFAULT_KEYS, **(keys or {})}["mesh"],
-                         f"one of {list(MESH_LEVELS)} or an int >= 2", mesh)
