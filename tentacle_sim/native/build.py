@@ -20,7 +20,7 @@ import mujoco
 
 from tentacle_sim.native.library import LOADED, SOURCE, library_name, packaged_library, user_library
 
-__all__ = ["PLUGIN_NAME", "SOURCE", "library_name", "compile_plugin", "find_or_build_plugin", "load_plugin",
+__all__ = ["PLUGIN_NAME", "SOURCE", "library_name", "compile_plugin", "compile_shared_library", "find_or_build_plugin", "load_plugin",
            "plugin_unavailable_reason"]
 
 PLUGIN_NAME = "tentacle_sim.magnetic"
@@ -41,6 +41,23 @@ def compile_plugin(target: Path, *, compiler: str | None = None) -> Path:
     Raises:
         OSError: no compiler, or the compilation failed (its message in the exception).
     """
+    return compile_shared_library(SOURCE, target, compiler=compiler)
+
+
+def compile_shared_library(source: Path, target: Path, *, compiler: str | None = None,
+                           libraries: tuple[str, ...] = ()) -> Path:
+    """Compile the engine plugin `source` (C11) against the running mujoco wheel into the shared
+    library `target`, through a temporary file so that a failed build never leaves a half library.
+
+    Args:
+        source: The plugin's C file.
+        target: The library to write.
+        compiler: The C compiler (default: $CC, then cc, then gcc).
+        libraries: Extra linker flags, after MuJoCo's (``"-lm"``).
+
+    Raises:
+        OSError: no compiler, or the compilation failed (its message in the exception).
+    """
     cc = compiler or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise OSError("no C compiler found (set CC, or install gcc or clang)")
@@ -49,7 +66,7 @@ def compile_plugin(target: Path, *, compiler: str | None = None) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".so", dir=target.parent)
     os.close(fd)
     cmd = [cc, "-O2", "-shared", "-fPIC", "-std=c11", "-I", mujoco.HEADERS_DIR.removesuffix("/mujoco"),
-           str(SOURCE), "-o", tmp, f"-L{lib.parent}", f"-l:{lib.name}", f"-Wl,-rpath,{lib.parent}"]
+           str(source), "-o", tmp, f"-L{lib.parent}", f"-l:{lib.name}", f"-Wl,-rpath,{lib.parent}", *libraries]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         if proc.returncode != 0:

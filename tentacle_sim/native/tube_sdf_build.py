@@ -9,10 +9,7 @@ once. `load_tube_sdf_plugin` registers it with MuJoCo once per process.
 from __future__ import annotations
 
 import hashlib
-import os
-import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 import mujoco
@@ -39,29 +36,9 @@ def compile_tube_sdf(target: Path, *, compiler: str | None = None) -> Path:
     Raises:
         OSError: no compiler, or the compilation failed (its message in the exception).
     """
-    cc = compiler or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise OSError("no C compiler found (set CC, or install gcc or clang)")
-    folder = Path(mujoco.__file__).parent
-    libs = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
-    if not libs:
-        raise OSError(f"no libmujoco in {folder}")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".so", dir=target.parent)
-    os.close(fd)
-    cmd = [cc, "-O2", "-shared", "-fPIC", "-std=c11", "-I", str(Path(mujoco.HEADERS_DIR).parent),
-           str(TUBE_SDF_SOURCE), "-o", tmp, f"-L{libs[0].parent}", f"-l:{libs[0].name}",
-           f"-Wl,-rpath,{libs[0].parent}", "-lm"]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
-        if proc.returncode != 0:
-            raise OSError(f"{cc} failed: {proc.stderr.strip()[-500:]}")
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return target
+    from tentacle_sim.native.build import compile_shared_library
+
+    return compile_shared_library(TUBE_SDF_SOURCE, target, compiler=compiler, libraries=("-lm",))
 
 
 def load_tube_sdf_plugin() -> Path:
