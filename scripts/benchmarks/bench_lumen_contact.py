@@ -69,10 +69,8 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -80,8 +78,6 @@ import numpy as np
 
 if TYPE_CHECKING:
     import trimesh
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from tentacle_sim.anatomy.wall import (
     DEFAULT_MARGIN,

@@ -18,66 +18,11 @@ import argparse
 import math
 import time
 
-import manifold3d
 import numpy as np
-import trimesh
 
 from tentacle_sim.anatomy.skeleton import extract_centreline
 
-RADIUS, STRAIGHT, BEND = 4e-3, 30e-3, 40e-3  # the curved tube [m]
-TUBE_LENGTH = STRAIGHT + BEND * math.pi / 2  # [m]
-Y_PARENT, Y_CHILD, Y_ANGLE = (5e-3, 30e-3), (3.5e-3, 30e-3), math.radians(35.0)  # (radius, length) [m]
-
-
-def tube_mesh(segments: int) -> trimesh.Trimesh:
-    """The curved tube: circles of RADIUS swept along +x from the origin for STRAIGHT, then a 90 deg arc
-    of radius BEND about (STRAIGHT, BEND, 0), rings 1 mm apart; flat caps."""
-    t = np.linspace(0.0, math.pi / 2, int(np.ceil(BEND * math.pi / 2 / 1e-3)) + 1)[1:]
-    path = np.vstack([np.column_stack([np.linspace(0.0, STRAIGHT, 31), np.zeros((31, 2))]),
-                      np.column_stack([STRAIGHT + BEND * np.sin(t), BEND * (1 - np.cos(t)), 0 * t])])
-    tangent = np.gradient(path, axis=0)
-    normal = np.cross([0.0, 0.0, 1.0], tangent / np.linalg.norm(tangent, axis=1, keepdims=True))
-    phi = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
-    rings = path[:, None] + RADIUS * (np.cos(phi)[None, :, None] * normal[:, None]
-                                      + np.sin(phi)[None, :, None] * np.array([0.0, 0.0, 1.0]))
-    n, k = len(path), np.arange(segments)
-    faces = [np.column_stack(c) for i in range(n - 1) for c in (
-        (i * segments + k, i * segments + (k + 1) % segments, (i + 1) * segments + (k + 1) % segments),
-        (i * segments + k, (i + 1) * segments + (k + 1) % segments, (i + 1) * segments + k))]
-    last = (n - 1) * segments
-    faces += [np.column_stack([np.full(segments, n * segments), (k + 1) % segments, k]),
-              np.column_stack([np.full(segments, n * segments + 1), last + k, last + (k + 1) % segments])]
-    return trimesh.Trimesh(np.vstack([rings.reshape(-1, 3), path[0], path[-1]]), np.vstack(faces))
-
-
-def tube_distance(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distance [m] from (n, 3) `points` [m] to the tube's centreline, and the nearest point's arc length."""
-    on_line = np.clip(points[:, 0], 0.0, STRAIGHT)
-    d_line = np.linalg.norm(points - np.column_stack([on_line, 0 * on_line, 0 * on_line]), axis=1)
-    q = points - [STRAIGHT, BEND, 0.0]
-    t = np.clip(np.arctan2(q[:, 0], -q[:, 1]), 0.0, math.pi / 2)
-    on_arc = np.column_stack([STRAIGHT + BEND * np.sin(t), BEND * (1 - np.cos(t)), 0 * t])
-    d_arc = np.linalg.norm(points - on_arc, axis=1)
-    return np.minimum(d_line, d_arc), np.where(d_line <= d_arc, on_line, STRAIGHT + BEND * t)
-
-
-def y_mesh() -> tuple[trimesh.Trimesh, np.ndarray, list[np.ndarray]]:
-    """The Y; returns the mesh, the fork [m] and the children's unit directions."""
-    def rod(a: np.ndarray, b: np.ndarray, radius: float) -> manifold3d.Manifold:
-        axis = b - a
-        tilt = math.degrees(math.acos(axis[2] / np.linalg.norm(axis)))
-        turn = math.degrees(math.atan2(axis[1], axis[0]))
-        made = manifold3d.Manifold.cylinder(float(np.linalg.norm(axis)), radius, radius, 64)
-        return made.rotate([0.0, tilt, 0.0]).rotate([0.0, 0.0, turn]).translate(a)
-
-    fork = np.array([0.0, 0.0, Y_PARENT[1]])
-    directions = [np.array([s * math.sin(Y_ANGLE), 0.0, math.cos(Y_ANGLE)]) for s in (1, -1)]
-    solid = rod(np.zeros(3), fork, Y_PARENT[0]) + manifold3d.Manifold.sphere(Y_PARENT[0], 64).translate(fork)
-    for u in directions:
-        solid += rod(fork, fork + Y_CHILD[1] * u, Y_CHILD[0])
-    out = solid.to_mesh()
-    mesh = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts))
-    return mesh, fork, directions
+from tentacle_sim.testing.shapes import RADIUS, TUBE_LENGTH, Y_CHILD, Y_PARENT, tube_distance, tube_mesh, y_mesh
 
 
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -94,7 +39,7 @@ def _length(branches: list) -> float:
 
 def tube_row(per_radius: float, segments: int) -> tuple:
     """(pitch, branches, max and mean dev, radius and length error, time) on the curved tube."""
-    mesh, pitch = tube_mesh(segments), RADIUS / per_radius
+    mesh, pitch = tube_mesh(segments=segments), RADIUS / per_radius
     start = time.perf_counter()
     branches = extract_centreline(mesh, pitch=pitch, root_hint=np.zeros(3))
     seconds = time.perf_counter() - start
