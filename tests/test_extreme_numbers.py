@@ -80,3 +80,58 @@ def test_cli_extremes_exit_2_naming_the_option(capsys, args, option):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and re.search(re.escape(option), err), err
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--diameter", "1e300"], "--diameter"),
+    (["--angle-deg", "1e-6"], "mesh"),
+    (["--cache-dir", __file__], "--cache-dir"),
+])
+def test_homogenize_refuses_before_any_work(capsys, args, option):
+    """A 1e300 m section, a fibre at 1e-6 deg (a cell metres long: billions of fibre nodes) and a
+    cache folder that is a file are refused up front, not after minutes of FE or a 20 GiB
+    allocation."""
+    import time
+
+    base = {"--helices": "2", "--angle-deg": "85", "--fiber": "PLA", "--fiber-diameter": "4e-4"}
+    for k, v in zip(args[::2], args[1::2]):
+        base[k] = v
+    argv = ["homogenize", "--no-cache"] + [x for kv in base.items() for x in kv]
+    tic = time.perf_counter()
+    assert main(argv) == 2
+    assert time.perf_counter() - tic < 10.0
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and option in err, err
+
+
+def test_superlu_is_refused_a_cell_it_cannot_solve_and_told_the_remedy():
+    """Without PARDISO, a default-mesh cell (about 80k unknowns: more than 14 min and 10 GB with
+    SuperLU) is refused before any array, naming the [fe] extra and a coarser mesh; the coarse mesh
+    passes."""
+    from tentacle_sim.homogenization.cell import SUPERLU_MAX_UNKNOWNS, cell_size, check_cell_size
+    from tentacle_sim.homogenization.section import make_design
+    from tentacle_sim.materials import ELASTOMERS
+
+    design = make_design(ELASTOMERS["ecoflex-00-30"], helices=2, angle=np.radians(61.3), fiber_diameter=2e-4,
+                         fiber_modulus=1e9)
+    size = cell_size(design, "default")
+    assert size.unknowns > SUPERLU_MAX_UNKNOWNS
+    with pytest.raises(InputError, match=r"tentacle_sim\[fe\].*--mesh coarse"):
+        check_cell_size(size, superlu=True, source="test")
+    check_cell_size(size, superlu=False, source="test")  # PARDISO takes it
+    check_cell_size(cell_size(design, "coarse"), superlu=True, source="test")
+
+
+def test_cell_size_counts_the_mesh_it_builds():
+    """The arithmetic estimate equals the built mesh: 79,256 solid unknowns for the prototype at the
+    default level (the convergence table), and the fibre nodes helix_fibers makes."""
+    from tentacle_sim.homogenization.cell import cell_size, helix_fibers
+    from tentacle_sim.homogenization.section import make_design
+    from tentacle_sim.materials import ELASTOMERS
+
+    design = make_design(ELASTOMERS["ecoflex-00-30"], helices=2, angle=np.radians(85), fiber_diameter=4e-4,
+                         fiber="PLA")
+    size = cell_size(design, "default")
+    assert size.unknowns == 79_256
+    _, fibers = helix_fibers(design, size.segment)
+    assert size.fiber_nodes == pytest.approx(sum(len(f.points) - 1 for f in fibers), abs=len(fibers))

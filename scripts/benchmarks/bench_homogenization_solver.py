@@ -25,9 +25,10 @@ from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--angle-deg", type=float, default=70.0)
-    ap.add_argument("--mesh", default="7",
-                    help="mesh level name or radial element count (default 7: ~50k unknowns at "
-                         "70 deg; SuperLU's time grows steeply with size)")
+    ap.add_argument("--mesh", default="5",
+                    help="mesh level name or radial element count (default 5: ~38k unknowns at 70 deg, "
+                         "within what the package sends to SuperLU, homogenization.cell.SUPERLU_MAX_UNKNOWNS; "
+                         "the README's 13-14x was measured at level 7, ~50k)")
     args = ap.parse_args()
     mesh = int(args.mesh) if args.mesh.isdigit() else args.mesh
     design = make_design(ELASTOMERS["ecoflex-00-30"], helices=2, angle=math.radians(args.angle_deg),

@@ -103,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
     from tentacle_sim.materials import ELASTOMERS
 
     source = "command line"
+    if args.cache_dir is not None:
+        from pathlib import Path
+
+        folder = Path(args.cache_dir)
+        if folder.exists() and not folder.is_dir():  # found before minutes of FE, not after
+            raise InputError(source, "--cache-dir", "a folder (or a path where one can be made)", str(folder))
     if args.elastomer not in ELASTOMERS:
         raise InputError(source, "--elastomer", f"one of {sorted(ELASTOMERS)}", args.elastomer)
     angle = None

@@ -10,7 +10,8 @@ from typing import Callable, Mapping
 import numpy as np
 
 from tentacle_sim.errors import InputError
-from tentacle_sim.homogenization.cell import ALPHA, RING_POINTS, check_mesh, helix_fibers, mesh_for
+from tentacle_sim.homogenization.cell import (ALPHA, RING_POINTS, cell_size, check_cell_size, check_mesh, helix_fibers,
+                                             mesh_for)
 from tentacle_sim.homogenization.result import HomogenizationResult
 from tentacle_sim.materials import (
     FIBERS,
@@ -89,6 +90,9 @@ DEFAULT_RING_SPACING = 1e-3
 """Axial spacing of the theta_H = 90 deg rings [m] (paper, Fig. 4A: rings at 1 mm centres), for
 N = 2; N helices at 90 deg give N/2 rings per spacing."""
 
+
+MIN_SECTION_DIAMETER, MAX_SECTION_DIAMETER = 1e-5, 0.1
+"""Section diameters homogenized [m]: from 10 um fibres to a 10 cm rod (catheters are millimetres)."""
 
 MAX_FIBER_ANGLE_DEG = 90.0
 """Largest fibre angle from the long axis [deg]: 90 is a ring; beyond it the helix only changes hand."""
@@ -252,6 +256,9 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     keys = {**_DEFAULT_KEYS, **(keys or {})}
     mu, kappa = _matrix_moduli(elastomer, source, keys)
     diameter = _finite_positive(diameter, "diameter", source, keys)
+    if not MIN_SECTION_DIAMETER <= diameter <= MAX_SECTION_DIAMETER:  # mesh arithmetic overflows far outside
+        raise _bad(source, keys, "diameter", f"a section diameter in [{MIN_SECTION_DIAMETER:g}, {MAX_SECTION_DIAMETER:g}] m",
+                   diameter)
     helices = _helix_count(helices, source, keys)
     _check_layout(layout, source, keys)
     _check_fiber_model(fiber_model, source, keys)
@@ -445,6 +452,10 @@ def homogenize_design(design: HelixDesign, *, mesh="default", solver: str = "aut
     from tentacle_sim import __version__
     from tentacle_sim.homogenization.fe import solve_cell
 
+    import importlib.util
+
+    superlu = solver == "superlu" or (solver == "auto" and importlib.util.find_spec("pypardiso") is None)
+    check_cell_size(cell_size(design, mesh), superlu=superlu, source="homogenization")  # before any array
     tic = time.perf_counter()
     cell, seg = mesh_for(design, mesh)
     fibers = helix_fibers(design, seg)[1] if design.helices else []
