@@ -135,3 +135,16 @@ def test_cell_size_counts_the_mesh_it_builds():
     assert size.unknowns == 79_256
     _, fibers = helix_fibers(design, size.segment)
     assert size.fiber_nodes == pytest.approx(sum(len(f.points) - 1 for f in fibers), abs=len(fibers))
+
+
+def test_a_helix_count_beyond_the_float_range_is_refused(tmp_path, capsys):
+    """helices = 10**400 in a design's reinforcement: its bound refuses it before any float
+    arithmetic (it ended in OverflowError: int too large to convert to float)."""
+    text = (DESIGNS_DIR / "single_segment_20mm.toml").read_text().replace(
+        "[[segment]]\n", '[[segment]]\nreinforcement = { helices = ' + "1" + "0" * 400
+        + ', angle_deg = 85, fiber = "PLA", fiber_diameter = 4e-4 }\n', 1)
+    path = tmp_path / "big.toml"
+    path.write_text(text)
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "reinforcement.helices" in err, err

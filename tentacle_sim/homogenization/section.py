@@ -94,6 +94,9 @@ N = 2; N helices at 90 deg give N/2 rings per spacing."""
 MIN_SECTION_DIAMETER, MAX_SECTION_DIAMETER = 1e-5, 0.1
 """Section diameters homogenized [m]: from 10 um fibres to a 10 cm rod (catheters are millimetres)."""
 
+MAX_HELICES = 1000
+"""Most helices in a section: more cannot sit side by side around any catheter-sized section."""
+
 MAX_FIBER_ANGLE_DEG = 90.0
 """Largest fibre angle from the long axis [deg]: 90 is a ring; beyond it the helix only changes hand."""
 
@@ -308,9 +311,9 @@ def _helix_count(helices, source, keys) -> int:
         else:
             raise _bad(source, keys, "helices", "an even integer >= 0", helices)
     helices = int(helices)
-    if helices < 0 or helices % 2:
-        raise _bad(source, keys, "helices",
-                   "an even integer >= 0 (N/2 right- and N/2 left-handed helices)", helices)
+    if helices < 0 or helices % 2 or helices > MAX_HELICES:  # bounded before any float arithmetic
+        raise _bad(source, keys, "helices", f"an even integer in [0, {MAX_HELICES}] (N/2 right- and N/2 "
+                   "left-handed helices)", helices)
     return helices
 
 
