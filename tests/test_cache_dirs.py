@@ -42,7 +42,7 @@ def test_new_results_go_to_the_user_cache_not_the_shipped_folder(user_cache, mon
     known = cache.load_cached(make_design(ECO, **PROTOTYPE))
     solves = []
 
-    def fake_solve(design, mesh, progress=None):  # routing only: no FE here
+    def fake_solve(design, mesh, progress=None, **solver_and_notes):  # routing only: no FE here
         solves.append(design)
         return known
 

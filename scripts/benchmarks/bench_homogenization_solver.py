@@ -1,8 +1,9 @@
-"""Sparse solver of the helix homogenization: MKL PARDISO against SuperLU, one core, one run.
+"""Sparse solvers of the helix homogenization: MKL PARDISO, layered CG and SuperLU, one core, one run.
 
-Solves the same periodic cell (N = 2, E_f = 1 GPa, d = 200 um, 7 radial elements; 70 deg by default)
-with both solvers and prints their factorize-and-solve times, the ratio, and the largest
-difference of the 4x4 section stiffness matrices (relative to its largest entry).
+Solves the same periodic cell (N = 2, E_f = 1 GPa, d = 200 um; 70 deg by default) with each solver
+(PARDISO only where pypardiso is installed) and prints their solve times, the ratios to the
+fastest, and the largest difference of the 4x4 section stiffness matrices from the first solver's
+(relative to its largest entry).
 
 Run: OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 python scripts/benchmarks/bench_homogenization_solver.py [--angle-deg 70]
 """
@@ -19,6 +20,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from tentacle_sim.homogenization.section import homogenize_design, make_design  # noqa: E402
+from tentacle_sim.homogenization.solver import has_pardiso  # noqa: E402
 from tentacle_sim.materials import ELASTOMERS  # noqa: E402
 
 
@@ -33,18 +35,20 @@ def main():
     mesh = int(args.mesh) if args.mesh.isdigit() else args.mesh
     design = make_design(ELASTOMERS["ecoflex-00-30"], helices=2, angle=math.radians(args.angle_deg),
                          fiber_diameter=200e-6, fiber_modulus=1e9)
+    solvers = (["pardiso"] if has_pardiso() else []) + ["layered", "superlu"]
     runs = {}
-    for solver in ("pardiso", "superlu"):
+    for solver in solvers:
         res = homogenize_design(design, mesh=mesh, solver=solver)
         runs[solver] = res
-        print(f"{res.mesh['solver']:<28} unknowns {res.mesh['n_dofs']:>7}  factorize+solve "
+        print(f"{res.mesh['solver']:<28} unknowns {res.mesh['n_dofs']:>7}  solve "
               f"{res.mesh['timings_s']['factorize_and_solve']:7.2f} s", flush=True)
-    a, b = runs["pardiso"], runs["superlu"]
-    ratio = b.mesh["timings_s"]["factorize_and_solve"] / a.mesh["timings_s"]["factorize_and_solve"]
-    ka, kb = np.array(a.stiffness_matrix), np.array(b.stiffness_matrix)
-    diff = np.abs(ka - kb).max() / np.abs(kb).max()
-    print(f"SuperLU / PARDISO time ratio: {ratio:.1f}; max stiffness difference {diff:.1e} "
-          f"(relative)")
+    times = {s: r.mesh["timings_s"]["factorize_and_solve"] for s, r in runs.items()}
+    fastest = min(times, key=times.get)
+    first = np.array(runs[solvers[0]].stiffness_matrix)
+    for solver, res in runs.items():
+        diff = np.abs(np.array(res.stiffness_matrix) - first).max() / np.abs(first).max()
+        print(f"{solver:<8} time / {fastest}: {times[solver] / times[fastest]:5.1f}; "
+              f"stiffness difference from {solvers[0]}: {diff:.1e} (relative)")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ _KEYS = {
     "fiber_modulus": "--fiber-modulus", "fiber": "--fiber", "helix_radius": "--helix-radius",
     "diameter": "--diameter", "mesh": "--mesh", "elastomer": "--elastomer",
     "ring_spacing": "--ring-spacing", "layout": "--layout", "fiber_model": "--fiber-model",
+    "cache_dir": "--cache-dir", "solver": "--solver",
 }
 
 
@@ -59,6 +60,12 @@ def register(subparsers) -> None:
     p.add_argument("--mesh", default="default", choices=["coarse", "default", "fine", "finer",
                                                          "finest"],
                    help="mesh level (default: default)")
+    p.add_argument("--solver", default="auto", choices=["auto", "pardiso", "layered", "superlu"],
+                   help="sparse solver: auto (default: PARDISO where installed, else layered; "
+                        "$TENTACLE_SIM_SPARSE_SOLVER overrides), pardiso (pip install "
+                        "\"tentacle_sim[fe]\"), layered (SciPy only: conjugate gradients with "
+                        "an exact layered-solid preconditioner), superlu (small cells only); "
+                        "they agree to 1e-10, so the cache does not tell them apart")
     p.add_argument("--no-cache", action="store_true", help="recompute even if cached")
     p.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="read and write only this cache folder (default: the user cache, $TENTACLE_SIM_STIFFNESS_CACHE if set, then the shipped results)")
@@ -91,6 +98,11 @@ def _progress_bar():
         bar.update(1)
 
     return bar, step
+
+
+def _notice(line: str) -> None:
+    """A cost announcement (``homogenization.cost``): one line on stderr, before the work."""
+    print(f"tentacle-sim: note: {line}", file=sys.stderr, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -127,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         res = cached_homogenize(
             ELASTOMERS[args.elastomer], mesh=args.mesh, cache_dir=args.cache_dir,
-            use_cache=not args.no_cache, source=source, keys=_KEYS, progress=step, **kwargs)
+            use_cache=not args.no_cache, source=source, keys=_KEYS, progress=step,
+            solver=args.solver, notice=_notice, **kwargs)
     finally:
         if bar is not None:
             bar.close()

@@ -10,6 +10,8 @@ import re
 
 import numpy as np
 
+from tentacle_sim.homogenization.reinforcement import FIBER_MODULUS_RANGE  # [Pa], defined once there
+
 __all__ = ["MAX_BODIES", "MIN_LENGTH", "MAX_LENGTH", "FLUSH", "DENSITY_RANGE", "MAX_MODULUS", "MIN_C1",
            "FIBER_MODULUS_RANGE", "SECTION_STIFFNESS_RANGE", "MAX_DAMPING_TIME", "MAX_POSITION",
            "within_reach", "MAGNET_NAME", "MAX_NAME_LENGTH", "RESERVED_NAMES", "RESERVED_PREFIXES"]
@@ -36,7 +38,6 @@ FLUSH = 1e-12
 DENSITY_RANGE = (1.0, 1e5)  # [kg/m^3]: from aerogels to beyond osmium (22,590)
 MAX_MODULUS = 1e12  # Yeoh constants and bulk modulus [Pa] (diamond: E ~ 1.1e12 Pa)
 MIN_C1 = 1.0  # [Pa]: the softest gels are ~10 Pa
-FIBER_MODULUS_RANGE = (1.0, 1e13)  # [Pa]
 SECTION_STIFFNESS_RANGE = (1e-30, 1e12)  # EI, GJ [N m^2]
 MAX_DAMPING_TIME = 1e3  # [s]
 MAX_POSITION = 10.0

@@ -9,33 +9,45 @@ the shipped ones in ``models/stiffness/``, new ones in the user cache (see cache
 Public API:
     homogenize(elastomer, *, diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
                helix_radius, ring_spacing, layout, fiber_model, fiber_poisson, mesh, source,
-               keys, progress)
+               keys, progress, solver, notice)
         -> HomogenizationResult
-    cached_homogenize(elastomer, *, mesh, cache_dir, use_cache, source, keys, **design)
+    cached_homogenize(elastomer, *, mesh, cache_dir, use_cache, source, keys, solver, notice,
+                      **design)
     section_stiffness_for(elastomer, reinforcement, *, diameter, mesh, cache_dir, source)
     homogenize_many(list_of_kwargs, *, processes, progress, elastomer, cache_dir, use_cache)
     voigt_estimate(design) -> VoigtEstimate
     make_design(elastomer, ...) -> HelixDesign (validation only)
+    HelixReinforcement(...).problems() / .validate(source, keys): the rules of a reinforcement
+        (reinforcement.py: layouts, fibre models, bounds), written once for every reader
+    SOLVERS: the sparse solvers ("auto", "pardiso", "layered", "superlu"; solver.py)
 """
 
-from tentacle_sim.homogenization.cache import (
-    DEFAULT_CACHE_DIR,
-    cache_path,
-    user_cache_dir,
-    cached_homogenize,
-    section_stiffness_for,
-)
-from tentacle_sim.homogenization.parallel import homogenize_many
-from tentacle_sim.homogenization.section import (
-    DEFAULT_DIAMETER,
-    DEFAULT_HELIX_RADIUS,
-    METHOD_VERSION,
-    HelixDesign,
-    HomogenizationResult,
-    homogenize,
-    make_design,
-)
-from tentacle_sim.homogenization.voigt import VoigtEstimate, voigt_estimate
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+# names are imported on first use: reading a design (its limits) loads neither the FE cell nor the cache
+_SOURCES = {
+    "DEFAULT_CACHE_DIR": "cache",
+    "cache_path": "cache",
+    "user_cache_dir": "cache",
+    "cached_homogenize": "cache",
+    "section_stiffness_for": "cache",
+    "homogenize_many": "parallel",
+    "HelixReinforcement": "reinforcement",
+    "ReinforcementError": "reinforcement",
+    "DEFAULT_DIAMETER": "section",
+    "DEFAULT_HELIX_RADIUS": "section",
+    "METHOD_VERSION": "section",
+    "HelixDesign": "section",
+    "HomogenizationResult": "section",
+    "homogenize": "section",
+    "make_design": "section",
+    "SOLVERS": "solver",
+    "VoigtEstimate": "voigt",
+    "voigt_estimate": "voigt",
+}
 
 __all__ = [
     "DEFAULT_CACHE_DIR",
@@ -44,7 +56,10 @@ __all__ = [
     "DEFAULT_HELIX_RADIUS",
     "METHOD_VERSION",
     "HelixDesign",
+    "HelixReinforcement",
     "HomogenizationResult",
+    "ReinforcementError",
+    "SOLVERS",
     "VoigtEstimate",
     "cache_path",
     "cached_homogenize",
@@ -54,3 +69,36 @@ __all__ = [
     "section_stiffness_for",
     "voigt_estimate",
 ]
+
+if TYPE_CHECKING:  # editors and type checkers see the real objects
+    from tentacle_sim.homogenization.cache import DEFAULT_CACHE_DIR
+    from tentacle_sim.homogenization.cache import cache_path
+    from tentacle_sim.homogenization.cache import user_cache_dir
+    from tentacle_sim.homogenization.cache import cached_homogenize
+    from tentacle_sim.homogenization.cache import section_stiffness_for
+    from tentacle_sim.homogenization.parallel import homogenize_many
+    from tentacle_sim.homogenization.reinforcement import HelixReinforcement
+    from tentacle_sim.homogenization.reinforcement import ReinforcementError
+    from tentacle_sim.homogenization.section import DEFAULT_DIAMETER
+    from tentacle_sim.homogenization.section import DEFAULT_HELIX_RADIUS
+    from tentacle_sim.homogenization.section import METHOD_VERSION
+    from tentacle_sim.homogenization.section import HelixDesign
+    from tentacle_sim.homogenization.section import HomogenizationResult
+    from tentacle_sim.homogenization.section import homogenize
+    from tentacle_sim.homogenization.section import make_design
+    from tentacle_sim.homogenization.solver import SOLVERS
+    from tentacle_sim.homogenization.voigt import VoigtEstimate
+    from tentacle_sim.homogenization.voigt import voigt_estimate
+
+
+def __getattr__(name: str):
+    """Import the module that defines `name` on first access and keep the name here."""
+    if name not in _SOURCES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_SOURCES[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_SOURCES))

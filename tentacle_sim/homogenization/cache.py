@@ -32,7 +32,7 @@ from tentacle_sim.homogenization.section import (
 from tentacle_sim.materials import Elastomer
 from tentacle_sim.shipped import SHIPPED_STIFFNESS_DIR
 
-__all__ = ["DEFAULT_CACHE_DIR", "user_cache_dir", "cache_key", "cache_path", "cached_homogenize",
+__all__ = ["check_cache_dir", "DEFAULT_CACHE_DIR", "user_cache_dir", "cache_key", "cache_path", "cached_homogenize",
            "section_stiffness_for", "load_cached", "store_result"]
 
 DEFAULT_CACHE_DIR = SHIPPED_STIFFNESS_DIR
@@ -128,10 +128,29 @@ def store_result(design: HelixDesign, mesh, result: HomogenizationResult, cache_
     return path
 
 
+def check_cache_dir(cache_dir, source: str = "homogenize", keys: Mapping[str, str] | None = None) -> None:
+    """Raise ``InputError`` (key "cache_dir") where an explicit ``cache_dir``, or a folder above
+    it, exists and is not a folder: found before any work, not when the result is stored."""
+    if cache_dir is None:
+        return
+    from tentacle_sim.errors import InputError
+
+    folder = Path(cache_dir)
+    for up in (folder, *folder.parents):
+        if up.exists():
+            if not up.is_dir():
+                raise InputError(source, (keys or {}).get("cache_dir", "cache_dir"),
+                                 "a folder (or a path where one can be made)",
+                                 str(folder) if up == folder else f"<{folder}: {up} is a file>")
+            return
+
+
 def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
                       use_cache: bool = True, source: str = "homogenize",
                       keys: Mapping[str, str] | None = None,
                       progress: Callable[[str], None] | None = None,
+                      solver: str = "auto",
+                      notice: Callable[[str], None] | None = None,
                       **design_kwargs) -> HomogenizationResult:
     """``homogenize`` with a JSON cache: a known design is read back, not recomputed.
 
@@ -143,19 +162,28 @@ def cached_homogenize(elastomer: Elastomer, *, mesh="default", cache_dir=None,
         use_cache: False computes and does not read the cache (the result is still stored).
         source, keys: For error messages (see ``make_design``).
         progress: Solver stage callback.
+        solver: Sparse solver (``solver.SOLVERS``; not part of the key).
+        notice: Called with a line announcing a solve beyond ``cost.BUDGET_SECONDS`` or
+            ``cost.BUDGET_BYTES`` before it starts (default: a ``cost.CostWarning``).
         **design_kwargs: ``diameter, helices, angle, fiber_diameter, fiber_modulus, fiber,
             helix_radius, ring_spacing, layout, fiber_model, fiber_poisson`` as for
             ``homogenize``.
+
+    Raises:
+        InputError: an invalid design or mesh, a ``cache_dir`` that is a file (before any
+            work), or a cell this machine cannot solve (``cost.check_cost``).
     """
     from tentacle_sim.homogenization.cell import check_mesh
 
+    check_cache_dir(cache_dir, source, keys)
     design = make_design(elastomer, source=source, keys=keys, **design_kwargs)
     check_mesh(mesh, source, keys)
     if use_cache:
         hit = load_cached(design, mesh, cache_dir)
         if hit is not None:
             return hit
-    result = homogenize_design(design, mesh=mesh, progress=progress)
+    result = homogenize_design(design, mesh=mesh, progress=progress, solver=solver, notice=notice,
+                               source=source, keys=keys)
     try:
         store_result(design, mesh, result, cache_dir)
     except OSError:

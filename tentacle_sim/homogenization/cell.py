@@ -75,7 +75,8 @@ MAX_FIBER_NODES = 200_000
 long); refused before any array is allocated."""
 
 SUPERLU_MAX_UNKNOWNS = 40_000
-"""Most solid unknowns sent to SciPy's SuperLU (no `[fe]` extra). Its fill-in on a 3D cell grows so
+"""Most solid unknowns sent to SciPy's SuperLU (``solver = "superlu"``; a default install uses the
+layered solver, ``layered``). Its fill-in on a 3D cell grows so
 fast that a default-mesh cell (80k unknowns) ran past 14 min and 10 GB; at 50k unknowns it is 13-14x
 slower than PARDISO (scripts/benchmarks/bench_homogenization_solver.py). This bound keeps it to
 the coarse mesh of any catheter design (8k-33k unknowns); it is set from those two measurements,
@@ -149,9 +150,10 @@ def check_cell_size(size: CellSize, *, superlu: bool, source: str, key: str = "m
                          "and sizes are those of a catheter)",
                          f"<about {size.unknowns:,} unknowns and {size.fiber_nodes:,} fibre nodes>")
     if superlu and size.unknowns > SUPERLU_MAX_UNKNOWNS:
-        raise InputError(source, key, f"at most {SUPERLU_MAX_UNKNOWNS:,} unknowns for SciPy's SuperLU, the solver "
-                         "of a default install (it would take tens of minutes and GBs); install MKL PARDISO "
-                         "(pip install \"tentacle_sim[fe]\") or ask for a coarser mesh (--mesh coarse)",
+        raise InputError(source, key, f"at most {SUPERLU_MAX_UNKNOWNS:,} unknowns for SciPy's SuperLU (it would "
+                         "take tens of minutes and GBs); use the layered solver (--solver layered, the default "
+                         "without PARDISO), install MKL PARDISO (pip install \"tentacle_sim[fe]\") or ask for a "
+                         "coarser mesh (--mesh coarse)",
                          f"<about {size.unknowns:,} unknowns at this mesh>")
 
 

@@ -35,6 +35,7 @@ from typing import Callable
 import numpy as np
 
 from tentacle_sim.homogenization.mesh import CellMesh
+from tentacle_sim.homogenization.solver import solve_spd  # used here; fe.solve_spd: its old home
 
 __all__ = [
     "FiberPath", "CellSolution", "macro_field", "solve_cell", "assemble_elasticity", "STRAIN_NAMES",
@@ -102,7 +103,7 @@ class CellSolution:
         n_truss: Truss members.
         n_slip: Truss nodes with an analytic near-field slip spring.
         timings: Seconds spent per stage.
-        solver: Sparse direct solver used.
+        solver: Sparse solver used (``solver.SOLVERS``; the layered one with its iterations).
         ring_points: Most points on any fibre's bond rings.
         fields: With ``keep_fields``: the solved system (``basis``, ``K``, ``M``, ``P``,
             ``couplings``, ``Y``: unknowns per unit generalized strain), else None.
@@ -199,7 +200,7 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
             than three times the spacing of ``ring_points`` points (``CellSolution.ring_points``
             reports the most used).
         alpha: Ring radius floor as a fraction of the local element size (see module doc).
-        solver: "auto", "pardiso" or "superlu" (see ``solve_spd``).
+        solver: "auto", "pardiso", "layered" or "superlu" (``solver.choose``).
         progress: Called with a stage name after each stage (for a progress bar).
         keep_fields: Keep the solved system in ``CellSolution.fields`` (``finite_strain``).
 
@@ -208,14 +209,18 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     """
     import time
 
+    from tentacle_sim.homogenization.solver import choose
+
+    method = choose(solver)
     timings = {}
     tic = time.perf_counter()
     note = progress or (lambda stage: None)
-    basis, K, M = _assemble_solid(cell, mu, kappa)
+    basis, K, M = _assemble_solid(cell, mu, kappa, vector_basis=keep_fields)
     timings["assemble"] = time.perf_counter() - tic
     note("assembled solid")
 
-    P = _periodic_projection(cell, cell.mesh.doflocs, basis.N)
+    red, n_red, pinned, free = _periodic_dofs(cell, cell.mesh.doflocs, basis.N // 3)
+    P = _periodic_projection(cell, cell.mesh.doflocs, basis.N, dofs=(red, n_red, free))
     mapping = cell.mesh._mapping()
     couplings = [_couple_fiber(fib, cell, basis, mapping, mu, kappa, ring_points, alpha)
                  for fib in fibers]
@@ -223,26 +228,83 @@ def solve_cell(cell: CellMesh, mu: float, kappa: float, fibers: list[FiberPath],
     note("coupled fibres")
 
     A, C, KEE, n_truss, n_slip = _coupled_system(K, M, P, couplings)
+    most_ring_points = max([c.ring_points for c in couplings], default=0)
     t1 = time.perf_counter()
-    Y, solver = solve_spd(A, -np.asarray(C), solver)
+    system = None
+    if method == "layered":
+        from tentacle_sim.homogenization import layered
+
+        try:
+            system = _layered_system(cell, K, red, n_red, pinned, couplings)
+        except layered.NotLayered:  # not a mesh of identical layers (not one mesh_for builds)
+            method = "superlu"
+    if system is not None:
+        if not keep_fields:  # the preconditioner has what it needs: free their memory
+            K = P = couplings = basis = None
+        unknowns = np.concatenate([free, 3 * n_red + np.arange(n_slip)])
+        Y, info = layered.solve_layered(A, -np.asarray(C), system, unknowns)
+        del system
+        solver = (f"layered PCG ({info['iterations']} iterations, {info['rank']} fibre rows, "
+                  f"{info['wavenumbers']} layer wavenumbers)")
+        timings.update(preconditioner=info["setup_s"], iterations=info["iterate_s"])
+        Kbeam = _section_stiffness(KEE, C, Y, cell.length, A)
+    else:
+        Y, solver = solve_spd(A, -np.asarray(C), method)
+        Kbeam = _section_stiffness(KEE, C, Y, cell.length)
     timings["factorize_and_solve"] = time.perf_counter() - t1
     note("solved")
-    Kbeam = _section_stiffness(KEE, C, Y, cell.length)
     timings["total"] = time.perf_counter() - tic
-    most_ring_points = max([c.ring_points for c in couplings], default=0)
     fields = (dict(basis=basis, K=K, M=M, P=P, couplings=couplings, Y=Y) if keep_fields
               else None)
     return CellSolution(Kbeam, int(A.shape[0]), cell.n_elements, int(n_truss), int(n_slip),
                         timings, solver, most_ring_points, fields)
 
 
-def _assemble_solid(cell: CellMesh, mu: float, kappa: float):
+def _layered_system(cell: CellMesh, K, red: np.ndarray, n_red: int, pinned, couplings):
+    """What ``layered.solve_layered`` needs: the solid, the periodic map and the unpinned fibre
+    rows (``(r, 3 n_red + n_slip)``: solid fluctuation, then slips), their stiffnesses and the
+    slip springs."""
+    import scipy.sparse as sp
+
+    from tentacle_sim.homogenization import layered
+
+    nnode = red.size
+    rows = np.arange(3 * nnode)
+    P_np = sp.csr_matrix((np.ones(rows.size), (rows, 3 * red[rows // 3] + rows % 3)),
+                         shape=(3 * nnode, 3 * n_red))
+    if couplings:
+        n_rows = sum(c.stiffness.size for c in couplings)
+        U = sp.hstack([sp.vstack([c.Bw for c in couplings]) @ P_np,
+                       _slip_matrix(couplings, n_rows)]).tocsr()
+        D = np.concatenate([c.stiffness for c in couplings])
+        springs = np.concatenate([c.springs for c in couplings])
+    else:
+        U, D, springs = sp.csr_matrix((0, 3 * n_red)), np.zeros(0), np.zeros(0)
+    return layered.layered_system(cell, K, red, n_red, tuple(sorted(pinned)), U, D, springs)
+
+
+class _VectorDofs:
+    """What the fibre coupling reads of a vector Hex2 basis (``N`` and ``element_dofs``), from
+    the scalar one: skfem's vector basis also tabulates its 81 functions' values and gradients at
+    every quadrature point (1.7 GB on the default 61 deg cell), which only ``finite_strain``
+    needs."""
+
+    def __init__(self, scalar_basis):
+        ed = scalar_basis.element_dofs  # (27, ne); vector dof 3 i + c at local row 3 k + c
+        self.element_dofs = (3 * ed[:, None, :] + np.arange(3)[None, :, None]).reshape(
+            3 * ed.shape[0], ed.shape[1])
+        self.N = 3 * scalar_basis.N
+
+
+def _assemble_solid(cell: CellMesh, mu: float, kappa: float, vector_basis: bool = True):
     """Elastomer stiffness and the macro displacement at the solid's dofs.
 
     Args:
         cell: Meshed cell.
         mu: Shear modulus [Pa].
         kappa: Bulk modulus [Pa].
+        vector_basis: Return skfem's vector Hex2 basis (for ``finite_strain``); else only its
+            dof numbering (``_VectorDofs``), a small fraction of its memory.
 
     Returns:
         ``(basis, K, M)``: the vector Hex2 basis (``basis.N`` = 3 N dofs, component c of scalar
@@ -253,8 +315,11 @@ def _assemble_solid(cell: CellMesh, mu: float, kappa: float):
 
     lam = kappa - 2.0 * mu / 3.0
     mesh = cell.mesh
-    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=5)
-    K = assemble_elasticity(Basis(mesh, ElementHex2(), intorder=5), mu, lam)
+    scalar = Basis(mesh, ElementHex2(), intorder=5)
+    K = assemble_elasticity(scalar, mu, lam)
+    basis = (Basis(mesh, ElementVector(ElementHex2()), intorder=5) if vector_basis
+             else _VectorDofs(scalar))
+    del scalar
     G = macro_field(mesh.doflocs)  # (3, 4, N)
     M = np.zeros((basis.N, 4))
     for c in range(3):
@@ -307,22 +372,33 @@ def _rigid_pins(locs: np.ndarray, bottom: np.ndarray, red: np.ndarray) -> set:
     return {3 * red[a_node] + c for c in range(3)} | {3 * red[b_node] + 1}
 
 
-def _periodic_projection(cell: CellMesh, locs: np.ndarray, ndof: int):
+def _periodic_dofs(cell: CellMesh, locs: np.ndarray, nnode: int):
+    """``(red, n_red, pinned, free)``: the reduced node of each node (``_periodic_nodes``), their
+    count, the 4 pinned reduced dofs (``_rigid_pins``) and the ``(n_w,)`` sorted free ones."""
+    red, nred_node, bottom = _periodic_nodes(cell, locs, nnode)
+    pinned = _rigid_pins(locs, bottom, red)
+    free = np.array(sorted(set(range(3 * nred_node)) - pinned))
+    return red, nred_node, pinned, free
+
+
+def _periodic_projection(cell: CellMesh, locs: np.ndarray, ndof: int, dofs=None):
     """Constraint matrix of the periodic, pinned fluctuation: w_full = P w.
 
     Args:
         cell: Meshed cell.
         locs: ``(3, N)`` scalar node positions [m].
         ndof: 3 N, the solid's vector dofs.
+        dofs: ``(red, n_red, free)`` of ``_periodic_dofs`` where already known.
 
     Returns:
         ``(3 N, n_w)`` sparse 0/1 ``scipy.sparse.csr_matrix`` from the n_w free reduced dofs.
     """
     import scipy.sparse as sp
 
-    red, nred_node, bottom = _periodic_nodes(cell, locs, ndof // 3)
-    pinned = _rigid_pins(locs, bottom, red)
-    free = np.array(sorted(set(range(3 * nred_node)) - pinned))
+    if dofs is None:
+        red, nred_node, _, free = _periodic_dofs(cell, locs, ndof // 3)
+    else:
+        red, nred_node, free = dofs
     col_of = -np.ones(3 * nred_node, dtype=int)
     col_of[free] = np.arange(free.size)
     rows = np.arange(ndof)
@@ -655,14 +731,19 @@ def _coupled_system(K, M, P, couplings: list[_FiberCoupling]):
     D = sp.diags(np.concatenate([c.stiffness for c in couplings]))
     Bs = _slip_matrix(couplings, n_rows)
     S = sp.diags(np.concatenate([c.springs for c in couplings])) if ns else sp.csr_matrix((0, 0))
-    A = sp.bmat([[Kw + Bw.T @ D @ Bw, Bw.T @ D @ Bs],
-                 [Bs.T @ D @ Bw, Bs.T @ D @ Bs + S]]).tocsc()
+    if ns:
+        A = sp.bmat([[Kw + Bw.T @ D @ Bw, Bw.T @ D @ Bs],
+                     [Bs.T @ D @ Bw, Bs.T @ D @ Bs + S]]).tocsc()
+    else:  # the same entries without bmat's copy of the whole matrix
+        A = (Kw + Bw.T @ D @ Bw).tocsc()
+    del Kw
     C = np.vstack([Cw + Bw.T @ (D @ BE), Bs.T @ (D @ BE)])
     KEE = KEE + BE.T @ (D @ BE)
     return A, C, KEE, n_truss, ns
 
 
-def _section_stiffness(KEE: np.ndarray, C: np.ndarray, Y: np.ndarray, length: float) -> np.ndarray:
+def _section_stiffness(KEE: np.ndarray, C: np.ndarray, Y: np.ndarray, length: float,
+                       A=None) -> np.ndarray:
     """Section stiffness from the solved cell.
 
     Args:
@@ -671,45 +752,19 @@ def _section_stiffness(KEE: np.ndarray, C: np.ndarray, Y: np.ndarray, length: fl
         C: ``(n_u, 4)`` load coupling of the unknowns.
         Y: ``(n_u, 4)`` unknowns under each unit generalized strain (A Y = -C).
         length: Cell length [m].
+        A: The system matrix, for an iterative Y: then the energy of the field u = G E + w is
+            used, KEE + C^T Y + Y^T C + Y^T A Y, which is stationary at the exact Y (its error
+            is quadratic in Y's); a direct solve's Y gives KEE + C^T Y.
 
     Returns:
         ``(4, 4)`` symmetric K [N, N m, N m^2] per unit length, in the order of ``STRAIN_NAMES``.
     """
+    if A is not None:
+        CY = C.T @ Y
+        Kbeam = (KEE + CY + CY.T + Y.T @ (A @ Y)) / length
+        return 0.5 * (Kbeam + Kbeam.T)
     Kbeam = (KEE + C.T @ Y) / length
     return 0.5 * (Kbeam + Kbeam.T)
-
-
-def solve_spd(A, B: np.ndarray, method: str = "auto") -> tuple[np.ndarray, str]:
-    """Solve A X = B for a sparse symmetric positive definite A; returns (X, solver name).
-
-    ``method="auto"``: MKL PARDISO (nested-dissection ordering, supernodal Cholesky) where
-    ``pypardiso`` is installed, many times faster than SuperLU on 3D cells (measured by
-    scripts/bench_homogenization_solver.py); otherwise SuperLU with a minimum-degree ordering of
-    A + A^T in symmetric mode. "pardiso" and "superlu" force one.
-    """
-    import scipy.sparse as sp
-
-    if method not in ("auto", "pardiso", "superlu"):
-        raise ValueError(f"unknown sparse solver {method!r}")
-    pypardiso = None
-    if method != "superlu":
-        try:
-            import pypardiso
-        except (ImportError, OSError):  # no MKL wheel for this platform, or MKL fails to load
-            if method == "pardiso":
-                raise
-    if pypardiso is not None:
-        solver = pypardiso.PyPardisoSolver(mtype=2)  # real symmetric positive definite
-        try:
-            X = solver.solve(sp.triu(A, format="csr"), np.asfortranarray(B))
-        finally:
-            solver.free_memory(everything=True)
-        return np.asarray(X).reshape(B.shape), "MKL PARDISO (pypardiso)"
-    from scipy.sparse.linalg import splu
-
-    lu = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-              options={"SymmetricMode": True})
-    return lu.solve(B), "SuperLU (MMD on A+A^T)"
 
 
 def _scalar_element_dofs(basis, cells: np.ndarray) -> np.ndarray:
@@ -742,7 +797,14 @@ def assemble_elasticity(scalar_basis, mu: float, lam: float, chunk: int = 256):
     edofs = scalar_basis.element_dofs  # (nb, ne)
     ne = dx.shape[0]
     eye3 = np.eye(3)
-    rows, cols, vals = [], [], []
+    n = 3 * scalar_basis.N
+    per = (3 * nb) ** 2
+    # one preallocated COO (32-bit indices where they fit), filled chunk by chunk in the order a
+    # list of chunks concatenated would have: the same CSR matrix for half the peak memory
+    index = np.int32 if n < 2**31 - 1 else np.int64
+    rows = np.empty(ne * per, dtype=index)
+    cols = np.empty(ne * per, dtype=index)
+    vals = np.empty(ne * per)
     for start in range(0, ne, chunk):
         sl = slice(start, min(ne, start + chunk))
         g = grads[:, :, sl, :]
@@ -753,10 +815,9 @@ def assemble_elasticity(scalar_basis, mu: float, lam: float, chunk: int = 256):
         Ke = (lam * aibj + mu * aibj.transpose(0, 3, 2, 1, 4)
               + mu * ab[:, :, None, :, None] * eye3[None, None, :, None, :])
         gd = 3 * edofs[:, sl].T[:, :, None] + np.arange(3)[None, None, :]  # (e, nb, 3)
-        gd = gd.reshape(gd.shape[0], -1)
-        rows.append(np.repeat(gd, 3 * nb, axis=1).ravel())
-        cols.append(np.tile(gd, (1, 3 * nb)).ravel())
-        vals.append(Ke.reshape(Ke.shape[0], -1).ravel())
-    n = 3 * scalar_basis.N
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                         shape=(n, n))
+        gd = gd.reshape(gd.shape[0], -1).astype(index)
+        at = slice(start * per, (start + gd.shape[0]) * per)
+        rows[at] = np.repeat(gd, 3 * nb, axis=1).ravel()
+        cols[at] = np.tile(gd, (1, 3 * nb)).ravel()
+        vals[at] = Ke.reshape(Ke.shape[0], -1).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(n, n))

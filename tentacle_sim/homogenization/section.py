@@ -1,4 +1,6 @@
-"""Helix-reinforced section: inputs, validation, geometry and the public ``homogenize``."""
+"""Helix-reinforced section: the validated inputs (``HelixDesign``, ``make_design``: a
+reinforcement by the rules of ``reinforcement``, fitted to its section) and the public
+``homogenize``."""
 
 from __future__ import annotations
 
@@ -12,9 +14,25 @@ import numpy as np
 from tentacle_sim.errors import InputError
 from tentacle_sim.homogenization.cell import (ALPHA, RING_POINTS, cell_size, check_cell_size, check_mesh, helix_fibers,
                                              mesh_for)
+# the rules of a reinforcement (re-exported here, where they used to live)
+from tentacle_sim.homogenization.reinforcement import (
+    DEFAULT_DIAMETER,
+    DEFAULT_FIBER_MODEL,
+    DEFAULT_FIBER_POISSON,
+    DEFAULT_HELIX_RADIUS,
+    DEFAULT_LAYOUT,
+    DEFAULT_RING_SPACING,
+    FIBER_ANGLE_RULE,
+    FIBER_MODELS,
+    LAYOUTS,
+    MAX_FIBER_ANGLE_DEG,
+    MAX_HELICES,
+    MAX_SECTION_DIAMETER,
+    MIN_SECTION_DIAMETER,
+    HelixReinforcement,
+)
 from tentacle_sim.homogenization.result import HomogenizationResult
 from tentacle_sim.materials import (
-    FIBERS,
     Elastomer,
     section_bending_stiffness,
     section_torsional_stiffness,
@@ -29,7 +47,13 @@ __all__ = [
     "DEFAULT_LAYOUT",
     "LAYOUTS",
     "DEFAULT_FIBER_MODEL",
+    "DEFAULT_FIBER_POISSON",
     "FIBER_MODELS",
+    "FIBER_ANGLE_RULE",
+    "MAX_FIBER_ANGLE_DEG",
+    "MAX_HELICES",
+    "MIN_SECTION_DIAMETER",
+    "MAX_SECTION_DIAMETER",
     "HelixDesign",
     "HomogenizationResult",
     "make_design",
@@ -50,57 +74,6 @@ Bump when the numbers a given input produces change (invalidates the cache)."""
 CONVERGENCE_NOTE = ("mesh study: scripts/homogenization_convergence.py; the default level (12) is "
                     "within 2% of level 16 in the prototype's GJ (docs/torsional_stiffness.md)")
 """What every result says of its mesh convergence."""
-
-DEFAULT_DIAMETER = 6e-3
-"""Finished section diameter of the paper's tentacle [m]."""
-
-DEFAULT_HELIX_RADIUS = 2.25e-3
-"""Helix radius [m] of a 6 mm section: the paper's inner helix is cast inside a 4.5 mm mould and
-the outer helix is wound on that 4.5 mm core before the 6 mm overmould, so both fibres lie against
-the r = 2.25 mm interface. With the default ``"nested"`` layout this is the interface radius (the
-fibre centrelines are at 2.25 mm -/+ d/2); with ``"coincident"`` both centrelines are on it."""
-
-LAYOUTS = {
-    "nested": "right-handed helices inside the helix radius (centreline R - d/2), left-handed "
-              "outside (R + d/2): the prototype's build, fibres touching where they cross",
-    "coincident": "both hands' centrelines on the helix radius R (as line trusses on one "
-                  "cylinder); fibres thicker than nothing interpenetrate where they cross",
-}
-"""Radial arrangement of the two helix hands (rings, at 90 deg, always sit on R)."""
-
-DEFAULT_LAYOUT = "nested"
-
-FIBER_MODELS = {
-    "truss": "axial force only (the paper's COMSOL truss fibres; the METHOD_VERSION 2 default)",
-    "beam": "Timoshenko beam chains: axial force, shear, torsion and bending of the fibre, its "
-            "section rotating with the elastomer ring around it (fe, beam)",
-}
-"""How a fibre carries load."""
-
-DEFAULT_FIBER_MODEL = "beam"
-"""A bonded PLA fibre is about 7e4 times stiffer than the elastomer around it: its section cannot
-tilt with the elastomer's shear as a truss's does, and that (with its own bending) is a large
-part of the reinforced section's GJ (docs/torsional_stiffness.md)."""
-
-DEFAULT_FIBER_POISSON = 0.4
-"""Fibre Poisson ratio [-] where no named fibre gives one (the paper's PLA value, Section 3);
-only a beam fibre uses it (its shear modulus)."""
-
-DEFAULT_RING_SPACING = 1e-3
-"""Axial spacing of the theta_H = 90 deg rings [m] (paper, Fig. 4A: rings at 1 mm centres), for
-N = 2; N helices at 90 deg give N/2 rings per spacing."""
-
-
-MIN_SECTION_DIAMETER, MAX_SECTION_DIAMETER = 1e-5, 0.1
-"""Section diameters homogenized [m]: from 10 um fibres to a 10 cm rod (catheters are millimetres)."""
-
-MAX_HELICES = 1000
-"""Most helices in a section: more cannot sit side by side around any catheter-sized section."""
-
-MAX_FIBER_ANGLE_DEG = 90.0
-"""Largest fibre angle from the long axis [deg]: 90 is a ring; beyond it the helix only changes hand."""
-
-FIBER_ANGLE_RULE = f"a fibre angle in (0, {MAX_FIBER_ANGLE_DEG:g}] deg"
 
 _DEFAULT_KEYS = {
     "helices": "helices", "angle": "angle", "fiber_diameter": "fiber_diameter",
@@ -219,7 +192,7 @@ def _bad(source, keys, name, expected, found):
 def _finite_positive(value, name, source, keys, what="a finite number > 0"):
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise _bad(source, keys, name, what, value) from None
     if isinstance(value, bool) or not math.isfinite(v) or v <= 0.0:
         raise _bad(source, keys, name, what, value)
@@ -238,17 +211,11 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     Args:
         elastomer: The matrix (linearized: mu = 2*C1, bulk modulus kappa).
         diameter: Section diameter [m].
-        helices: N, even, >= 0.
-        angle: theta_H from the long axis [rad], in (0, pi/2]; pi/2 = rings.
-        fiber_diameter: d [m] > 0.
-        fiber_modulus: E_f [Pa] > 0; or give ``fiber``.
-        fiber: Name in ``materials.FIBERS`` (sets E_f unless ``fiber_modulus`` is given).
-        helix_radius: Helix radius R [m] (see ``HelixDesign``); default
-            ``DEFAULT_HELIX_RADIUS`` scaled with the section (2.25 mm in a 6 mm section).
-        ring_spacing: Axial spacing of rings at 90 deg [m].
-        layout: Radial arrangement of the two hands, a key of ``LAYOUTS`` (default "nested").
-        fiber_model: "beam" (default) or "truss" (``FIBER_MODELS``).
-        fiber_poisson: Fibre nu_f [-] in (-1, 0.5); default the named fibre's, else 0.4.
+        helices, angle, fiber_diameter, fiber_modulus, fiber, helix_radius, ring_spacing,
+            layout, fiber_model, fiber_poisson: The reinforcement, validated against the rules
+            of ``reinforcement.HelixReinforcement`` (angle in rad, pi/2 = rings; a named fibre
+            sets E_f and nu_f unless given; ``helix_radius`` by default ``DEFAULT_HELIX_RADIUS``
+            scaled with the section: 2.25 mm in a 6 mm one).
         source: Origin of the values, named in error messages (a file name, "command line").
         keys: Display name of each argument in error messages (e.g. ``{"helices":
             "reinforcement.helices"}``).
@@ -262,22 +229,15 @@ def make_design(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, hel
     if not MIN_SECTION_DIAMETER <= diameter <= MAX_SECTION_DIAMETER:  # mesh arithmetic overflows far outside
         raise _bad(source, keys, "diameter", f"a section diameter in [{MIN_SECTION_DIAMETER:g}, {MAX_SECTION_DIAMETER:g}] m",
                    diameter)
-    helices = _helix_count(helices, source, keys)
-    _check_layout(layout, source, keys)
-    _check_fiber_model(fiber_model, source, keys)
-    if helices == 0:  # no hands to arrange: one normalized layout, one cache entry
+    spec = HelixReinforcement(helices, angle, fiber_diameter, fiber_modulus, fiber, helix_radius,
+                              ring_spacing, layout, fiber_model, fiber_poisson).validate(source, keys)
+    if spec.helices == 0:  # no hands to arrange: one normalized layout, one cache entry
         return HelixDesign(mu, kappa, diameter, 0, 0.0, 0.0, 0.0, 0.0, ring_spacing,
                            elastomer.name, "", DEFAULT_LAYOUT)
-    angle_v = _fiber_angle(angle, source, keys)
-    fiber_name, e_f = _fiber_material(fiber, fiber_modulus, source, keys)
-    d = _fiber_diameter(fiber_diameter, source, keys)
-    rh = _helix_radius(helix_radius, diameter, source, keys)
-    ring_spacing = _finite_positive(ring_spacing, "ring_spacing", source, keys)
-    if abs(angle_v - math.pi / 2) < 1e-12:
-        layout = "coincident"  # rings sit on the helix radius whatever the layout
-    nu_f = _fiber_poisson(fiber_poisson, fiber_name, source, keys)
-    design = HelixDesign(mu, kappa, diameter, helices, angle_v, d, e_f, rh, ring_spacing,
-                         elastomer.name, fiber_name, layout, fiber_model, nu_f)
+    design = HelixDesign(mu, kappa, diameter, spec.helices, spec.angle, spec.fiber_diameter,
+                         spec.fiber_modulus, spec.radius_in(diameter), spec.ring_spacing,
+                         elastomer.name, spec.fiber, spec.layout, spec.fiber_model,
+                         spec.fiber_poisson)
     # a helix_radius given by the user is the likelier culprit than the fibre diameter
     _check_radial_fit(design, "helix_radius" if helix_radius is not None else "fiber_diameter",
                       source, keys)
@@ -296,121 +256,6 @@ def _matrix_moduli(elastomer, source, keys) -> tuple[float, float]:
     mu = _finite_positive(elastomer.shear_modulus, "elastomer", source, keys)
     kappa = _finite_positive(elastomer.bulk_modulus, "elastomer", source, keys)
     return mu, kappa
-
-
-def _helix_count(helices, source, keys) -> int:
-    """N [-] as an int: an even integer >= 0 (a float with an integral value is accepted).
-
-    Raises:
-        InputError: under key "helices" for a non-integer (bool included), a negative or an odd
-            count.
-    """
-    if isinstance(helices, bool) or not isinstance(helices, (int, np.integer)):
-        if isinstance(helices, float) and math.isfinite(helices) and helices == int(helices):
-            helices = int(helices)
-        else:
-            raise _bad(source, keys, "helices", "an even integer >= 0", helices)
-    helices = int(helices)
-    if helices < 0 or helices % 2 or helices > MAX_HELICES:  # bounded before any float arithmetic
-        raise _bad(source, keys, "helices", f"an even integer in [0, {MAX_HELICES}] (N/2 right- and N/2 "
-                   "left-handed helices)", helices)
-    return helices
-
-
-def _check_layout(layout, source, keys) -> None:
-    """Raise ``InputError`` (key "layout") unless ``layout`` is a key of ``LAYOUTS``."""
-    if not isinstance(layout, str) or layout not in LAYOUTS:
-        raise _bad(source, keys, "layout", f"one of {sorted(LAYOUTS)}", layout)
-
-
-def _check_fiber_model(fiber_model, source, keys) -> None:
-    """Raise ``InputError`` (key "fiber_model") unless it is a key of ``FIBER_MODELS``."""
-    if not isinstance(fiber_model, str) or fiber_model not in FIBER_MODELS:
-        raise _bad(source, keys, "fiber_model", f"one of {sorted(FIBER_MODELS)}", fiber_model)
-
-
-def _fiber_poisson(fiber_poisson, fiber_name: str, source, keys) -> float:
-    """nu_f [-]: the given one, else the named fibre's, else ``DEFAULT_FIBER_POISSON``.
-
-    Raises:
-        InputError: under key "fiber_poisson" unless a finite number in (-1, 0.5).
-    """
-    if fiber_poisson is None:
-        return FIBERS[fiber_name].poisson_ratio if fiber_name else DEFAULT_FIBER_POISSON
-    what = "a fibre Poisson ratio in (-1, 0.5)"
-    try:
-        v = float(fiber_poisson)
-    except (TypeError, ValueError):
-        raise _bad(source, keys, "fiber_poisson", what, fiber_poisson) from None
-    if isinstance(fiber_poisson, bool) or not math.isfinite(v) or not -1.0 < v < 0.5:
-        raise _bad(source, keys, "fiber_poisson", what, fiber_poisson)
-    return v
-
-
-def _fiber_angle(angle, source, keys) -> float:
-    """theta_H [rad] in (0, pi/2]; values up to 1e-12 rad above pi/2 are clamped to pi/2.
-
-    Raises:
-        InputError: under key "angle" when missing, not a number, non-finite or out of range.
-    """
-    if angle is None:
-        raise _bad(source, keys, "angle", FIBER_ANGLE_RULE, None)
-    try:
-        angle_v = float(angle)
-    except (TypeError, ValueError):
-        raise _bad(source, keys, "angle", FIBER_ANGLE_RULE, angle) from None
-    if not math.isfinite(angle_v) or angle_v <= 0.0 or angle_v > math.radians(MAX_FIBER_ANGLE_DEG) + 1e-12:
-        raise _bad(source, keys, "angle",
-                   f"a fibre angle in (0, 90] deg, i.e. (0, {math.pi / 2:.6g}] rad",
-                   f"{angle!r} rad ({math.degrees(angle_v) if math.isfinite(angle_v) else angle_v} deg)")
-    return min(angle_v, math.pi / 2)
-
-
-def _fiber_material(fiber, fiber_modulus, source, keys) -> tuple[str, float]:
-    """Fibre name ("" for none) and E_f [Pa]; ``fiber_modulus`` overrides the named fibre's.
-
-    Raises:
-        InputError: under key "fiber" for an unknown name, "fiber_modulus" when neither is given
-            or the modulus is not finite and > 0.
-    """
-    fiber_name = ""
-    if fiber is not None:
-        if fiber not in FIBERS:
-            raise _bad(source, keys, "fiber", f"one of {sorted(FIBERS)}", fiber)
-        fiber_name = fiber
-        if fiber_modulus is None:
-            fiber_modulus = FIBERS[fiber].youngs_modulus
-    if fiber_modulus is None:
-        raise _bad(source, keys, "fiber_modulus", "a fibre modulus E_f > 0 [Pa] (or a fibre name)",
-                   None)
-    e_f = _finite_positive(fiber_modulus, "fiber_modulus", source, keys,
-                           "a finite fibre modulus E_f > 0 [Pa]")
-    return fiber_name, e_f
-
-
-def _fiber_diameter(fiber_diameter, source, keys) -> float:
-    """d [m], finite and > 0.
-
-    Raises:
-        InputError: under key "fiber_diameter" when missing or invalid.
-    """
-    if fiber_diameter is None:
-        raise _bad(source, keys, "fiber_diameter", "a fibre diameter d > 0 [m]", None)
-    return _finite_positive(fiber_diameter, "fiber_diameter", source, keys,
-                            "a finite fibre diameter d > 0 [m]")
-
-
-def _helix_radius(helix_radius, diameter: float, source, keys) -> float:
-    """R [m], finite and > 0; by default ``DEFAULT_HELIX_RADIUS`` scaled with the section
-    ``diameter`` [m].
-
-    Raises:
-        InputError: under key "helix_radius" when invalid.
-    """
-    if helix_radius is None:
-        helix_radius = DEFAULT_HELIX_RADIUS * diameter / DEFAULT_DIAMETER
-    return _finite_positive(helix_radius, "helix_radius", source, keys,
-                            "a finite helix radius > 0 [m]")
 
 
 def _check_radial_fit(design: HelixDesign, fit_key: str, source, keys) -> None:
@@ -447,23 +292,34 @@ def _check_hand_spacing(design: HelixDesign, source, keys) -> None:
 
 
 def homogenize_design(design: HelixDesign, *, mesh="default", solver: str = "auto",
-                      progress: Callable[[str], None] | None = None) -> HomogenizationResult:
-    """Homogenize a validated design (see ``homogenize``; ``solver`` as for ``fe.solve_spd``,
-    which changes the numbers only at round-off, so it is not part of the cache key)."""
+                      progress: Callable[[str], None] | None = None,
+                      notice: Callable[[str], None] | None = None,
+                      source: str = "homogenization",
+                      keys: Mapping[str, str] | None = None) -> HomogenizationResult:
+    """Homogenize a validated design (see ``homogenize``).
+
+    ``solver`` is one of ``solver.SOLVERS`` (they agree to ``layered.RTOL``, far inside the mesh
+    error, so it is not part of the cache key). Before any array is made, the cell's cost is
+    estimated (``cost.check_cost``): a cell this machine cannot hold is refused (``InputError``),
+    one beyond ``cost.BUDGET`` is announced through ``notice`` with its remedy.
+    """
     import skfem
 
     from tentacle_sim import __version__
+    from tentacle_sim.homogenization.cost import check_cost
     from tentacle_sim.homogenization.fe import solve_cell
+    from tentacle_sim.homogenization.solver import choose
 
-    import importlib.util
-
-    superlu = solver == "superlu" or (solver == "auto" and importlib.util.find_spec("pypardiso") is None)
-    check_cell_size(cell_size(design, mesh), superlu=superlu, source="homogenization")  # before any array
+    method = choose(solver, source=source, key=(keys or {}).get("solver", "solver"))
+    size = cell_size(design, mesh)
+    check_cell_size(size, superlu=method == "superlu", source=source,  # before any array
+                    key=(keys or {}).get("mesh", "mesh"))
+    check_cost(design, size, method, source=source, keys=keys, notice=notice)
     tic = time.perf_counter()
     cell, seg = mesh_for(design, mesh)
     fibers = helix_fibers(design, seg)[1] if design.helices else []
     sol = solve_cell(cell, design.shear_modulus, design.bulk_modulus, fibers,
-                     ring_points=RING_POINTS, alpha=ALPHA, solver=solver, progress=progress)
+                     ring_points=RING_POINTS, alpha=ALPHA, solver=method, progress=progress)
     K = sol.stiffness
     E, mu, d = design.youngs_modulus, design.shear_modulus, design.diameter
     ei0 = section_bending_stiffness(E, d)
@@ -506,7 +362,8 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
                fiber_poisson: float | None = None, mesh: str | int = "default",
                source: str = "homogenize",
                keys: Mapping[str, str] | None = None,
-               progress: Callable[[str], None] | None = None) -> HomogenizationResult:
+               progress: Callable[[str], None] | None = None, solver: str = "auto",
+               notice: Callable[[str], None] | None = None) -> HomogenizationResult:
     """Section stiffness (EI1, EI2, GJ, EA) of a helix-reinforced elastomer rod by 3D FE.
 
     Args:
@@ -528,9 +385,11 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
         source: Origin named in error messages.
         keys: Display names of arguments in error messages.
         progress: Called with a stage name after each solver stage.
+        solver: Sparse solver, one of ``solver.SOLVERS`` (default "auto").
+        notice: Called with a line announcing a solve beyond ``cost.BUDGET_*`` before it starts.
 
     Raises:
-        InputError: for any invalid input.
+        InputError: for any invalid input, or a cell this machine cannot solve.
     """
     design = make_design(elastomer, diameter=diameter, helices=helices, angle=angle,
                          fiber_diameter=fiber_diameter, fiber_modulus=fiber_modulus, fiber=fiber,
@@ -538,5 +397,6 @@ def homogenize(elastomer: Elastomer, *, diameter: float = DEFAULT_DIAMETER, heli
                          fiber_model=fiber_model, fiber_poisson=fiber_poisson, source=source,
                          keys=keys)
     check_mesh(mesh, source, keys)
-    return homogenize_design(design, mesh=mesh, progress=progress)
+    return homogenize_design(design, mesh=mesh, progress=progress, solver=solver, notice=notice,
+                             source=source, keys=keys)
 
