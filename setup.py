@@ -7,6 +7,7 @@ MuJoCo version. A failed compile never fails the install: the package then compi
 first use (``tentacle_sim.native.build``), or works on the numpy path where no compiler exists.
 """
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -26,7 +27,10 @@ class BuildMagneticPlugin(build_ext):
     def get_ext_filename(self, fullname):
         mujoco = _mujoco()
         version = mujoco.__version__ if mujoco else "unknown"
-        return os.path.join(*fullname.split(".")[:-1], f"libtentacle_magnetic-mujoco{version}.so")
+        # the source digest as in tentacle_sim.native.library.library_name: a stale build is never loaded
+        digest = hashlib.sha256(Path(__file__).with_name("tentacle_sim").joinpath(
+            "native", "magnetic_plugin.c").read_bytes()).hexdigest()[:12]
+        return os.path.join(*fullname.split(".")[:-1], f"libtentacle_magnetic-mujoco{version}-{digest}.so")
 
     def build_extension(self, ext):
         mujoco = _mujoco()

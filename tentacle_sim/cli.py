@@ -33,7 +33,9 @@ class ArgumentParser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
 
-def build_parser() -> ArgumentParser:
+def build_parser(only: str | None = None) -> ArgumentParser:
+    """The command line's parser: every subcommand, or only the module `only` (of `COMMANDS`), so that
+    running one command imports no other command's module."""
     parser = ArgumentParser(
         prog="tentacle-sim",
         description="Simulate magnetically actuated, fibre-reinforced soft tentacles (SI units).",
@@ -42,14 +44,17 @@ def build_parser() -> ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=ArgumentParser)
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else (only,):
         importlib.import_module(f"tentacle_sim.commands.{name}").register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    _no_gl_on_import()
+    words = sys.argv[1:] if argv is None else list(argv)
+    named = words[0].replace("-", "_") if words else None
+    parser = build_parser(named if named in COMMANDS else None)
+    args = parser.parse_args(words)
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
@@ -71,6 +76,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tentacle-sim: interrupted", file=sys.stderr)
         return 130
+
+
+def _no_gl_on_import() -> None:
+    """Keep `import mujoco` from loading GLFW (a tenth of a second of a replay's start-up).
+
+    The commands render only through `tentacle_sim.recorders.offscreen`, which picks its own backend
+    when a video is asked for (``MUJOCO_GL`` = ``egl``, ``osmesa`` or ``glfw`` is still honoured there);
+    a ``MUJOCO_GL`` the user set is left as it is.
+    """
+    import os
+
+    if "mujoco" not in sys.modules:
+        os.environ.setdefault("MUJOCO_GL", "disable")
 
 
 def _silence_stdout() -> None:

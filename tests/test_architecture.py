@@ -146,7 +146,7 @@ LAYERS = [
     {"scenario"},
     {"runs", "planning"},
     {"recorders"},
-    {"commands", "cli", "__main__", "testing"},
+    {"commands", "cli", "__main__", "testing", "env"},
 ]
 """The package's folders bottom up (docs/architecture.md): a module imports only its own folder and
 folders of lower layers. The package root (`tentacle_sim/__init__.py`, lazy re-exports) may import

@@ -136,3 +136,11 @@ def test_parsed_directions_and_angles_round_trip_exactly():
             "tentacle": {"base_euler_deg": list(rng.uniform(-180, 180, size=3))},
         }, "random")
         assert_same(design, reparse(design))
+
+
+def test_magnet_interaction_off_round_trips_and_default_is_not_written():
+    design = custom_design()
+    assert "magnet_interaction" not in design_table(design)["tentacle"]  # default: files unchanged
+    off = dataclasses.replace(design, magnet_interaction=False)
+    assert design_table(off)["tentacle"]["magnet_interaction"] is False
+    assert reparse(off).magnet_interaction is False

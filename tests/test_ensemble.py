@@ -118,11 +118,14 @@ def test_rollout_on_mujoco_threads_matches_the_per_step_path(short_fig7):
             assert b.end_metrics[name] == pytest.approx(a.end_metrics[name], rel=1e-9, abs=1e-12)
 
 
-def test_rollout_refuses_what_needs_python_every_step():
+def test_rollout_refuses_only_what_the_plugin_cannot_model():
+    from tentacle_sim.chain.native_wrench import unsupported_by_plugin
     from tentacle_sim.runs.rollout import rollout_unsupported
 
-    assert "insertion" in rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "insertion.toml"))
-    assert rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml")) is None
+    for name in ("insertion", "fig7_unreinforced", "epm_pull_and_steer"):  # the introducer runs as inputs now
+        scenario = load_scenario(ROOT / "models" / "scenarios" / f"{name}.toml")
+        assert rollout_unsupported(scenario) == unsupported_by_plugin(scenario)
+    assert rollout_unsupported(load_scenario(ROOT / "models" / "scenarios" / "insertion.toml")) is None
 
 
 def test_unknown_plot_metric_is_refused_before_any_replay(short_fig7, capsys, monkeypatch):

@@ -113,3 +113,42 @@ def test_mjcf_for_the_viewer_loads_in_plain_mujoco(tmp_path):
     assert proc.returncode == 0, proc.stderr
     nu, bent = proc.stdout.split(" ", 1)[0], float(proc.stdout.rsplit(" ", 1)[1])
     assert nu == "3" and "[0.02, 0.0, 0.0]" in proc.stdout and bent > 0.01  # the field slider bends it
+
+
+def test_a_changed_source_is_a_new_library(tmp_path, monkeypatch):
+    """The library's name carries the source's digest: a stale build (an in-place library compiled
+    before an edit of magnetic_plugin.c) is never loaded, a new one is compiled instead."""
+    import hashlib
+
+    from tentacle_sim.native import library
+
+    name, cached = library.library_name("4.2.0"), library.user_library()
+    assert hashlib.sha256(library.SOURCE.read_bytes()).hexdigest()[:12] in name and "mujoco4.2.0" in name
+    edited = tmp_path / "magnetic_plugin.c"
+    edited.write_bytes(library.SOURCE.read_bytes() + b"\n// an edit\n")
+    monkeypatch.setattr(library, "SOURCE", edited)
+    assert library.library_name("4.2.0") != name and library.user_library() != cached
+    assert library.packaged_library().name == library.library_name()
+
+
+def test_setup_py_names_the_library_as_the_loader_looks_for_it(monkeypatch):
+    import runpy
+
+    import setuptools
+    from setuptools import Distribution
+
+    monkeypatch.setattr(setuptools, "setup", lambda **kwargs: None)
+    command = runpy.run_path(str(ROOT / "setup.py"))["BuildMagneticPlugin"](Distribution())
+    built = command.get_ext_filename("tentacle_sim.native.libtentacle_magnetic")
+    assert built == f"tentacle_sim/native/{build.library_name()}"
+
+
+def test_a_gradient_is_never_dropped_on_a_model_without_gradient_actuators():
+    scenario = load_scenario(FIG7)
+    nat = build_scenario_chain(scenario, native=True)  # field actuators only
+    g = np.array([[0.4, 0.1, -0.2], [0.1, -0.1, 0.3], [-0.2, 0.3, -0.3]])
+    Simulator(nat, [], [PluginField(nat.model, GradientField([0.0, 0.01, 0.0], np.zeros((3, 3))))]).step(3)
+    sim = Simulator(nat, [], [PluginField(nat.model, GradientField([0.0, 0.01, 0.0], g))])
+    sim.step()  # t = 0: the ramp's gradient is still zero
+    with pytest.raises(ValueError, match="gradient=True"):
+        sim.step()

@@ -231,12 +231,12 @@ def lumen_mesh(rows: np.ndarray, fillet: float) -> trimesh.Trimesh:
     return mesh
 
 
-def build(method: str, geometry: str, v: Variant, **wall_kw):
+def build(method: str, geometry: str, v: Variant, timestep: float = DT, **wall_kw):
     """(model, segments, fillet, wall geom names)."""
     rows = lumen_segments(geometry, v)
     fillet = wall_kw.setdefault("fillet", FILLET_FRACTION * rows[:, 6:].min())
     spec = mujoco.MjSpec()
-    spec.option.timestep = DT
+    spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
     spec.option.gravity = [0, 0, -9.81]
     mesh = None if method == "tube_sdf" else lumen_mesh(rows, fillet)
@@ -283,12 +283,13 @@ def run(model, rows, fillet, v: Variant, duration: float, speed: float = 15e-3, 
     data = mujoco.MjData(model)
     caps = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"cap{i}") for i in range(v.links)])
     tip_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"link{v.links - 1}")
-    steps = round(duration / DT)
+    dt = model.opt.timestep
+    steps = round(duration / dt)
     spent, pen_max, leaks, ncon = 0.0, -np.inf, 0, 0
     for n in range(steps):
-        t = n * DT
+        t = n * dt
         data.ctrl[0] = speed * max(0.0, t - 0.2)
-        ramp = min(1.0, max(0.0, (n - 2 * steps // 3) / 40))  # over 0.2 s
+        ramp = min(1.0, max(0.0, (n - 2 * steps // 3) * dt / 0.2))  # over 0.2 s
         data.xfrc_applied[tip_body, :3] = [0, 0, -ramp * tip_force]
         t0 = time.process_time()
         mujoco.mj_step(model, data)
@@ -323,6 +324,7 @@ def main(argv=None) -> int:
     parser.add_argument("--octree-depth", type=int, help="sdf method: octree depth (default wall's)")
     parser.add_argument("--pad", type=float, help="tube_sdf: marching-cubes box padding [m]")
     parser.add_argument("--tip-force", type=float, default=0.1, help="tip force of the last third [N]")
+    parser.add_argument("--timestep", type=float, default=DT, help=f"time step [s] (default {DT})")
     args = parser.parse_args(argv)
     if args.quick:
         args.duration, args.repeats = 0.6, 1
@@ -338,7 +340,7 @@ def main(argv=None) -> int:
         for geometry in args.geometries:
             for method in args.methods:
                 t0 = time.perf_counter()
-                model, rows, fillet, _ = build(method, geometry, v, **kw)
+                model, rows, fillet, _ = build(method, geometry, v, args.timestep, **kw)
                 built = time.perf_counter() - t0
                 times, stats = [], {}
                 for k in range(args.repeats):
@@ -348,7 +350,7 @@ def main(argv=None) -> int:
                     stats = stats or out
                 step = statistics.median(times)
                 print(f"{vname:7} {geometry:8} {method:8} {step * 1e6:8.0f} {step * 1e6 / v.links:7.1f} "
-                      f"{DT / step:6.1f} {stats['pen'] * 1e3:7.3f} {stats['leaks']:5d} {stats['ncon']:8.1f} "
+                      f"{args.timestep / step:6.1f} {stats['pen'] * 1e3:7.3f} {stats['leaks']:5d} {stats['ncon']:8.1f} "
                       f"{stats['insert'] * 1e3:9.1f} {built:7.1f}", flush=True)
     return 0
 

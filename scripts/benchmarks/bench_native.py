@@ -5,7 +5,8 @@
 Per step (median of R repeats of N steps, one core): a bare ``mj_step`` of the native model (the
 engine's own cost, the load inside it), the project's loop on the numpy path (``MagneticWrench``:
 an extra ``mj_kinematics``, the field and the wrench in Python every step) and on the native path
-(Python writes B(t) into three controls). Ensemble (N seeds of the scenario): worker processes on
+(Python writes B(t) into three controls, and each external magnet's pose into six).
+Ensemble (N seeds of the scenario): worker processes on
 the per-step numpy path, and ``mujoco.rollout`` with the plugin on T MuJoCo threads; the ratio is
 samples per second of the rollout over the processes, both with T workers.
 """
@@ -22,7 +23,7 @@ import numpy as np
 from tentacle_sim.runs.ensemble import run_ensemble
 from tentacle_sim.chain.insertion import Introducer
 from tentacle_sim.chain.wrench import MagneticWrench
-from tentacle_sim.chain.native_wrench import PluginField
+from tentacle_sim.chain.native_wrench import PluginField, control_sequence
 from tentacle_sim.shipped import SCENARIOS_DIR
 from tentacle_sim.runs.replay import build_scenario_chain
 from tentacle_sim.scenario.reader import load_scenario
@@ -52,9 +53,9 @@ def main() -> None:
     nat = build_scenario_chain(scenario, native=True)
     field = scenario.applied_field
 
-    def bare():
+    def bare():  # the inputs of t = 0.5 s held: the field and any external magnets' poses
         d = mujoco.MjData(nat.model)
-        d.ctrl[:3] = field.field(0.5)
+        d.ctrl[:] = control_sequence(nat.model, field, scenario.external, [0.5])[0]
         return lambda n: [mujoco.mj_step(nat.model, d) for _ in range(n)]
 
     def hooks(chain):  # the introducer moves its carriage and stiffens the joints inside, in Python
@@ -64,12 +65,13 @@ def main() -> None:
         return Simulator(ref, [MagneticWrench(ref, field, scenario.external)], hooks(ref)).step
 
     def native_loop():
-        return Simulator(nat, [], [*hooks(nat), PluginField(nat.model, field)]).step
+        return Simulator(nat, [], [*hooks(nat), PluginField(nat.model, field, scenario.external)]).step
 
     costs = {name: _per_step(make, args.steps, args.repeats) for name, make in
              (("bare mj_step (native model)", bare), ("loop, numpy m x B", numpy_loop), ("loop, native plugin", native_loop))}
     print(f"{scenario.name}: {len(ref.layout.bodies)} bodies, {ref.model.nv} dofs, "
-          f"{len(scenario.design.magnets)} magnets, interaction {getattr(ref.design, 'magnet_interaction', True)}; "
+          f"{len(scenario.design.magnets)} magnets, {len(scenario.external)} external magnets, "
+          f"interaction {getattr(ref.design, 'magnet_interaction', True)}; "
           f"median of {args.repeats} x {args.steps} steps")
     for name, c in costs.items():
         print(f"  {name:28s} {c * 1e6:8.1f} us/step")
@@ -79,11 +81,13 @@ def main() -> None:
     from tentacle_sim.runs.rollout import rollout_unsupported
 
     reason = rollout_unsupported(scenario)
+    if not (scenario.field_error.relative or scenario.field_error.noise):
+        reason = "the scenario has no field error: every seed would replay the same run"
     if reason:
         print(f"ensemble comparison skipped: {reason}")
         return
     run_ensemble(args.scenario, 2, workers=1, threads=1)  # compile and warm up
-    processes = run_ensemble(args.scenario, args.seeds, workers=args.threads)
+    processes = run_ensemble(args.scenario, args.seeds, workers=args.threads, native=False)
     rollout = run_ensemble(args.scenario, args.seeds, threads=args.threads)
     same = all(np.allclose(list(a.end_metrics.values()), list(b.end_metrics.values()), rtol=1e-9, atol=1e-12,
                            equal_nan=True) for a, b in zip(processes.samples, rollout.samples))

@@ -19,6 +19,14 @@ deployment), the fraction of frames in wall contact, the largest total contact f
 target error (tip to the route's end at the last frame, the deployment's target). Prints a Markdown table (the one in
 README.md and docs/anatomy.md) and writes ``logs/anatomy_study/results.json``.
 
+The replays step at 2.5 ms (``--timestep``): at 5 ms the contact-aware deployments to B1222 and
+B2211 wedged the catheter on a carina and the wall contact went unstable (0.5-12 kN, one replay
+diverged; a 2.5 mm link of this catheter bends with a period of about 1.5 ms, under-resolved at
+5 ms), while at 2.5 ms the same plans stay below 20 mN. A run whose largest contact force exceeds
+`chain.lumen_wall.contact_force_bound` (what the catheter's elasticity, the field's couples, its
+weight and an impact at 1 m/s could press on the wall: 20 N for this catheter in 20 mT), or that
+diverged, is marked UNSTABLE in the table and left out of the means.
+
     python scripts/studies/anatomy_baselines.py            # 5 routes, about 10 min on 2 cores
     python scripts/studies/anatomy_baselines.py --routes B111 --steps 8   # one quick route
 """
@@ -36,6 +44,7 @@ import numpy as np
 
 from tentacle_sim.anatomy.reader import load_lumen
 from tentacle_sim.anatomy.route import route, route_path_toml
+from tentacle_sim.chain.lumen_wall import contact_force_bound
 from tentacle_sim.design.reader import load_design
 from tentacle_sim.design.writer import design_table
 from tentacle_sim.geometry.path import parse_path
@@ -91,11 +100,13 @@ def _route_path(lumen, design, branch: str, corner_deviation: float):
     return r, path
 
 
-def _replay(plan, design, name: str, *, speed: float, b_max: float) -> dict:
-    """Replay `plan` (fields per insertion step) of `design` inside the lumen; its metrics."""
-    table = plan_scenario_table(plan, name=name, design=design_table(design), speed=speed, b_max=b_max)
+def _replay(plan, design, name: str, *, speed: float, b_max: float, timestep: float, lumen_file: Path = LUMEN) -> dict:
+    """Replay `plan` (fields per insertion step) of `design` inside the lumen; its metrics, with
+    ``unstable`` set when it diverged or its contact force exceeds `contact_force_bound`."""
+    table = plan_scenario_table(plan, name=name, design=design_table(design), speed=speed, b_max=b_max,
+                                timestep=timestep)
     table.pop("expect", None)
-    table["lumen"] = {"file": str(LUMEN.resolve())}
+    table["lumen"] = {"file": str(lumen_file.resolve())}
     path = OUT / f"{name}.toml"
     text = dumps_toml(table)
     path.write_text(text)
@@ -107,6 +118,8 @@ def _replay(plan, design, name: str, *, speed: float, b_max: float) -> dict:
            "target_error": float(m["target.error"][-1]), "diverged": result.diverged,
            "replay_seconds": result.wall_seconds, "sim_seconds": result.sim_seconds}
     out.update(lumen_summary(result))
+    out["force_bound"] = contact_force_bound(design, b_max, timeconst=scenario.lumen.wall.timeconst)
+    out["unstable"] = bool(result.diverged) or not out["max_contact_force"] <= out["force_bound"]
     return out
 
 
@@ -118,8 +131,25 @@ def main(argv=None) -> int:
     parser.add_argument("--corner-deviation", type=float, default=1e-3,
                         help="how far routes cut inside a joint [m] (default 1e-3: the 2 mm body in a >= 2.25 mm bronchus)")
     parser.add_argument("--b-max", type=float, default=0.02, help="field limit [T] (default 0.02)")
+    parser.add_argument("--timestep", type=float, default=2.5e-3,
+                        help="replay step [s] (default 2.5e-3; 5e-3 let the wall contact go unstable, see above)")
+    parser.add_argument("--wall-timeconst", type=float, default=None,
+                        help="the wall's contact time constant [s] in the replays (default: the lumen file's, 0.01; "
+                             "at least twice --timestep)")
     args = parser.parse_args(argv)
     lumen = load_lumen(LUMEN)
+    replay_lumen = LUMEN
+    if args.wall_timeconst is not None:  # a copy of the lumen file with a stiffer (or softer) wall
+        if not 2 * args.timestep <= args.wall_timeconst <= 10.0:
+            parser.error(f"--wall-timeconst: a time constant in [2 x --timestep, 10] s expected, found {args.wall_timeconst}")
+        text = LUMEN.read_text()
+        wall = f"timeconst = {lumen.wall.timeconst!r}"
+        if wall not in text:
+            parser.error(f"{LUMEN}: [lumen.wall] timeconst written as {wall!r} expected")
+        OUT.mkdir(parents=True, exist_ok=True)
+        replay_lumen = OUT / "bronchial_tree_wall.toml"
+        text = text.replace(wall, f"timeconst = {args.wall_timeconst!r}", 1)
+        replay_lumen.write_text(text.replace('mesh = "meshes/', f'mesh = "{(LUMEN.parent / "meshes").as_posix()}/'))
     design, tip_design = load_design(DESIGN), load_design(TIP_DESIGN)
     results = {}
     for branch in args.routes:
@@ -135,35 +165,41 @@ def main(argv=None) -> int:
         free = plan_navigation(placed, path, steps=args.steps, optimize_magnetization=True)
         print(f"  planned in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
         runs["contact-aware"] = _replay(aware.plan, aware.plan.design, f"{branch}_aware", speed=args.speed,
-                                        b_max=args.b_max)
+                                        b_max=args.b_max, timestep=args.timestep, lumen_file=replay_lumen)
         runs["free-space"] = _replay(free.plan, free.plan.design, f"{branch}_free", speed=args.speed,
-                                     b_max=args.b_max)
+                                     b_max=args.b_max, timestep=args.timestep, lumen_file=replay_lumen)
         for variant, d in (("axial, length", placed), ("axial, tip", placed_tip)):
             fields = tip_tangent_fields(path, aware.plan.insertions, args.b_max)
             baseline = dataclasses.replace(aware.plan, design=d, fields=fields)
             runs[variant] = _replay(baseline, d, f"{branch}_{variant.replace(', ', '_')}", speed=args.speed,
-                                    b_max=args.b_max)
+                                    b_max=args.b_max, timestep=args.timestep, lumen_file=replay_lumen)
         for v, res in runs.items():
             print(f"  {v:14s} FTL rms {res['ftl_rms'] * 1e3:6.2f} mm, contact {res['contact_fraction']:5.0%}, "
-                  f"max force {res['max_contact_force'] * 1e3:7.2f} mN, target {res['target_error'] * 1e3:6.2f} mm",
-                  file=sys.stderr)
+                  f"max force {res['max_contact_force'] * 1e3:7.2f} mN, target {res['target_error'] * 1e3:6.2f} mm"
+                  + (f"  UNSTABLE (bound {res['force_bound']:.1f} N; {res['diverged'] or 'force above it'})"
+                     if res["unstable"] else ""), file=sys.stderr)
         results[branch] = {"route": {"branches": list(r.branches), "length": r.length}, "runs": runs}
     (OUT / "results.json").write_text(json.dumps(results, indent=2))
     print("| route | deployment | tracking error RMS / max [mm] | contact [% of frames] | max contact force [mN] "
-          "| target error [mm] |")
-    print("|---|---|---|---|---|---|")
+          "| target error [mm] | min clearance [mm] |")
+    print("|---|---|---|---|---|---|---|")
     for branch, res in results.items():
         for v in VARIANTS:
             x = res["runs"][v]
+            force = f"{x['max_contact_force'] * 1e3:.2f}" + (" UNSTABLE" if x["unstable"] else "")
             print(f"| {branch} | {v} | {x['ftl_rms'] * 1e3:.2f} / {x['ftl_max'] * 1e3:.2f} | "
-                  f"{x['contact_fraction'] * 100:.0f} | {x['max_contact_force'] * 1e3:.2f} | {x['target_error'] * 1e3:.2f} |")
-    print("\nMean over routes:")
+                  f"{x['contact_fraction'] * 100:.0f} | {force} | {x['target_error'] * 1e3:.2f} | {x['min_clearance'] * 1e3:.2f} |")
+    print("\nMean over routes (UNSTABLE runs left out):")
     for v in VARIANTS:
-        xs = [res["runs"][v] for res in results.values()]
+        xs = [res["runs"][v] for res in results.values() if not res["runs"][v]["unstable"]]
+        left = len(results) - len(xs)
+        if not xs:
+            print(f"- {v}: every run UNSTABLE")
+            continue
         print(f"- {v}: tracking RMS {np.mean([x['ftl_rms'] for x in xs]) * 1e3:.2f} mm, contact "
               f"{np.mean([x['contact_fraction'] for x in xs]) * 100:.0f} % of frames, max force "
               f"{np.mean([x['max_contact_force'] for x in xs]) * 1e3:.2f} mN, target "
-              f"{np.mean([x['target_error'] for x in xs]) * 1e3:.2f} mm")
+              f"{np.mean([x['target_error'] for x in xs]) * 1e3:.2f} mm" + (f" ({left} UNSTABLE left out)" if left else ""))
     return 0
 
 

@@ -129,6 +129,9 @@ class _Segments:
     r0: np.ndarray      # (m,) [m]
     dr: np.ndarray      # (m,) r1 - r0 [m]
     branch: np.ndarray  # (m,) branch index
+    p0d: np.ndarray     # (m,) p0 . d [m^2]
+    p02: np.ndarray     # (m,) |p0|^2 [m^2]
+    len2: np.ndarray    # (m,) |d|^2 [m^2]
 
 
 def check_tree(names: list[str], parents: list[str | None], source: str, keys: list[str]) -> list[int]:
@@ -262,7 +265,9 @@ class Lumen:
         r0 = np.concatenate([b.radii[:-1] for b in self.branches])
         dr = np.concatenate([np.diff(b.radii) for b in self.branches])
         branch = np.concatenate([np.full(len(b.points) - 1, i) for i, b in enumerate(self.branches)])
-        return _Segments(p0, d, 1.0 / np.einsum("ij,ij->i", d, d), r0, dr, branch)
+        len2 = np.einsum("ij,ij->i", d, d)
+        return _Segments(p0, d, 1.0 / len2, r0, dr, branch, np.einsum("ij,ij->i", p0, d),
+                         np.einsum("ij,ij->i", p0, p0), len2)
 
     def _locate(self, points, deepest: bool) -> tuple[Location, tuple]:
         q = np.asarray(points, dtype=float)
@@ -271,10 +276,14 @@ class Lumen:
         s = self.segments
         best = np.empty(len(q), dtype=int)
         step = max(1, _CHUNK // len(s.p0))
+        # |q - p0 - t d|^2 = |q - p0|^2 - 2 t (q - p0).d + t^2 |d|^2 from matrix products (no (k, m, 3)
+        # temporaries: 3-4x faster); it only picks the segment, whose values are recomputed below
         for a in range(0, len(q), step):
-            w = q[a:a + step, None, :] - s.p0[None]
-            t = np.clip(np.einsum("kmi,mi->km", w, s.d) * s.inv_len2, 0.0, 1.0)
-            dist = np.linalg.norm(w - t[..., None] * s.d, axis=2)
+            qa = q[a:a + step]
+            wd = qa @ s.d.T - s.p0d
+            t = np.minimum(np.maximum(wd * s.inv_len2, 0.0), 1.0)
+            w2 = np.einsum("ki,ki->k", qa, qa)[:, None] - 2.0 * (qa @ s.p0.T) + s.p02
+            dist = np.sqrt(np.maximum(w2 - t * (2.0 * wd - t * s.len2), 0.0))
             score = (s.r0 + t * s.dr - dist) if deepest else -dist
             best[a:a + step] = np.argmax(score, axis=1)
         t = np.clip(np.einsum("ki,ki->k", q - s.p0[best], s.d[best]) * s.inv_len2[best], 0.0, 1.0)

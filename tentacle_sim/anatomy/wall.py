@@ -22,9 +22,12 @@ with 0.05 N). sdf matched it in straight tubes but lost contacts where its octre
 curved lumen: leaks). CoACD's hulls bulged 0.1-0.9 mm into the lumen, caught the chain on their
 seams and let it out of the Y. The SDF contacts cost 40-130 us of CPU a capsule a step, hulls 10-70.
 
-Contact bits: the wall geoms have contype 2 and conaffinity 1, the obstacles' bits of
+Contact bits: by default the wall geoms have contype 2 and conaffinity 1, the obstacles' bits of
 ``tentacle_sim.chain.collision``: they collide with the tentacle's capsules (contype 1,
-conaffinity 2) and with nothing else. ``priority`` 1 makes the wall's friction, solref and solimp
+conaffinity 2) and with nothing else. A replay's wall (`tentacle_sim.chain.lumen_wall.LumenWallEdit`)
+has its own bit instead, managed by the tube SDF plugin's contact gate (``gate_bit``): MuJoCo's
+capsule-SDF narrowphase evaluates the distance at about 86 points of every capsule every step, and
+the gate skips the capsules that cannot reach the wall in the coming step. ``priority`` 1 makes the wall's friction, solref and solimp
 those of every wall contact (the capsules' are ignored). The model's options are not changed.
 """
 
@@ -59,7 +62,8 @@ integrator (others clamp it to 2 dt; under ``discrete``, rows with timeconst x d
 replaced by the stiffest zero-restitution row). Deeper than the margin, a contact carrying force F on
 a link of effective mass m (in the discrete integrator's metric, which adds h^2 x the joint
 stiffness) sinks about F / m x (1 - 0.9999) x timeconst^2 x dampratio^2 [m] beyond the wall
-(measured: 0.1 N on an 11 mg link, 0.24 mm). 5 ms (= dt) blew up a chain in a Y (measured)."""
+(measured: 0.1 N on an 11 mg link, 0.24 mm; at a 2.5 ms step 0.16 mm, and 0.04 mm with a 5 ms
+time constant). 5 ms (= dt) blew up a chain in a Y (measured)."""
 DEFAULT_DAMPRATIO = 1.0
 """solref damping ratio [-]: critical, no bounce."""
 DEFAULT_MARGIN = 5e-5
@@ -93,7 +97,9 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
                    solimp=None, margin: float = DEFAULT_MARGIN, gap: float = DEFAULT_GAP,
                    segments: np.ndarray | None = None, octree_depth: int = DEFAULT_OCTREE_DEPTH,
                    thickness: float = 0.002, voxel: float | None = None, fillet: float | None = None,
-                   coacd_threshold: float = COACD_THRESHOLD,
+                   coacd_threshold: float = COACD_THRESHOLD, query_cache: bool = True,
+                   contype: int = WALL_CONTYPE, conaffinity: int = WALL_CONAFFINITY, gate_bit: int = 0,
+                   gate_contype: int = 0,
                    rgba=(0.8, 0.55, 0.5, 0.3)) -> tuple[str, ...]:
     """Add the wall of a lumen to `spec`'s world body; returns the names of the geoms added.
 
@@ -121,6 +127,18 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
         fillet: ``"tube_sdf"`` only: junctions (carinas) are rounded over this distance [m]
             (default: `DEFAULT_FILLET_FRACTION` x the smallest tube radius; 0: sharp).
         coacd_threshold: ``"coacd"`` only: CoACD's concavity threshold.
+        query_cache: ``"tube_sdf"`` only: the plugin's per-instance query cache (the same distances,
+            about 4x cheaper; see tube_sdf.c); False searches the tree on every query, to measure.
+        contype, conaffinity: The wall's contact bits (default: the obstacles' bits, see the module
+            docstring).
+        gate_bit: ``"tube_sdf"`` only: a contact bit (a power of two, 0: off) that the plugin takes
+            out of the conaffinity of every geom whose contype shares a bit with `gate_contype`
+            while that geom is too far from the wall to touch it in the coming step, and puts
+            back otherwise (the ``gate`` of tube_sdf.c): `contype` should be this bit and
+            `conaffinity` 0, so that only those geoms touch the wall
+            (`tentacle_sim.chain.lumen_wall.LumenWallEdit` does this). For one stepping mjData per
+            model (a second one turns the gate off).
+        gate_contype: The contype bits of the geoms the gate manages (with `gate_bit`).
         rgba: Colour of the wall.
 
     Raises:
@@ -143,7 +161,12 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
     if solimp is None:
         d0, dw, mid, power = DEFAULT_SOLIMP_SHAPE
         solimp = (d0, dw, margin, mid, power) if margin > 0 else (dw, dw, 1e-4, 0.5, 2.0)
-    contact = {"contype": WALL_CONTYPE, "conaffinity": WALL_CONAFFINITY, "condim": 3 if friction > 0 else 1,
+    if not (isinstance(gate_bit, (int, np.integer)) and (gate_bit == 0 or (gate_bit > 0 and gate_bit & (gate_bit - 1) == 0
+                                                                          and gate_bit < 2 ** 30))):
+        raise InputError("add_lumen_wall", "gate_bit", "0 or a power of two below 2^30", gate_bit)
+    if gate_bit and not (isinstance(gate_contype, (int, np.integer)) and 0 < gate_contype < 2 ** 30):
+        raise InputError("add_lumen_wall", "gate_contype", "contype bits in (0, 2^30) with gate_bit", gate_contype)
+    contact = {"contype": int(contype), "conaffinity": int(conaffinity), "condim": 3 if friction > 0 else 1,
                "priority": 1, "friction": [friction, 0.0, 0.0], "solref": [timeconst, dampratio],
                "solimp": [float(v) for v in solimp], "margin": margin, "gap": gap, "rgba": list(rgba)}
     world = spec.worldbody
@@ -160,7 +183,8 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
         voxel = DEFAULT_VOXEL_FRACTION * rows[:, 6:].min() if voxel is None else voxel
         fillet = DEFAULT_FILLET_FRACTION * rows[:, 6:].min() if fillet is None else fillet
         plugin.config = {"segments": " ".join(f"{v:.10g}" for v in rows.ravel()), "pad": f"{thickness:.10g}",
-                         "voxel": f"{voxel:.10g}", "fillet": f"{fillet:.10g}"}
+                         "voxel": f"{voxel:.10g}", "fillet": f"{fillet:.10g}", "cache": "1" if query_cache else "0",
+                         "gate": str(int(gate_bit)), "gate_contype": str(int(gate_contype))}
         asset = spec.add_mesh(name=name)
         asset.plugin = plugin
         geom = world.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SDF, meshname=name, **contact)
@@ -234,9 +258,16 @@ def _wall_wrenches(model, data, wall_geom_ids):
     import mujoco
 
     ncon = data.ncon
-    on1 = np.isin(data.contact.geom1[:ncon], wall_geom_ids)
-    on2 = np.isin(data.contact.geom2[:ncon], wall_geom_ids)
-    rows = np.flatnonzero((on1 | on2) & (data.contact.efc_address[:ncon] >= 0))
+    if ncon == 0:
+        return np.zeros(0, dtype=int), np.zeros(0), np.zeros((0, 6))
+    contact = data.contact
+    ids = np.asarray(wall_geom_ids, dtype=int).ravel()
+    g1, g2 = contact.geom1[:ncon], contact.geom2[:ncon]
+    if ids.size == 1:  # the tube SDF's one geom: a comparison, not np.isin (10x its cost at this size)
+        on1, on2 = g1 == ids[0], g2 == ids[0]
+    else:
+        on1, on2 = np.isin(g1, ids), np.isin(g2, ids)
+    rows = np.flatnonzero((on1 | on2) & (contact.efc_address[:ncon] >= 0))
     wrenches = np.zeros((len(rows), 6))
     for k, i in enumerate(rows):
         mujoco.mj_contactForce(model, data, int(i), wrenches[k])

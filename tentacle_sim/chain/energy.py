@@ -31,6 +31,8 @@ Both are exact; none of this runs when there is no interaction and no external d
 
 from __future__ import annotations
 
+import functools
+import weakref
 from dataclasses import dataclass
 
 import mujoco
@@ -123,13 +125,14 @@ def energy(state: ChainState, q: np.ndarray, b: np.ndarray) -> float:
     ld = loads(state)
     u = float(0.5 * np.dot(state.chain.stiffness * q, q) - np.sum(ld.moments @ b)
               - np.sum(ld.forces * ld.points))
-    for _, value, _, _ in _point_terms(state, order=0):
+    for _, value, *_ in _point_terms(state, order=0):
         u += value
     return u
 
 
 def _point_terms(state: ChainState, order: int):
-    """(points, U [J], dU/dx (n, 6) or None, d2U/dx2 (6n, 6n) or None) of each position-dependent term.
+    """(points, U [J], dU/dx (n, 6) or None, d2U/dx2 (6n, 6n) or None, positions, moments) of each
+    position-dependent term (positions [m] and moments [A m^2] of its points, world frame, (n, 3) each).
 
     x_a = (p_a, m_a); `order` 0: value only, 1: and the gradient, 2: and the Hessian.
     """
@@ -140,7 +143,7 @@ def _point_terms(state: ChainState, order: int):
         a, b = pts.pairs[:, 0], pts.pairs[:, 1]
         r = pos[a] - pos[b]
         if order == 0:
-            out.append((pts, float(np.sum(pair_energy(r, mom[a], mom[b]))), None, None))
+            out.append((pts, float(np.sum(pair_energy(r, mom[a], mom[b]))), None, None, pos, mom))
         else:
             g12, h12 = pair_derivatives(r, mom[a], mom[b])
             n = len(pts)
@@ -156,7 +159,7 @@ def _point_terms(state: ChainState, order: int):
                     hess[sj, si] += h12[k, 6:, :6]
                     hess[sj, sj] += h12[k, 6:, 6:]
             value = float(np.einsum("ki,ki->", mom[a], g12[:, 3:6]))  # U = -m_a . B_b, dU/dm_a = -B_b
-            out.append((pts, value, grad, hess))
+            out.append((pts, value, grad, hess, pos, mom))
     if len(state.external):
         pts = state.field_points
         pos, mom = pts.world(state.data)
@@ -175,7 +178,7 @@ def _point_terms(state: ChainState, order: int):
             hess = np.zeros((6 * n, 6 * n))
             for i in range(n):
                 hess[6 * i:6 * i + 6, 6 * i:6 * i + 6] = blocks[i]
-        out.append((pts, value, grad, hess))
+        out.append((pts, value, grad, hess, pos, mom))
     return out
 
 
@@ -187,6 +190,18 @@ def _points_jacobian(state: ChainState, pts: MagneticPoints, pos, mom, axes, anc
     return np.concatenate([jp, jm], axis=2).transpose(0, 2, 1).reshape(6 * len(pts), -1)
 
 
+_ONE_PER_BODY: "weakref.WeakKeyDictionary[MagneticPoints, bool]" = weakref.WeakKeyDictionary()
+
+
+def _one_per_body(pts: MagneticPoints) -> bool:
+    """Whether no two of `pts` on the chain share a body (then sums per body are plain writes)."""
+    known = _ONE_PER_BODY.get(pts)
+    if known is None:
+        on = pts.body[pts.body >= 0]
+        known = _ONE_PER_BODY[pts] = bool(np.unique(on).size == on.size)
+    return known
+
+
 def _beyond_points(state: ChainState, pts: MagneticPoints, pos, mom, grad):
     """Per dof: sum over points beyond it of p g_p^T + m g_m^T (3, 3) and of g_p (3,), shapes (nv, ...)."""
     nbody = len(state.chain.layout.bodies)
@@ -194,16 +209,19 @@ def _beyond_points(state: ChainState, pts: MagneticPoints, pos, mom, grad):
     outer = np.einsum("ni,nj->nij", pos, grad[:, :3]) + np.einsum("ni,nj->nij", mom, grad[:, 3:])
     per_body = np.zeros((nbody, 3, 3))
     force = np.zeros((nbody, 3))
-    np.add.at(per_body, pts.body[on_chain], outer[on_chain])
-    np.add.at(force, pts.body[on_chain], grad[on_chain, :3])
+    if _one_per_body(pts):  # a write into zeros is the sum np.add.at would make, at a tenth of its cost
+        per_body[pts.body[on_chain]] = outer[on_chain]
+        force[pts.body[on_chain]] = grad[on_chain, :3]
+    else:
+        np.add.at(per_body, pts.body[on_chain], outer[on_chain])
+        np.add.at(force, pts.body[on_chain], grad[on_chain, :3])
     d = state.chain.dof_body
     return _rev_cumsum(per_body)[d], _rev_cumsum(force)[d]
 
 
 def _points_gradient(state: ChainState, axes, anchors, terms) -> np.ndarray:
     out = np.zeros(len(axes))
-    for pts, _, grad, _ in terms:
-        pos, mom = pts.world(state.data)
+    for pts, _, grad, _, pos, mom in terms:
         outer, force = _beyond_points(state, pts, pos, mom, grad)
         outer = outer - np.einsum("ji,jk->jik", anchors, force)  # D_j, about each joint's anchor
         # a_j . sum (r x g_p + m x g_m): the axial vector of D_j's antisymmetric part
@@ -213,25 +231,34 @@ def _points_gradient(state: ChainState, axes, anchors, terms) -> np.ndarray:
     return out
 
 
-def _points_hessian(state: ChainState, axes, anchors, terms) -> np.ndarray:
+def _points_hessian(state: ChainState, axes, anchors, terms, aa: np.ndarray) -> np.ndarray:
     n = len(axes)
     out = np.zeros((n, n))
-    for pts, _, grad, hxx in terms:
-        pos, mom = pts.world(state.data)
+    for pts, _, grad, hxx, pos, mom in terms:
         jac = _points_jacobian(state, pts, pos, mom, axes, anchors)
         out += jac.T @ (hxx @ jac)
         outer, force = _beyond_points(state, pts, pos, mom, grad)
         outer = outer - np.einsum("ji,jk->jik", anchors, force)
         trace = np.einsum("jii->j", outer)
-        lower = np.tril(np.einsum("ki,jil,jl->jk", axes, outer, axes) - trace[:, None] * (axes @ axes.T))
-        out += lower + np.tril(lower, -1).T
+        out += _symmetric_from_lower(np.einsum("ki,jil,jl->jk", axes, outer, axes) - trace[:, None] * aa)
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _lower_mask(n: int) -> np.ndarray:
+    mask = np.tri(n, dtype=bool)
+    mask.flags.writeable = False
+    return mask
+
+
+def _symmetric_from_lower(m: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose lower triangle (diagonal included) is `m`'s: ``tril(m) + tril(m, -1).T``."""
+    return np.where(_lower_mask(len(m)), m, m.T)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (broadcast): np.cross's axis handling costs more than the products."""
-    a, b = np.broadcast_arrays(a, b)
-    out = np.empty(a.shape)
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -239,7 +266,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _rev_cumsum(x: np.ndarray) -> np.ndarray:
-    return np.flip(np.cumsum(np.flip(x, axis=0), axis=0), axis=0)
+    return x[::-1].cumsum(axis=0)[::-1]  # reversed views: the same sums as np.flip's, without its overhead
 
 
 def _beyond(state: ChainState, b: np.ndarray):
@@ -281,10 +308,9 @@ def hessian(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
          - np.einsum("jik,ji->jk", cf, axes))
     sigma = moment_sum @ b + s
     aa = axes @ axes.T
-    lower = np.tril(w @ axes.T + sigma[:, None] * aa)
-    h = lower + np.tril(lower, -1).T
-    h[np.diag_indices_from(h)] += c.stiffness
+    h = _symmetric_from_lower(w @ axes.T + sigma[:, None] * aa)
+    h.flat[::len(h) + 1] += c.stiffness  # the diagonal
     terms = _point_terms(state, order=2)
     if terms:
-        h += _points_hessian(state, axes, anchors, terms)
+        h += _points_hessian(state, axes, anchors, terms, aa)
     return h

@@ -6,6 +6,11 @@ held straight by stiffening their springs (and dampers, so the relaxation time s
 the wall keeps the section aligned, and a magnet inside cannot bend it. Links wholly inside the
 introducer touch nothing (their contact bits are cleared): the introducer shields them from
 obstacles and from a lumen's wall, which it passes through.
+
+The carriage moves every step, the model changes only when a hinge or a link crosses the exit: a
+native replay hands MuJoCo the carriage's poses as per-step inputs (`Introducer.carriage_poses`)
+and calls `Introducer.follow` only at those crossings (`Introducer.crossings`; see
+`tentacle_sim.runs.blocks`), the same numbers as `before_step` every step.
 """
 
 from __future__ import annotations
@@ -133,6 +138,14 @@ class Introducer:
     def before_step(self, data: mujoco.MjData, t: float) -> None:
         exposed = self.schedule.exposed_length(t)
         place_carriage(self.chain, data, exposed)
+        self.follow(exposed)
+
+    def follow(self, exposed: float) -> None:
+        """Stiffen the hinges and shield the links inside the introducer at `exposed` [m] out.
+
+        Writes the model only when a hinge or a link crossed the exit since the last call, so a
+        stepping loop that knows those instants (`crossings`) calls it only then.
+        """
         inside = hinges_inside(self.arc, exposed, self.chain.design.total_length)
         if np.any(inside != self.inside):
             self.inside = inside
@@ -146,3 +159,31 @@ class Introducer:
             model = self.chain.model
             model.geom_contype[self.geoms] = np.where(shielded, 0, self.geom_bits[0])
             model.geom_conaffinity[self.geoms] = np.where(shielded, 0, self.geom_bits[1])
+
+    def exposed_lengths(self, times: np.ndarray) -> np.ndarray:
+        """Exposed length [m] at each of `times` [s], shape (n,): ``schedule.exposed_length``, vectorized
+        (the same interpolation, so the same numbers)."""
+        s = self.schedule
+        return np.interp(np.asarray(times, float), s.times, s.lengths)
+
+    def carriage_poses(self, exposed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Carriage positions [m] (n, 3) and orientations (n, 4) for exposed lengths `exposed` [m], (n,):
+        what `place_carriage` writes, vectorized (the same arithmetic, so the same numbers)."""
+        from tentacle_sim.geometry.rotations import quat_to_matrix
+
+        design = self.chain.design
+        axis = quat_to_matrix(design.base_quaternion)[:, 2]
+        exposed = np.asarray(exposed, float).reshape(-1)
+        pos = np.asarray(design.base_position, float) + (exposed - design.total_length)[:, None] * axis
+        quat = np.broadcast_to(np.asarray(design.base_quaternion, float), (exposed.size, 4))
+        return pos, quat
+
+    def crossings(self, exposed: np.ndarray) -> np.ndarray:
+        """Indices k >= 1 of `exposed` [m], (n,), where a hinge or a link crossed the exit since
+        index k - 1: the only instants `follow` changes the model."""
+        exposed = np.asarray(exposed, float).reshape(-1)
+        length = self.chain.design.total_length
+        inside = self.arc[None, :] + (exposed[:, None] - length) < 0.0
+        shielded = self.geom_end[None, :] + (exposed[:, None] - length) <= 0.0
+        changed = np.any(inside[1:] != inside[:-1], axis=1) | np.any(shielded[1:] != shielded[:-1], axis=1)
+        return np.flatnonzero(changed) + 1

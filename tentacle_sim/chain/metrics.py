@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
 
@@ -10,9 +11,11 @@ import numpy as np
 
 from tentacle_sim.chain.builder import CLAMP, Chain
 from tentacle_sim.constants import MU0
+from tentacle_sim.errors import SimulationDiverged
 from tentacle_sim.geometry.path import DesiredPath, exposed_samples
 from tentacle_sim.chain.energy import ChainState, hessian
 from tentacle_sim.geometry.rotations import quat_to_matrix
+from tentacle_sim.magnetics.sources import MAX_FIELD
 
 if TYPE_CHECKING:
     from tentacle_sim.anatomy.lumen import Lumen
@@ -49,6 +52,17 @@ def swing_twist(q_rel: np.ndarray) -> tuple[float, float]:
     return theta, float(psi)
 
 
+def swing_twists(q_rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`swing_twist` of many rotations at once: (theta, psi) [rad], shape (n,) each, from (n, 4)."""
+    q_rel = np.asarray(q_rel, dtype=float).reshape(-1, 4)
+    w, x, y, z = q_rel.T
+    psi = 2.0 * np.arctan2(z, w)
+    psi = (psi + np.pi) % (2 * np.pi) - np.pi
+    psi[psi <= -np.pi] += 2 * np.pi
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    return np.arccos(np.clip(r22, -1.0, 1.0)), psi
+
+
 @dataclass(frozen=True)
 class MagnetPose:
     """Per-magnet result.
@@ -72,27 +86,63 @@ def _rest_rotation(chain: Chain) -> np.ndarray:
     return quat_to_matrix(chain.design.base_quaternion)
 
 
+class _MagnetFrames:
+    """What `magnet_poses` needs of a chain, computed once: body ids, offsets, moments, rest frame."""
+
+    def __init__(self, chain: Chain):
+        self.names = tuple(m.name for m in chain.design.magnets)
+        self.rest_t = _rest_rotation(chain).T
+        self.body_ids = chain.magnet_body_ids
+        self.offsets = chain.magnet_offsets()
+        self.on_clamp = np.array([b == CLAMP for b in chain.layout.magnet_bodies], dtype=bool)
+        self.moments = np.array([m.remanence / MU0 * m.volume * np.asarray(m.direction, dtype=float)
+                                 for m in chain.design.magnets]).reshape(-1, 3)
+
+    def angles(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Bend and twist [rad] of each magnet, shape (nmagnet,) each."""
+        n = len(self.names)
+        quats = np.zeros((n, 4))
+        rots = data.xmat[self.body_ids].reshape(-1, 3, 3)
+        for i in range(n):  # one small product and one C call each: the same arithmetic as `swing_twist`'s callers
+            if not self.on_clamp[i]:
+                mujoco.mju_mat2Quat(quats[i], np.ascontiguousarray(self.rest_t @ rots[i]).reshape(9))
+        theta, psi = swing_twists(quats)
+        theta[self.on_clamp] = 0.0  # the clamp's frame is the rest frame
+        psi[self.on_clamp] = 0.0
+        return theta, psi
+
+    def poses(self, data: mujoco.MjData) -> list[MagnetPose]:
+        theta, psi = self.angles(data)
+        rots = data.xmat[self.body_ids].reshape(-1, 3, 3)
+        positions = data.xpos[self.body_ids] + np.einsum("nij,nj->ni", rots, self.offsets)
+        moments = np.einsum("nij,nj->ni", rots, self.moments)
+        return [MagnetPose(name, float(theta[i]), float(psi[i]), positions[i], moments[i])
+                for i, name in enumerate(self.names)]
+
+
+_FRAMES: dict[int, tuple[weakref.ref, _MagnetFrames]] = {}
+
+
+def _magnet_frames(chain: Chain) -> _MagnetFrames:
+    """The chain's `_MagnetFrames`, kept while the chain lives (by identity: a Chain is not hashable)."""
+    hit = _FRAMES.get(id(chain))
+    if hit is not None and hit[0]() is chain:
+        return hit[1]
+    if len(_FRAMES) > 64:  # chains come and go (ensembles): drop the dead ones
+        for key in [k for k, (ref, _) in _FRAMES.items() if ref() is None]:
+            del _FRAMES[key]
+    frames = _MagnetFrames(chain)
+    _FRAMES[id(chain)] = (weakref.ref(chain), frames)
+    return frames
+
+
 def magnet_poses(chain: Chain, data: mujoco.MjData) -> list[MagnetPose]:
     """Bend, twist, position and moment of each magnet (kinematics must be current).
 
     A magnet flush with the clamp is part of it (see `tentacle_sim.chain.builder.CLAMP`): bend and twist
     0, position the clamp's (or the insertion carriage's) frame plus its offset along the axis.
     """
-    r0 = _rest_rotation(chain)
-    out = []
-    offsets = chain.magnet_offsets()
-    body_ids = chain.magnet_body_ids
-    for i, m in enumerate(chain.design.magnets):
-        bid = body_ids[i]
-        rot = data.xmat[bid].reshape(3, 3)
-        if chain.layout.magnet_bodies[i] == CLAMP:  # the clamp's frame is the rest frame
-            theta, psi = 0.0, 0.0
-        else:
-            theta, psi = swing_twist(quat_of_matrix(r0.T @ rot))
-        position = data.xpos[bid] + rot @ offsets[i]
-        moment = rot @ (m.remanence / MU0 * m.volume * np.asarray(m.direction, dtype=float))
-        out.append(MagnetPose(m.name, theta, psi, position.copy(), moment))
-    return out
+    return _magnet_frames(chain).poses(data)
 
 
 def centreline(chain: Chain, data: mujoco.MjData) -> np.ndarray:
@@ -125,10 +175,16 @@ def centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray) -> np.nda
     Returns:
         Points [m], shape (n, 3).
     """
+    return _centreline_at(chain, data, arcs, np.array([b.start for b in chain.layout.bodies]))
+
+
+def _centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray, starts: np.ndarray,
+                   root: int | None = None) -> np.ndarray:
+    """`centreline_at` with the bodies' start arcs [m] (and the root's body id) given by a caller that
+    looks them up once."""
     arcs = np.asarray(arcs, dtype=float).reshape(-1)
-    starts = np.array([b.start for b in chain.layout.bodies])
     index = np.searchsorted(starts, arcs, side="right") - 1
-    root = chain.root_body_id
+    root = chain.root_body_id if root is None else root
     ids = np.where(index >= 0, chain.body_ids[np.maximum(index, 0)], root)
     local = arcs - np.where(index >= 0, starts[np.maximum(index, 0)], 0.0)
     rot_z = data.xmat[ids].reshape(-1, 3, 3)[:, :, 2]
@@ -151,8 +207,13 @@ def ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: flo
     (path), sampled every half link length on [0, exposed]; body points beyond the path's end
     are compared with its end point. Kinematics must be current.
     """
+    return _ftl_error(chain, data, path, exposed, np.array([b.start for b in chain.layout.bodies]))
+
+
+def _ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: float, starts: np.ndarray,
+               root: int | None = None) -> float:
     sigma = exposed_samples(exposed, 0.5 * chain.design.link_length)  # as the planner measures it
-    body = centreline_at(chain, data, chain.design.total_length - exposed + sigma)
+    body = _centreline_at(chain, data, chain.design.total_length - exposed + sigma, starts, root)
     target = path.points(np.minimum(sigma, path.length))
     return float(np.max(np.linalg.norm(body - target, axis=1)))
 
@@ -165,6 +226,17 @@ def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
         mujoco.mj_contactForce(model, data, i, wrench)
         total += abs(wrench[0])
     return total
+
+
+def _positive_definite(h: np.ndarray, shift: float = 0.0) -> bool:
+    """Whether ``h + shift I`` has a Cholesky factorization."""
+    shifted = h.copy()
+    shifted.flat[::len(h) + 1] += shift
+    try:
+        np.linalg.cholesky(shifted)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 class FrameMetrics:
@@ -199,36 +271,64 @@ class FrameMetrics:
         self.last_check = -np.inf
         self.stable = 1.0
         self.lumen = lumen
+        # what every frame reads, looked up once: the magnets' frames, the metrics' slots, the bodies' arcs
+        self._magnets = _magnet_frames(chain)
+        slot = self.index.__getitem__
+        self._bend = np.array([slot(f"{n}.bend_deg") for n in self._magnets.names], dtype=int)
+        self._twist = np.array([slot(f"{n}.twist_deg") for n in self._magnets.names], dtype=int)
+        self._abs_twist = np.array([slot(f"{n}.abs_twist_deg") for n in self._magnets.names], dtype=int)
+        self._tip = np.array([slot(f"tip.{axis}") for axis in "xyz"], dtype=int)
+        self._tip_site = int(chain.model.site("tip").id)
+        self._starts = np.array([b.start for b in chain.layout.bodies])
+        self._root = chain.root_body_id
         if self.lumen is not None:
             from tentacle_sim.chain.lumen_wall import WALL_NAME, BodySamples
 
             self.samples = BodySamples(chain.design)
             names = [chain.model.geom(i).name for i in range(chain.model.ngeom)]
             self.wall_ids = np.array([i for i, n in enumerate(names) if n.startswith(WALL_NAME)], dtype=int)
+            # the wall force the body can physically make is affine in |B| (lumen_wall.contact_force_bound)
+            from tentacle_sim.chain.lumen_wall import contact_force_bound
+
+            timeconst = lumen.wall.timeconst
+            self._force_bound = contact_force_bound(chain.design, 0.0, timeconst=timeconst)
+            self._force_per_tesla = contact_force_bound(chain.design, 1.0, timeconst=timeconst) - self._force_bound
 
     def compute(self, data: mujoco.MjData, t: float, field: np.ndarray):
-        poses = magnet_poses(self.chain, data)
+        """(magnet poses, metric row) of the frame at time `t` [s] under the homogeneous `field` [T];
+        kinematics must be current."""
+        poses = self._magnets.poses(data)
+        values = self.values(data, t, field, poses)
+        return poses, values
+
+    def values(self, data: mujoco.MjData, t: float, field: np.ndarray, poses: list[MagnetPose] | None = None):
+        """The metric row alone (`compute` without building the poses, unless given)."""
         values = np.full(len(self.names), np.nan)
-        for p in poses:
-            values[self.index[f"{p.name}.bend_deg"]] = np.degrees(p.bend)
-            values[self.index[f"{p.name}.twist_deg"]] = np.degrees(p.twist)
-            values[self.index[f"{p.name}.abs_twist_deg"]] = abs(np.degrees(p.twist))
-        tip = data.site("tip").xpos
-        for axis, v in zip("xyz", tip):
-            values[self.index[f"tip.{axis}"]] = v
+        if poses is None:
+            bend, twist = self._magnets.angles(data)
+        else:
+            bend = np.array([p.bend for p in poses])
+            twist = np.array([p.twist for p in poses])
+        twist_deg = np.degrees(twist)
+        values[self._bend] = np.degrees(bend)
+        values[self._twist] = twist_deg
+        values[self._abs_twist] = np.abs(twist_deg)
+        tip = data.site_xpos[self._tip_site]
+        values[self._tip] = tip
         values[self.index["field.magnitude"]] = float(np.linalg.norm(field))
-        values[self.index["contact.force"]] = contact_force(self.chain.model, data)
+        values[self.index["contact.force"]] = contact_force(self.chain.model, data) if data.ncon else 0.0
         if self.path is not None:
             values[self.index["path.error"]] = path_distance(tip, self.path)
             exposed = self._exposed(data)
-            values[self.index["ftl.error"]] = ftl_error(self.chain, data, self.path_curve, exposed)
+            values[self.index["ftl.error"]] = _ftl_error(self.chain, data, self.path_curve, exposed, self._starts,
+                                                            self._root)
         if self.lumen is not None:
             self._lumen_metrics(data, values, tip)
         if t - self.last_check >= self.stability_interval - 1e-12:
             self.last_check = t
             self.stable = self._stable(data, field)
         values[self.index["stable"]] = self.stable
-        return poses, values
+        return values
 
     def _lumen_metrics(self, data: mujoco.MjData, values: np.ndarray, tip: np.ndarray) -> None:
         """`LUMEN_METRICS` of this frame into `values`."""
@@ -237,11 +337,21 @@ class FrameMetrics:
 
         s = self.samples
         out = s.exposed(self._exposed(data), self.chain.design.total_length)
-        clearance = float(np.min(self.lumen.clearance(centreline_at(self.chain, data, s.arcs[out]))
+        clearance = float(np.min(self.lumen.clearance(_centreline_at(self.chain, data, s.arcs[out], self._starts,
+                                                                     self._root))
                                  - s.radii[out]))
         _, _, forces = wall_contact_forces(self.chain.model, data, self.wall_ids)
+        total = float(forces.sum())
+        # an external magnet's field at the body is not |field|: bound it by the largest field accepted
+        b = MAX_FIELD if len(self.state.external) else float(values[self.index["field.magnitude"]])
+        bound = self._force_bound + self._force_per_tesla * b
+        if total > bound:
+            raise SimulationDiverged(
+                f"the wall contact became unstable at t = {data.time:.6g} s: a total normal force of "
+                f"{total:.4g} N, above the {bound:.4g} N this body can press on the wall "
+                "(chain.lumen_wall.contact_force_bound; a smaller [simulation] timestep helps)")
         values[self.index["lumen.clearance"]] = clearance
-        values[self.index["lumen.contact_force"]] = float(forces.sum())
+        values[self.index["lumen.contact_force"]] = total
         values[self.index["lumen.in_contact"]] = float(clearance < IN_CONTACT_DISTANCE or forces.size > 0)
         if self.path is not None:
             values[self.index["target.error"]] = float(np.linalg.norm(tip - self.target))
@@ -267,4 +377,13 @@ class FrameMetrics:
             h = h[np.ix_(free, free)]
         if h.size == 0:
             return 1.0
+        # Cholesky factorizations, at a tenth of an eigenvalue solve's cost, settle the sign of the
+        # smallest eigenvalue wherever it is clearly away from zero: h - delta I positive definite means
+        # it is above delta > 0, h + delta I not means it is below -delta (delta is 1e5 times
+        # the rounding error of either method); in the band between, the eigenvalue decides as before
+        delta = 1e-9 * float(np.abs(h).max())
+        if _positive_definite(h, -delta):
+            return 1.0
+        if not _positive_definite(h, delta):
+            return 0.0
         return float(np.linalg.eigvalsh(h)[0] > 0)

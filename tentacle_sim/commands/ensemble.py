@@ -19,7 +19,9 @@ def register(subparsers) -> None:
         "scenario's [field.error], or --field-error) and optional relative design perturbations; print "
         "the distribution of every end-of-run metric (median, 5 and 95 %% percentiles, worst) and the "
         "probability that each expectation fails. Several scenarios share one histogram plot (e.g. the "
-        "two Fig. 7 designs). Results are identical at any --workers. Exit 0 done, 2 bad input.")
+        "two Fig. 7 designs). Samples run on MuJoCo's own threads (mujoco.rollout with the native plugin) "
+        "where the plugin runs the scenario, else on worker processes; results are identical at any "
+        "--threads and any --workers. Exit 0 done, 2 bad input.")
     p.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="scenario file(s)")
     p.add_argument("--seeds", type=int, default=100, metavar="N", help="samples per scenario (default 100)")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=REL",
@@ -27,10 +29,14 @@ def register(subparsers) -> None:
     p.add_argument("--field-error", type=float, default=None, metavar="REL",
                    help="constant out-of-plane field error relative to |B| [-], replacing the scenario's")
     p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="worker processes of the per-step path (default: one per CPU core)")
+                   help="replay sample by sample on W worker processes instead of MuJoCo's threads "
+                        "(default where the native plugin cannot run the scenario: one per CPU core)")
     p.add_argument("--threads", type=int, default=None, metavar="T",
-                   help="run on T MuJoCo threads instead (mujoco.rollout with the native m x B plugin); "
-                        "scenarios it cannot run (an [insertion], external magnets) use --workers, with a notice")
+                   help="MuJoCo threads of the default engine (mujoco.rollout with the native m x B plugin; "
+                        "default: one per CPU core); a scenario it cannot run uses worker processes, with a notice")
+    p.add_argument("--numpy", action="store_true",
+                   help="replay every sample on the numpy m x B path, on worker processes (a check of the "
+                        "native engine: the same results to rounding)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="shard the replays over a Dask cluster: tcp://host:port of its scheduler, or local:N "
                         "for N worker processes on this machine (pip install \"tentacle_sim[cluster]\")")
@@ -70,6 +76,8 @@ def run(args) -> int:
             if name not in known:
                 raise InputError("command line", "--metric", f"one of {sorted(known)}", name)
 
+    if args.numpy and args.threads is not None:
+        raise InputError("command line", "--numpy", "either --numpy or --threads", "both")
     client = None
     if args.scheduler:
         if args.threads is not None:
@@ -104,11 +112,13 @@ def _run_all(args, variations, field_error, client) -> list:
                 from tentacle_sim.runs.cluster import ensemble_on_cluster
 
                 results.append(ensemble_on_cluster(client, path, args.seeds, variations=variations,
-                                                   field_error=field_error, progress=progress))
+                                                   field_error=field_error, progress=progress,
+                                                   native=False if args.numpy else None))
             else:
+                threads = None if args.numpy else _threads_for(path, args.threads, args.workers)
                 results.append(run_ensemble(path, args.seeds, variations=variations, field_error=field_error,
-                                            workers=args.workers, threads=_threads_for(path, args.threads),
-                                            progress=progress))
+                                            workers=args.workers, threads=threads, progress=progress,
+                                            native=False if args.numpy else None))
         finally:
             if bar is not None:
                 bar.close()
@@ -133,20 +143,23 @@ def _report(args, results, outputs) -> int:
     return 0
 
 
-def _threads_for(path: str, threads: int | None) -> int | None:
-    """`threads` when the scenario can run on mujoco.rollout; else None, with a one-line notice."""
-    if threads is None:
+def _threads_for(path: str, threads: int | None, workers: int | None = None) -> int | None:
+    """MuJoCo threads for the scenario at `path` (`threads`, default one per CPU core; None when
+    only `workers` were asked for); None where it cannot run on mujoco.rollout, with a one-line
+    notice."""
+    if threads is None and workers is not None:
         return None
-    from tentacle_sim.native.build import plugin_unavailable_reason
-    from tentacle_sim.runs.rollout import rollout_unsupported
+    import os
+
+    from tentacle_sim.runs.ensemble import rollout_engine_unavailable
     from tentacle_sim.scenario.reader import load_scenario
 
-    reason = rollout_unsupported(load_scenario(path)) or plugin_unavailable_reason()
+    reason = rollout_engine_unavailable(load_scenario(path))
     if reason:
         print(f"tentacle-sim: {path}: {reason}; running on worker processes instead of MuJoCo threads",
               file=sys.stderr)
         return None
-    return threads
+    return threads if threads is not None else (os.cpu_count() or 1)
 
 
 def _print_summary(s: dict) -> None:

@@ -67,6 +67,9 @@ def register(subparsers) -> None:
     p.add_argument("--plot", metavar="PNG", help="planned against desired shapes, and error against insertion")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    from tentacle_sim.commands.plan_epm import register_epm_options
+
+    register_epm_options(p)
     p.set_defaults(func=run)
 
 
@@ -244,6 +247,13 @@ def run(args) -> int:
 
     start = time.perf_counter()
     _check_args(args)
+    if args.actuator == "epm":
+        from tentacle_sim.commands.plan_epm import run_epm
+
+        return run_epm(args, start, outputs=_outputs, report=report_dict, bar=_LazyBar, check_duration=_check_duration)
+    from tentacle_sim.commands.plan_epm import refuse_epm_options
+
+    refuse_epm_options(args)
     design = load_design(args.design)
     path = load_path(args.path, base_position=design.base_position, base_quaternion=design.base_quaternion)
     if args.optimize_magnetization and not design.magnets and not any(s.magnetization for s in design.segments):

@@ -29,9 +29,14 @@ def register(subparsers) -> None:
     p.add_argument("--rrd", metavar="PATH", help="Rerun output (default: logs/<scenario>.rrd)")
     p.add_argument("--no-mcap", action="store_true", help="do not write an MCAP file")
     p.add_argument("--no-rrd", action="store_true", help="do not write a Rerun file")
-    p.add_argument("--native", action="store_true",
-                   help="apply m x B with the native MuJoCo plugin (compiled on first use; the numpy "
-                        "path, with a notice, where no C compiler exists)")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--native", action="store_true",
+                        help="apply m x B in the native MuJoCo plugin and step between frames in MuJoCo's "
+                             "own loop (the default; compiled on first use; the numpy path, with a notice, "
+                             "where it cannot load or cannot model the scenario)")
+    engine.add_argument("--numpy", action="store_true",
+                        help="apply m x B in numpy, one Python call per step (a check of the native path: "
+                             "the same metrics to rounding)")
     add_picture_args(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
@@ -59,6 +64,7 @@ def summary(result, scenario, outputs: dict[str, str]) -> dict:
         "sim_seconds": result.sim_seconds,
         "wall_seconds": result.wall_seconds,
         "real_time_factor": result.real_time_factor,
+        "engine": result.engine,
         "magnets": magnets,
         "expectations": [{"description": e.expectation.describe(), "passed": bool(e.passed),
                           "value": None if e.value is None or not np.isfinite(e.value) else float(e.value),
@@ -75,7 +81,7 @@ def summary(result, scenario, outputs: dict[str, str]) -> dict:
 
 def run(args) -> int:
     from tentacle_sim.commands.common import progress_bar
-    from tentacle_sim.recorders import McapRecorder, RerunRecorder
+    import tentacle_sim.recorders as recorders_package  # each recorder's module loads only when enabled
     from tentacle_sim.runs.signals import signal_of
     from tentacle_sim.runs.replay import run_replay
     from tentacle_sim.scenario.reader import load_scenario
@@ -93,10 +99,11 @@ def run(args) -> int:
     if scenario.design_path is not None:
         inputs[str(scenario.design_path)] = "the design file"
     recorders, outputs, paths = [], {}, {}
-    for enabled, given, ext, cls in ((not args.no_mcap, args.mcap, "mcap", McapRecorder),
-                                     (not args.no_rrd, args.rrd, "rrd", RerunRecorder)):
+    for enabled, given, ext, cls in ((not args.no_mcap, args.mcap, "mcap", "McapRecorder"),
+                                     (not args.no_rrd, args.rrd, "rrd", "RerunRecorder")):
         if not enabled:
             continue
+        cls = getattr(recorders_package, cls)
         option = f"--{ext}"
         path = Path(given) if given is not None else LOGS_DIR / f"{stem}.{ext}"
         if given is None:
@@ -119,7 +126,7 @@ def run(args) -> int:
             bar.update(n - state["done"])
             state["done"] = n
 
-    native = args.native and _native_available(scenario)
+    native = not args.numpy and _native_available(scenario)
     try:
         result = run_replay(scenario, recorders, progress=progress, stop_signals=(signal.SIGTERM,),
                             native=native)

@@ -19,7 +19,7 @@ from tentacle_sim.design.limits import (DENSITY_RANGE, FIBER_MODULUS_RANGE, FLUS
                                         SECTION_STIFFNESS_RANGE, within_reach)
 from tentacle_sim.design.model import Design, Magnetization, MagnetSpec, Reinforcement, SegmentSpec, Stiffness, euler_xyz_to_quat
 from tentacle_sim.errors import InputError
-from tentacle_sim.homogenization.section import FIBER_ANGLE_RULE, MAX_FIBER_ANGLE_DEG
+from tentacle_sim.homogenization.reinforcement import FIBER_ANGLE_RULE, MAX_FIBER_ANGLE_DEG
 from tentacle_sim.geometry.vectors import unit_vector
 from tentacle_sim.materials import ELASTOMERS, Elastomer
 from tentacle_sim.tomlio import TableReader, read_toml

@@ -123,10 +123,13 @@ def design_table(design: Design, *, name: str | None = None) -> dict:
     euler = Rotation.from_quat(np.asarray(design.base_quaternion, float), scalar_first=True).as_euler(
         "XYZ", degrees=True)  # intrinsic x-y-z, as `euler_xyz_to_quat`
     default = Counter(s.elastomer for s in design.segments).most_common(1)[0][0]
+    tentacle = {"name": design.name if name is None else name, "link_length": float(design.link_length),
+                "base_position": _vector(design.base_position), "base_euler_deg": _vector(euler),
+                "damping_time": float(design.damping_time)}
+    if not design.magnet_interaction:  # written only when off, so files of the default stay as they were
+        tentacle["magnet_interaction"] = False
     return {
-        "tentacle": {"name": design.name if name is None else name, "link_length": float(design.link_length),
-                     "base_position": _vector(design.base_position), "base_euler_deg": _vector(euler),
-                     "damping_time": float(design.damping_time)},
+        "tentacle": tentacle,
         "elastomer": _elastomer(default),
         "segment": [_segment(s, default) for s in design.segments],
         "magnet": [_magnet(m) for m in design.magnets],

@@ -9,20 +9,29 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-__all__ = ["SOURCE", "LOADED", "library_name", "packaged_library", "user_library", "register_with_mujoco"]
+__all__ = ["SOURCE", "LOADED", "source_digest", "library_name", "packaged_library", "user_library",
+           "register_with_mujoco"]
 
 SOURCE = Path(__file__).with_name("magnetic_plugin.c")
 LOADED: dict = {}
 """``path``: the library registered in this process; ``error``: why loading failed."""
 
 
+def source_digest() -> str:
+    """First 12 hex digits of the SHA-256 of ``magnetic_plugin.c``: a changed source is a new library
+    (setup.py names the library it compiles the same way)."""
+    return hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
+
+
 def library_name(mujoco_version: str | None = None) -> str:
-    """File name of the plugin built against `mujoco_version` (default: the running one)."""
+    """File name of the plugin built from this source against `mujoco_version` (default: the running
+    one): ``libtentacle_magnetic-mujoco<version>-<source digest>.so``, so that neither a library of
+    another MuJoCo nor one compiled from an older source (a stale in-place build) is ever loaded."""
     if mujoco_version is None:
         import mujoco
 
         mujoco_version = mujoco.__version__
-    return f"libtentacle_magnetic-mujoco{mujoco_version}.so"
+    return f"libtentacle_magnetic-mujoco{mujoco_version}-{source_digest()}.so"
 
 
 def packaged_library() -> Path:
@@ -34,8 +43,7 @@ def user_library() -> Path:
     """Where it is compiled on first use: the user cache, one folder per source version."""
     import platformdirs
 
-    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]  # a changed source is a new build
-    return platformdirs.user_cache_path("tentacle_sim", appauthor=False) / "native" / digest / library_name()
+    return platformdirs.user_cache_path("tentacle_sim", appauthor=False) / "native" / source_digest() / library_name()
 
 
 def register_with_mujoco() -> None:

@@ -12,12 +12,35 @@
 // as MuJoCo's SDF narrowphase wants. A query costs a few point-segment distances: a bounding-volume
 // tree over the segments is searched by branch and bound.
 //
+// Queries come in bursts around one spot (MuJoCo's capsule-SDF narrowphase evaluates phi at about
+// 86 points of each capsule's surface, every step), so each run-time instance keeps a cache: the
+// segments that can matter anywhere in a ball B(c, R) around the last search centre c. With L the
+// largest Lipschitz constant of a segment's phi (1 + taper), a segment can be the best, or within
+// `fillet` of the best, at a point of the ball only if phi_i(c) >= max_j phi_j(c) - 2 L R - fillet;
+// those are collected by one search at c, and a query inside the ball takes the max over them only.
+// The result is the same as the full search's (the same segments win), at about two segment
+// evaluations a query instead of a search (measured: 3.4x less time a query on the bronchial tree).
+//
 // Config attributes (MJCF <instance plugin=...><config key=... value=.../>, or MjSpec plugin.config):
 //   segments  "ax ay az bx by bz ra rb  ax ay ..." in the geom's frame [m], 8 numbers a segment.
 //   pad       margin added around the lumen's bounding box [m] (default 0.002).
 //   fillet    blending distance k of the smooth maximum at junctions [m] (default 0: sharp). A
 //             knife-edge carina makes MuJoCo's SDF narrowphase lose a tip pressed into it (measured:
 //             0.3 mm deep); rounding it by k/4 (radius ~k) keeps the contact.
+//   gate      a contact bit (default "0": off), with
+//   gate_contype  the contype bits of the geoms it manages (the tentacle's capsules). Every step
+//             (mj_passive: the plugin is also a passive plugin, adding no force), each geom with
+//             one of these contype bits (a shielded one has contype 0) loses the `gate` bit of its
+//             conaffinity while its bounding sphere is farther from the wall than the pair's margin
+//             and gap plus twice what it can move in a step, and has it otherwise (see
+//             `gate_update`); the wall's contype is the `gate` bit, so only the geoms holding it
+//             are tested against the wall. MuJoCo 4.2's capsule-SDF narrowphase costs about 86
+//             distance queries a capsule, near the wall or not (measured); the gate skips those
+//             that cannot touch. The bits live in mjModel: the gate serves one stepping mjData per
+//             model; a new mjData gives every geom its bit back, and a second mjData running
+//             mj_passive turns the gate off for that model for good (every bit back).
+//   cache     "0" turns the query cache (above) off: every query searches the tree (to measure it;
+//             default "1").
 //   voxel     largest marching-cubes voxel [m] (default: a quarter of the smallest radius). The box
 //             (the lumen's, plus pad) is voxelized by the compiler for the visual mesh, whose
 //             triangles also seed the narrowphase: a coarser mesh gives fewer seeds and contacts and
@@ -31,6 +54,7 @@
 // table index in attribute[0]; at run time init() parses the config into the instance's data.
 
 #include <math.h>
+#include <stdio.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -45,6 +69,17 @@ typedef struct {
   int first, count;     // leaf: segments order[first .. first+count)
 } Node;
 
+#define CACHE_MAX 48      // most segments a cached ball may hold
+#define CACHE_GATHER 256  // scratch for gathering them
+
+typedef struct {
+  int valid;
+  double centre[3];
+  double radius2;         // squared radius of the ball [m^2]
+  int n;
+  int seg[CACHE_MAX];     // every segment that can matter inside the ball
+} Cache;
+
 typedef struct {
   int n;          // number of segments
   double* seg;    // n x 8: ax ay az bx by bz ra rb
@@ -56,13 +91,19 @@ typedef struct {
   Node* node;     // bounding-volume tree over the segments, node[0] the root
   int* order;     // segment indices in leaf order
   char* text;     // the config string it was parsed from (static table only)
+  double lipschitz;  // largest |grad phi_i| of a segment: 1 + max |rb - ra| / |b - a|
+  int gate;       // the run-time config's `gate` bit (0: off)
+  int gate_contype;  // ... and `gate_contype`: the contype bits of the geoms it manages
+  double* vprev;  // the gate: each geom's velocity (rot, lin) at the last step
+  int use_cache;  // the run-time config's `cache` (the compiler's static trees never cache)
+  Cache cache;    // run-time instances only (a tree per mjData); see the top of the file
 } TubeTree;
 
 #define LEAF_SIZE 4
 #define NUM_PER_SEGMENT 8
 
-static const char* kAttributes[] = {"segments", "pad", "voxel", "fillet"};
-#define NUM_ATTRIBUTES 4
+static const char* kAttributes[] = {"segments", "pad", "voxel", "fillet", "cache", "gate", "gate_contype"};
+#define NUM_ATTRIBUTES 7
 
 static void free_tree(TubeTree* tree) {
   free(tree->seg);
@@ -186,6 +227,13 @@ static int parse_tree(TubeTree* tree, const char* text, const char* pad, const c
     for (int i = 0; i < tree->n; i++) rmin = fmin(rmin, fmin(values[NUM_PER_SEGMENT * i + 6], values[NUM_PER_SEGMENT * i + 7]));
     tree->voxel = 0.25 * rmin;
   }
+  tree->lipschitz = 1;
+  for (int i = 0; i < tree->n; i++) {
+    const double* r = values + NUM_PER_SEGMENT * i;
+    double len = sqrt((r[3] - r[0]) * (r[3] - r[0]) + (r[4] - r[1]) * (r[4] - r[1]) + (r[5] - r[2]) * (r[5] - r[2]));
+    double taper = len > 0 ? fabs(r[7] - r[6]) / len : 0;
+    tree->lipschitz = fmax(tree->lipschitz, 1 + taper);
+  }
   tree->order = (int*)malloc(sizeof(int) * tree->n);
   tree->node = (Node*)malloc(sizeof(Node) * 2 * tree->n);
   for (int i = 0; i < tree->n; i++) tree->order[i] = i;
@@ -238,40 +286,32 @@ static double box_dist2(const Node* nd, const double p[3]) {
 // meet)? Such pairs are never blended: the polyline of a curved tube must not bulge.
 static int same_tube(const TubeTree* tree, int i, int j) { return tree->tube[i] == tree->tube[j]; }
 
-#define MAX_CANDIDATES 32
-
-// phi(p): the max over segments, found by branch and bound on the tree, blended with the
-// polynomial smooth maximum phi = a + fillet/4 h^2, h = max(0, 1 - (a - b)/fillet), of the best
-// value a and the best value b of a segment of another tube (so that junctions are rounded and the
-// polylines of single tubes are not bulged); gradient to match
-static double tree_distance(const TubeTree* tree, const double p[3], double grad[3]) {
-  double k = tree->fillet;
-  double value[MAX_CANDIDATES];
-  int seg[MAX_CANDIDATES], ncand = 0, worst = 0;
+// every segment whose phi at p exceeds max_j phi_j(p) - slack, by branch and bound on the tree, into
+// seg[0..return) (at most cap; -1 when there are more); *best_out the max
+static int gather(const TubeTree* tree, const double p[3], double slack, int* seg, double* value, int cap,
+                  double* best_out) {
+  int n = 0;
   double best = -INFINITY;
   int stack[128], top = 0;
   stack[top++] = 0;
   while (top) {
     const Node* nd = &tree->node[stack[--top]];
     double bound = nd->rmax - sqrt(box_dist2(nd, p));  // no segment below can beat this
-    if (bound <= best - k || (k == 0 && bound <= best)) continue;
+    if (bound <= best - slack || (slack == 0 && bound <= best)) continue;
     if (nd->left < 0) {
       for (int j = nd->first; j < nd->first + nd->count; j++) {
         double phi = segment_phi(tree->seg + NUM_PER_SEGMENT * tree->order[j], p, NULL);
-        if (phi <= best - k) continue;
-        if (phi > best) best = phi;
-        if (ncand < MAX_CANDIDATES) {
-          value[ncand] = phi;
-          seg[ncand++] = tree->order[j];
-        } else if (phi > value[worst]) {
-          value[worst] = phi;
-          seg[worst] = tree->order[j];
-        } else {
-          continue;
+        if (phi <= best - slack) continue;
+        if (phi > best) {
+          best = phi;
+          int kept = 0;  // drop what the new best leaves behind
+          for (int c = 0; c < n; c++)
+            if (value[c] > best - slack) { value[kept] = value[c]; seg[kept++] = seg[c]; }
+          n = kept;
         }
-        worst = 0;
-        for (int c = 1; c < ncand; c++)
-          if (value[c] < value[worst]) worst = c;
+        if (n == cap) return -1;
+        value[n] = phi;
+        seg[n++] = tree->order[j];
       }
     } else if (top + 2 <= 128) {
       const Node* l = &tree->node[nd->left];
@@ -285,12 +325,24 @@ static double tree_distance(const TubeTree* tree, const double p[3], double grad
       }
     }
   }
+  *best_out = best;
+  return n;
+}
+
+// the blended phi at p of candidate segments seg[0..n) with their values (that hold every segment
+// within `fillet` of the best at p): the polynomial smooth maximum phi = a + fillet/4 h^2,
+// h = max(0, 1 - (a - b)/fillet), of the best value a and the best value b of a segment of another
+// tube (so that junctions are rounded and the polylines of single tubes are not bulged); gradient
+// to match
+static double blend(const TubeTree* tree, const int* seg, const double* value, int n, const double p[3],
+                    double grad[3]) {
+  double k = tree->fillet;
   int ia = 0, ib = -1;
-  for (int c = 1; c < ncand; c++)
+  for (int c = 1; c < n; c++)
     if (value[c] > value[ia]) ia = c;
   if (k > 0)
-    for (int c = 0; c < ncand; c++)
-      if (c != ia && value[c] > best - k && (ib < 0 || value[c] > value[ib]) && !same_tube(tree, seg[ia], seg[c]))
+    for (int c = 0; c < n; c++)
+      if (c != ia && value[c] > value[ia] - k && (ib < 0 || value[c] > value[ib]) && !same_tube(tree, seg[ia], seg[c]))
         ib = c;
   double h = ib < 0 ? 0 : 1 - (value[ia] - value[ib]) / k;
   if (grad) {
@@ -302,6 +354,61 @@ static double tree_distance(const TubeTree* tree, const double p[3], double grad
     }
   }
   return value[ia] + (h > 0 ? 0.25 * k * h * h : 0);
+}
+
+// phi(p) by a full search of the tree
+static double tree_distance(const TubeTree* tree, const double p[3], double grad[3]) {
+  int seg[CACHE_GATHER];
+  double value[CACHE_GATHER], best;
+  int n = gather(tree, p, tree->fillet, seg, value, CACHE_GATHER, &best);
+  if (n < 0) {  // more than CACHE_GATHER segments within `fillet` of the best: blend the best only
+    n = gather(tree, p, 0, seg, value, CACHE_GATHER, &best);
+    if (n < 0) n = CACHE_GATHER;
+  }
+  return blend(tree, seg, value, n, p, grad);
+}
+
+// (re)build the cache around p: the ball's radius is the best segment's larger radius (a capsule of
+// the tentacle spans at most its lumen's diameter; measured on the bronchial tree: 13 builds for
+// 2924 queries of 35 capsules, 2.1 segments a query), halved until its segments fit
+static int cache_build(TubeTree* tree, const double p[3]) {
+  Cache* c = &tree->cache;
+  int seg[CACHE_GATHER];
+  double value[CACHE_GATHER], best;
+  int n = gather(tree, p, tree->fillet, seg, value, CACHE_GATHER, &best);
+  if (n <= 0) return 0;
+  int ia = 0;
+  for (int i = 1; i < n; i++)
+    if (value[i] > value[ia]) ia = i;
+  const double* s = tree->seg + NUM_PER_SEGMENT * seg[ia];
+  double radius = fmax(s[6], s[7]);
+  for (int attempt = 0; attempt < 6; attempt++, radius *= 0.5) {
+    n = gather(tree, p, 2 * tree->lipschitz * radius + tree->fillet, seg, value, CACHE_GATHER, &best);
+    if (n < 0 || n > CACHE_MAX) continue;
+    c->valid = 1;
+    for (int q = 0; q < 3; q++) c->centre[q] = p[q];
+    c->radius2 = radius * radius;
+    c->n = n;
+    memcpy(c->seg, seg, sizeof(int) * n);
+    return 1;
+  }
+  return 0;
+}
+
+// phi(p) through the instance's cache (the same value as tree_distance)
+static double cached_distance(TubeTree* tree, const double p[3], double grad[3]) {
+  Cache* c = &tree->cache;
+  if (!tree->use_cache) return tree_distance(tree, p, grad);
+  double e[3] = {p[0] - c->centre[0], p[1] - c->centre[1], p[2] - c->centre[2]};
+  if (!c->valid || e[0] * e[0] + e[1] * e[1] + e[2] * e[2] > c->radius2) {
+    if (!cache_build(tree, p)) {
+      c->valid = 0;
+      return tree_distance(tree, p, grad);
+    }
+  }
+  double value[CACHE_MAX];
+  for (int i = 0; i < c->n; i++) value[i] = segment_phi(tree->seg + NUM_PER_SEGMENT * c->seg[i], p, NULL);
+  return blend(tree, c->seg, value, c->n, p, grad);
 }
 
 // ---- static table, for the compiler's attribute-only callbacks ----
@@ -327,6 +434,9 @@ static void tube_attribute(mjtNum attribute[], const char* name[], const char* v
   attribute[1] = tree.pad;
   attribute[2] = tree.voxel;
   attribute[3] = tree.fillet;
+  attribute[4] = 1;  // `cache` and `gate` are read at run time only
+  attribute[5] = 1;
+  attribute[6] = 1;
   for (int i = 0; i < g_nstatic; i++) {  // the same config compiled again: reuse its entry
     if (strcmp(g_static[i].text, segments) == 0 && g_static[i].pad == tree.pad && g_static[i].voxel == tree.voxel
         && g_static[i].fillet == tree.fillet) {
@@ -384,6 +494,106 @@ static void tube_aabb(mjtNum aabb[6], const mjtNum* attributes) {
     for (int k = 0; k < 3; k++) aabb[3 + k] += widen;
 }
 
+// ---- the contact gate (config `gate`) ----
+
+// Which mjData runs the gate of a model: the bits are the model's, so only one may. An entry is
+// freed when its owner is destroyed; the model itself is never touched there (it may be gone).
+#define MAX_GATED 64
+typedef struct {
+  const mjModel* m;     // NULL: a free entry
+  const mjData* owner;
+  int instance;
+  int shared;           // a second mjData ran mj_passive on the model: the gate is off for good
+} Gate;
+static Gate g_gate[MAX_GATED];
+
+// the geoms the gate manages: the tentacle's (contype & gate_contype), not the wall
+static int gated(const mjModel* m, const TubeTree* tree, int i, int wall) {
+  return i != wall && (m->geom_contype[i] & tree->gate_contype);
+}
+
+// give every gated geom its bit (the state a model is compiled in)
+static void gate_open_all(const mjModel* m, const TubeTree* tree, int wall) {
+  int* conaffinity = (int*)m->geom_conaffinity;  // the bits are the model's, by design
+  for (int i = 0; i < m->ngeom; i++)
+    if (gated(m, tree, i, wall)) conaffinity[i] |= tree->gate;
+}
+
+static int wall_geom(const mjModel* m, int instance) {
+  for (int i = 0; i < m->ngeom; i++)
+    if (m->geom_type[i] == mjGEOM_SDF && m->geom_plugin[i] == instance) return i;
+  return -1;
+}
+
+// 1 if `d` may run the gate of (m, instance)
+static int gate_owner(const mjModel* m, const mjData* d, int instance, const TubeTree* tree, int wall) {
+  Gate* empty = NULL;
+  for (int i = 0; i < MAX_GATED; i++) {
+    Gate* g = &g_gate[i];
+    if (g->m == m && g->instance == instance) {
+      if (g->shared) return 0;
+      if (g->owner == d) return 1;
+      g->shared = 1;  // a second mjData: every bit back, and no gate from now on
+      gate_open_all(m, tree, wall);
+      return 0;
+    }
+    if (!g->m && !empty) empty = g;
+  }
+  if (!empty) return 0;  // too many gated models at once: every contact is looked for
+  empty->m = m;
+  empty->owner = d;
+  empty->instance = instance;
+  empty->shared = 0;
+  return 1;
+}
+
+// Every gated geom that the introducer does not shield (contype 0) keeps the bit unless its
+// surface's least phi (bounded below through the Lipschitz constant L, see below) exceeds the
+// pair's margin + gap plus
+// 2 dt (|v| + |w| r + 2 |dv| + 2 |dw| r) (what it can move in the coming step, with room for its
+// velocity to change by twice the last step's change) plus 0.05 mm. Runs in mj_passive, after the
+// step's collision: the bits it sets are those of the next step's collision.
+static void gate_update(const mjModel* m, mjData* d, int instance, TubeTree* tree) {
+  int wall = wall_geom(m, instance);
+  if (wall < 0 || !gate_owner(m, d, instance, tree, wall)) return;
+  if (!tree->vprev) tree->vprev = (double*)calloc(6 * m->ngeom, sizeof(double));
+  if (!tree->vprev) return;
+  const mjtNum* wpos = d->geom_xpos + 3 * wall;
+  const mjtNum* wmat = d->geom_xmat + 9 * wall;
+  int* conaffinity = (int*)m->geom_conaffinity;
+  double dt = m->opt.timestep;
+  for (int i = 0; i < m->ngeom; i++) {
+    if (!gated(m, tree, i, wall)) continue;
+    double r = m->geom_rbound[i];
+    mjtNum vel[6], e[3], local[3];
+    mj_objectVelocity(m, d, mjOBJ_GEOM, i, vel, 0);
+    double* vp = tree->vprev + 6 * i;
+    double w = sqrt(vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2]);
+    double v = sqrt(vel[3] * vel[3] + vel[4] * vel[4] + vel[5] * vel[5]);
+    double dw = sqrt((vel[0] - vp[0]) * (vel[0] - vp[0]) + (vel[1] - vp[1]) * (vel[1] - vp[1]) + (vel[2] - vp[2]) * (vel[2] - vp[2]));
+    double dv = sqrt((vel[3] - vp[3]) * (vel[3] - vp[3]) + (vel[4] - vp[4]) * (vel[4] - vp[4]) + (vel[5] - vp[5]) * (vel[5] - vp[5]));
+    for (int k = 0; k < 6; k++) vp[k] = vel[k];
+    double reach = m->geom_margin[i] + m->geom_margin[wall] + m->geom_gap[i] + m->geom_gap[wall]
+                   + 2 * dt * (v + w * r + 2 * dv + 2 * dw * r) + 5e-5;
+    // the distance of its surface from the wall is at least phi at a point of its axis less L times
+    // the farthest a surface point lies from that point: a capsule is sampled at its centre and both
+    // ends of its axis (every axis point within half a half-length of one), another geom at its centre
+    int capsule = m->geom_type[i] == mjGEOM_CAPSULE;
+    double half = capsule ? m->geom_size[3 * i + 1] : 0;
+    double near = INFINITY;
+    for (int sample = capsule ? -1 : 0; sample <= (capsule ? 1 : 0); sample++) {
+      for (int k = 0; k < 3; k++) e[k] = d->geom_xpos[3 * i + k] + sample * half * d->geom_xmat[9 * i + 3 * k + 2] - wpos[k];
+      for (int k = 0; k < 3; k++) local[k] = wmat[k] * e[0] + wmat[3 + k] * e[1] + wmat[6 + k] * e[2];
+      near = fmin(near, cached_distance(tree, local, NULL));
+    }
+    double extent = capsule ? m->geom_size[3 * i] + 0.5 * half : r;
+    if (near - tree->lipschitz * extent > reach)
+      conaffinity[i] &= ~tree->gate;
+    else
+      conaffinity[i] |= tree->gate;
+  }
+}
+
 // ---- run time ----
 
 static int tube_nstate(const mjModel* m, int instance) { return 0; }
@@ -398,13 +608,28 @@ static int tube_init(const mjModel* m, mjData* d, int instance) {
                 "radii > 0");
     return -1;
   }
+  const char* cache = mj_getPluginConfig(m, instance, "cache");
+  tree->use_cache = !(cache && strcmp(cache, "0") == 0);
+  const char* gate = mj_getPluginConfig(m, instance, "gate");
+  const char* gate_contype = mj_getPluginConfig(m, instance, "gate_contype");
+  tree->gate = (gate && gate[0]) ? atoi(gate) : 0;
+  tree->gate_contype = (gate_contype && gate_contype[0]) ? atoi(gate_contype) : 0;
+  if (tree->gate && tree->gate_contype) {
+    int wall = wall_geom(m, instance);
+    if (wall >= 0) gate_open_all(m, tree, wall);  // a new mjData starts with every contact looked for
+  } else {
+    tree->gate = 0;
+  }
   d->plugin_data[instance] = (uintptr_t)tree;
   return 0;
 }
 
 static void tube_destroy(mjData* d, int instance) {
   TubeTree* tree = (TubeTree*)d->plugin_data[instance];
+  for (int i = 0; i < MAX_GATED; i++)  // its owner is gone: free the entry (the model may be gone too)
+    if (g_gate[i].m && g_gate[i].instance == instance && g_gate[i].owner == d) memset(&g_gate[i], 0, sizeof(Gate));
   if (tree) {
+    free(tree->vprev);
     free_tree(tree);
     free(tree);
   }
@@ -418,21 +643,40 @@ static void tube_copy(mjData* dest, const mjModel* m, const mjData* src, int ins
 
 static void tube_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {}
 
-static void tube_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {}
+static void tube_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  TubeTree* tree = (TubeTree*)d->plugin_data[instance];
+  if (capability_bit == mjPLUGIN_PASSIVE && tree && tree->gate) gate_update(m, d, instance, tree);
+}
 
 static mjtNum tube_distance(const mjtNum point[3], const mjData* d, int instance) {
-  return tree_distance((const TubeTree*)d->plugin_data[instance], point, NULL);
+  return cached_distance((TubeTree*)d->plugin_data[instance], point, NULL);
 }
 
 static void tube_gradient(mjtNum gradient[3], const mjtNum point[3], const mjData* d, int instance) {
-  tree_distance((const TubeTree*)d->plugin_data[instance], point, gradient);
+  cached_distance((TubeTree*)d->plugin_data[instance], point, gradient);
+}
+
+// for tests (through ctypes): phi and its gradient at n points (3n numbers) of the lumen `segments`
+// with `fillet`, by the full search (cached = 0) or through one cache as an instance uses it;
+// returns 0, or -1 for a bad config
+int tentacle_tube_sdf_eval(const char* segments, double fillet, const double* points, int n, int cached,
+                           double* phi, double* grad) {
+  char text[64];
+  snprintf(text, sizeof(text), "%.17g", fillet);
+  TubeTree tree;
+  if (parse_tree(&tree, segments, NULL, NULL, text) != 0) return -1;
+  tree.use_cache = 1;
+  for (int i = 0; i < n; i++)
+    phi[i] = cached ? cached_distance(&tree, points + 3 * i, grad + 3 * i) : tree_distance(&tree, points + 3 * i, grad + 3 * i);
+  free_tree(&tree);
+  return 0;
 }
 
 mjPLUGIN_LIB_INIT(tentacle_sim_tube_sdf) {
   mjpPlugin plugin;
   mjp_defaultPlugin(&plugin);
   plugin.name = "tentacle_sim.tube_sdf";
-  plugin.capabilityflags |= mjPLUGIN_SDF;
+  plugin.capabilityflags |= mjPLUGIN_SDF | mjPLUGIN_PASSIVE;  // passive: the gate, no force
   plugin.nattribute = sizeof(kAttributes) / sizeof(kAttributes[0]);
   plugin.attributes = kAttributes;
   plugin.nstate = tube_nstate;

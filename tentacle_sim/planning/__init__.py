@@ -7,7 +7,9 @@ desired path as it is deployed from its introducer.
 - `steps`: quasi-static follow-through of a field sequence and its FTL error;
 - `baselines`, `robustness`: what a plan is compared against;
 - `navigation`: design + path -> plan, baselines, robustness in one call;
-- `scenario_writer`, `design_writer`, `plot`: outputs.
+- `scenario_writer`, `design_writer`, `plot`: outputs;
+- `epm`, `epm_planner`, `epm_navigation`: the same with robot-held permanent magnets as the actuator
+  (their poses per step instead of fields; docs/epm.md).
 """
 
 from tentacle_sim.planning.navigation import NavigationReport, plan_navigation

@@ -31,7 +31,7 @@ def _view_axes(path: DesiredPath) -> tuple[tuple[int, int], tuple[int, int]]:
 
 def plot_plan(path_png: str | Path, path: DesiredPath, steps: list[StepResult], *,
               baselines: dict[str, list[StepResult]] | None = None, title: str = "",
-              exit_position=None) -> None:
+              exit_position=None, epm=None) -> None:
     """Write a PNG of the planned shapes and the FTL errors of `steps` (and of `baselines`).
 
     Args:
@@ -41,6 +41,8 @@ def plot_plan(path_png: str | Path, path: DesiredPath, steps: list[StepResult], 
         baselines: Name -> steps of a comparison plan (their max FTL error is drawn).
         title: Figure title.
         exit_position: Exit point (3,) [m] to mark; default the path's first point.
+        epm: Per step, the centres of the external permanent magnets [m], each (k, 3), or None: a
+            fourth panel then draws their path beside the tentacle (first view's axes).
     """
     if not steps:
         raise ValueError("plot_plan: no steps to plot (the plan is empty)")
@@ -50,9 +52,9 @@ def plot_plan(path_png: str | Path, path: DesiredPath, steps: list[StepResult], 
     from matplotlib.lines import Line2D
 
     baselines = baselines or {}
-    fig = Figure(figsize=(13, 4.5))
+    fig = Figure(figsize=(13, 4.5) if epm is None else (17.5, 4.5))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 3)
+    axes = fig.subplots(1, 3 if epm is None else 4)
     ins = np.array([s.insertion for s in steps]) * 1e3
     lo, hi = float(ins.min()), float(ins.max())
     norm = colors.Normalize(lo, hi if hi > lo else lo + 1.0)
@@ -109,7 +111,27 @@ def plot_plan(path_png: str | Path, path: DesiredPath, steps: list[StepResult], 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
 
+    if epm is not None:
+        _draw_epm(axes[3], np.asarray(epm, float) * 1e3, desired, steps, _view_axes(path)[0], norm, cmap)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
     save_figure_atomically(fig, path_png)
+
+
+def _draw_epm(ax, centres_mm: np.ndarray, desired_mm: np.ndarray, steps, view, norm, cmap) -> None:
+    """The EPMs' centres per step (coloured by insertion, as the shapes), the path and the last shape."""
+    h, v = view
+    ax.plot(desired_mm[:, h], desired_mm[:, v], ls="--", lw=2, color="0.6")
+    last = np.asarray(steps[-1].shape, float) * 1e3
+    ax.plot(last[:, h], last[:, v], color="C0", lw=1.5)
+    ins = np.array([s.insertion for s in steps]) * 1e3
+    for e in range(centres_mm.shape[1]):
+        ax.plot(centres_mm[:, e, h], centres_mm[:, e, v], color="0.4", lw=1)
+        ax.scatter(centres_mm[:, e, h], centres_mm[:, e, v], c=[cmap(norm(x)) for x in ins], s=16, zorder=3)
+        ax.annotate(f"EPM {e + 1}", centres_mm[-1, e, [h, v]], fontsize=8, xytext=(4, 4), textcoords="offset points")
+    ax.set_xlabel(f"{_AXES[h]} [mm]")
+    ax.set_ylabel(f"{_AXES[v]} [mm]")
+    ax.set_title("EPM centres per step", fontsize=9)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)

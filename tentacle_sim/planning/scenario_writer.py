@@ -11,6 +11,9 @@ rounded up to the record interval (never shortened, so rate limits hold), so eve
 recorded frame. Each step gets an ``[[expect]]``
 on ``ftl.error`` at the end of its dwell: the expected error (by default the planned one) plus 10 %
 or 0.3 mm, whichever is larger (what a dynamic replay of a quasi-static plan should meet).
+
+An EPM plan (`epm_planner.EpmPlan`) is written by `epm_scenario_toml`: the same table, with one
+``[[field.dipole]]`` per external magnet (`epm_dipole_tables`) instead of the field keyframes.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from tentacle_sim.tomlio import dumps_toml
 
 from tentacle_sim.magnetics.sources import FieldError
 
-__all__ = ["schedule_times", "plan_scenario_table", "plan_scenario_toml", "REPLAY_TOLERANCE"]
+__all__ = ["schedule_times", "plan_scenario_table", "plan_scenario_toml", "REPLAY_TOLERANCE", "epm_dipole_tables",
+           "epm_scenario_toml"]
 
 REPLAY_TOLERANCE = (0.10, 3e-4)
 """(relative, absolute [m]): how far a replayed step's FTL error may exceed the planned one."""
@@ -139,6 +143,50 @@ def plan_scenario_toml(plan, out_path: str | Path, *, design_path: str | Path | 
     `out_path` as the design is)."""
     design = _relative(design_path, out_path) if design_path is not None else design_table
     table = plan_scenario_table(plan, design=design, **options)
+    if lumen_path is not None:
+        table["lumen"] = {"file": _relative(lumen_path, out_path)}
+    comments = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())
+    return comments + dumps_toml(table)
+
+
+def epm_dipole_tables(plan, *, speed: float, ramp_time: float = 0.5, record_interval: float = 0.02,
+                      dwell: float = 0.0, substeps: int = 4) -> list[dict]:
+    """The ``[[field.dipole]]`` tables of an EPM plan (`epm_planner.EpmPlan`), one per EPM.
+
+    Keyframes ``[t, x, y, z, mx, my, mz]``: the first step's pose from t = 0 (the tentacle settles
+    under it while the first ramp would run), then between steps `substeps` poses blended as the
+    quasi-static follow-through blends them (centres linear, directions normalized, |m| fixed), on
+    the same schedule as the insertion; interpolated with PCHIP ("cubic"), so the EPMs move smoothly.
+    """
+    dwell = math.ceil(dwell / record_interval - 1e-9) * record_interval if dwell > 0 else 0.0
+    times = schedule_times(plan.insertions, speed=speed, ramp_time=ramp_time, record_interval=record_interval,
+                           dwell=dwell)
+    settled = np.round(times + dwell, 9)
+    keys = [(0.0, plan.poses[0]), (float(times[0]), plan.poses[0])]
+    if dwell > 0:
+        keys.append((float(settled[0]), plan.poses[0]))
+    for k in range(1, len(plan.poses)):
+        t0, t1 = float(settled[k - 1]), float(times[k])
+        for a in np.linspace(0.0, 1.0, substeps + 1)[1:]:
+            keys.append((round(t0 + a * (t1 - t0), 9), plan.poses[k - 1].blend(plan.poses[k], float(a))))
+        if dwell > 0:
+            keys.append((float(settled[k]), plan.poses[k]))
+    tables = []
+    for e, name in enumerate(plan.names):
+        rows = [[t, *_floats(p.positions[e], 12), *_floats(p.moments[e], 9)] for t, p in keys]
+        tables.append({"name": name, "interpolation": "cubic", "keyframes": rows})
+    return tables
+
+
+def epm_scenario_toml(plan, out_path: str | Path, *, design_path: str | Path | None, design_table: dict | None,
+                      header: str = "", lumen_path: str | Path | None = None, speed: float, dwell: float = 0.0,
+                      substeps: int = 4, **options) -> str:
+    """The scenario file text of an EPM plan: `plan_scenario_toml`'s, with ``[[field.dipole]]``
+    keyframes (`epm_dipole_tables`) and no homogeneous field."""
+    design = _relative(design_path, out_path) if design_path is not None else design_table
+    table = plan_scenario_table(plan, design=design, speed=speed, dwell=dwell, interpolation="linear", **options)
+    table["field"] = {"dipole": epm_dipole_tables(plan, speed=speed, dwell=dwell, substeps=substeps,
+                                                  record_interval=table["simulation"]["record_interval"])}
     if lumen_path is not None:
         table["lumen"] = {"file": _relative(lumen_path, out_path)}
     comments = "".join(f"# {line}\n" if line else "#\n" for line in header.splitlines())

@@ -9,6 +9,8 @@ sky), so a picture needs neither the physics nor its model. Drawn, world frame, 
   inside), as long as the magnet;
 - each magnet's moment as a red arrow of fixed length from its centre;
 - the applied field as a blue arrow from a fixed anchor beside the base, length ∝ |B|;
+- each external magnet (``[[field.dipole]]``, a robot-held EPM) as a box along its moment, with the
+  moment's arrow (in the picture when the camera's framing of the tentacle includes it);
 - obstacles (translucent green) and the desired path (yellow), when the recording has them;
 - a lumen's wall, translucent (a mesh geom of the scene's own model), and the frame's wall
   contacts that carry a force: a red ball at each and a magenta arrow along its normal that ends
@@ -232,7 +234,8 @@ class FrameRenderer:
         info = self.info
         path = 0 if self._path is None else len(self._path) - 1
         contacts = 2 * MAX_CONTACTS if info.lumen_wall is not None else 0
-        return len(info.body_names) + 2 * len(info.magnets) + len(info.obstacles) + path + 2 + contacts
+        return (len(info.body_names) + 2 * len(info.magnets) + len(info.obstacles) + path + 2 + contacts
+                + 2 * len(info.external_magnets))
 
     def _add_geoms(self, scene: mujoco.MjvScene, frame: Frame) -> None:
         info = self.info
@@ -256,6 +259,7 @@ class FrameRenderer:
             band = max(m.diameter / 2, self._radius_at(m)) * STYLE.magnet_band  # just outside the surface
             add.solid(mujoco.mjtGeom.mjGEOM_CYLINDER, [band, m.length / 2, 0.0], centre, rot, STYLE.magnet.rgba)
         self._add_moments(add, frame)
+        self._add_external(add, frame)
         tip = self._anchor + self._field_scale * np.asarray(frame.field, dtype=float)
         if np.all(np.isfinite(tip)) and np.linalg.norm(tip - self._anchor) > 1e-3 * self._moment_len:
             add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._field_shaft, self._anchor, tip, STYLE.field.rgba)
@@ -287,6 +291,25 @@ class FrameRenderer:
                 add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._moment_shaft, centre, tip, STYLE.moment.rgba)
                 ends += [np.asarray(centre, dtype=float), tip]
         return ends
+
+    def _add_external(self, add: _GeomAdder, frame: Frame) -> None:
+        """Each external magnet (``[[field.dipole]]``, a robot-held EPM): a box whose local z is its
+        moment (`STYLE.epm`) and the moment's arrow."""
+        if not self.info.external_magnets or frame.external_positions is None:
+            return
+        half = [0.5 * e * self._thickness for e in STYLE.epm.size]
+        for centre, moment in zip(np.asarray(frame.external_positions, float).reshape(-1, 3),
+                                  np.asarray(frame.external_moments, float).reshape(-1, 3)):
+            norm = float(np.linalg.norm(moment))
+            if not (norm > 0 and math.isfinite(norm) and np.all(np.isfinite(centre))):
+                continue
+            z = moment / norm
+            x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+            x /= np.linalg.norm(x)
+            add.solid(mujoco.mjtGeom.mjGEOM_BOX, half, centre, np.column_stack([x, np.cross(z, x), z]),
+                      STYLE.epm.rgba)
+            add.connector(mujoco.mjtGeom.mjGEOM_ARROW, self._moment_shaft, centre,
+                          centre + (half[2] + self._moment_len) * z, STYLE.external_moment.rgba)
 
     def _radius_at(self, magnet) -> float:
         """Section radius [m] of the body that carries `magnet` (the first body's for the clamp's)."""

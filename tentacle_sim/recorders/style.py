@@ -196,7 +196,8 @@ class Style:
         field: The field arrow.
         external_magnet: External magnets today: a ball at the centre.
         external_moment: External magnets' moment arrows. Rerun: shaft radius was 0.3 thickness.
-        epm: External permanent magnets as oriented boxes (not drawn yet).
+        epm: External permanent magnets as oriented boxes along their moment (the video; MCAP and
+            Rerun draw `external_magnet` and `external_moment`).
         obstacle: Obstacles.
         plane_thickness: A plane obstacle is drawn as a slab this thick [m]. Rerun: was 0 (a flat
             box); video: was 2e-3 of the plane's larger half-size.

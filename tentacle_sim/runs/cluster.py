@@ -18,8 +18,9 @@ from tentacle_sim.errors import InputError, NotAvailableError
 
 __all__ = ["connect", "disconnect", "ensemble_on_cluster", "CLUSTER_BATCH"]
 
-CLUSTER_BATCH = 8
-"""Samples per Dask task: large enough that scheduling (~1 ms a task) is noise next to the replays."""
+CLUSTER_BATCH = 64
+"""Samples per Dask task: large enough that scheduling (~1 ms a task) and a batch's start (one model
+compile) are noise next to the replays (about 15 ms a Fig. 7 sample on `mujoco.rollout`)."""
 
 
 def connect(address: str, *, source: str = "--scheduler"):
@@ -59,8 +60,10 @@ def disconnect(client) -> None:
 
 def ensemble_on_cluster(client, scenario_path: str | Path, seeds: int, *, variations: Sequence = (),
                         field_error=None, batch: int = CLUSTER_BATCH,
-                        progress: Callable[[int], None] | None = None):
-    """`ensemble.run_ensemble` with the samples replayed on the cluster of `client`.
+                        progress: Callable[[int], None] | None = None, native: bool | None = None):
+    """`ensemble.run_ensemble` with the samples replayed on the cluster of `client` (each batch on
+    `mujoco.rollout` in its worker where the plugin loads there, see `ensemble.replay_batch`;
+    ``native=False``: the numpy path, replay by replay).
 
     Returns:
         An `ensemble.EnsembleResult` (``engine = "dask"``, ``workers`` = the cluster's workers).
@@ -75,7 +78,7 @@ def ensemble_on_cluster(client, scenario_path: str | Path, seeds: int, *, variat
     variations = tuple(variations)
     tic = time.perf_counter()
     futures = {client.submit(replay_batch, scenario, range(start, min(seeds, start + batch)), variations,
-                             field_error, pure=False): start
+                             field_error, native, pure=False): start
                for start in range(0, seeds, batch)}
     done: dict[int, list] = {}
     for future in as_completed(futures):

@@ -13,9 +13,11 @@ scenario with
 
 Each sample's result is its metrics at the end of the run and the pass/fail of each expectation;
 `EnsembleResult.summary` gives the distribution of each end metric and the failure probability of
-each expectation with its Wilson 95 % interval. Runs in worker processes on the per-step path (the
-numpy m x B callback), or, with `threads`, on MuJoCo's own threads: `mujoco.rollout` with the
-native plugin (`tentacle_sim.runs.rollout`), where the scenario allows it.
+each expectation with its Wilson 95 % interval. Runs on MuJoCo's own threads by default:
+`mujoco.rollout` with the native plugin (`tentacle_sim.runs.rollout`), batches of `ROLLOUT_BATCH`
+samples on one thread pool, only the frames a result reads computed. Where the plugin does not
+load or cannot model the scenario, or when asked (`workers`, ``native=False``), worker processes
+replay sample by sample (`replay.run_replay`). docs/ensembles.md says what each costs.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import numpy as np
 
 from typing import TYPE_CHECKING
 
-from tentacle_sim.errors import InputError
+from tentacle_sim.errors import InputError, NotAvailableError
 
 if TYPE_CHECKING:
     from tentacle_sim.design.model import Design
@@ -40,7 +42,7 @@ if TYPE_CHECKING:
 
 __all__ = ["VARIABLES", "Variation", "parse_variation", "perturb_design", "sample_scenario", "Sample",
            "EnsembleResult", "run_ensemble", "replay_batch", "check_ensemble_input", "wilson_interval",
-           "MAX_SAMPLES"]
+           "MAX_SAMPLES", "rollout_engine_unavailable"]
 
 VARIABLES = {
     "EI": "bending stiffness of every segment, one factor 1 + rel * z per segment",
@@ -184,11 +186,11 @@ class Sample:
     diverged: str | None
 
 
-def _replay_sample(scenario: Scenario, index: int, variations, field_error) -> Sample:
+def _replay_sample(scenario: Scenario, index: int, variations, field_error, native: bool | None = None) -> Sample:
     from tentacle_sim.runs.replay import run_replay
 
     sample, drawn = sample_scenario(scenario, index, variations, field_error)
-    return _sample_of(index, run_replay(sample), drawn)
+    return _sample_of(index, run_replay(sample, native=native), drawn)
 
 
 def _sample_of(index: int, result, drawn: dict) -> Sample:
@@ -201,23 +203,46 @@ def _sample_of(index: int, result, drawn: dict) -> Sample:
     return Sample(index, end, checks, drawn, result.diverged)
 
 
-def replay_batch(scenario: Scenario, indices: Sequence[int], variations=(), field_error=None) -> list[Sample]:
-    """Samples `indices` of `scenario` on the per-step path (a unit of work for a cluster)."""
-    return [_replay_sample(scenario, int(k), tuple(variations), field_error) for k in indices]
+def replay_batch(scenario: Scenario, indices: Sequence[int], variations=(), field_error=None,
+                 native: bool | None = None) -> list[Sample]:
+    """Samples `indices` of `scenario` (a unit of work for a cluster): on `mujoco.rollout` (one
+    thread) where the native plugin loads and models the scenario and `native` is not False, else
+    replay by replay; the samples are the same either way as in `run_ensemble`."""
+    indices = [int(k) for k in indices]
+    if native is not False and rollout_engine_unavailable(scenario) is None:
+        try:
+            samples = []
+            for start in range(0, len(indices), ROLLOUT_BATCH):
+                samples += _rollout_indices(scenario, indices[start:start + ROLLOUT_BATCH], tuple(variations),
+                                            field_error, 1, None)
+            return samples
+        except NotAvailableError:  # inputs the plan does not know (runs.blocks): replay by replay
+            pass
+    return [_replay_sample(scenario, k, tuple(variations), field_error, native) for k in indices]
+
+
+def rollout_engine_unavailable(scenario: Scenario) -> str | None:
+    """Why `scenario`'s samples cannot run on MuJoCo's threads (one line: the plugin does not load
+    or does not model it), or None."""
+    from tentacle_sim.native.build import plugin_unavailable_reason
+    from tentacle_sim.runs.rollout import rollout_unsupported
+
+    return rollout_unsupported(scenario) or plugin_unavailable_reason()
 
 
 # worker processes load the scenario once (the initializer), then replay samples by index
 _WORKER: dict = {}
 
 
-def _init_worker(path: str, variations, field_error) -> None:
+def _init_worker(path: str, variations, field_error, native=None) -> None:
     from tentacle_sim.scenario.reader import load_scenario
 
-    _WORKER.update(scenario=load_scenario(path), variations=variations, field_error=field_error)
+    _WORKER.update(scenario=load_scenario(path), variations=variations, field_error=field_error, native=native)
 
 
 def _worker_sample(index: int) -> Sample:
-    return _replay_sample(_WORKER["scenario"], index, _WORKER["variations"], _WORKER["field_error"])
+    return _replay_sample(_WORKER["scenario"], index, _WORKER["variations"], _WORKER["field_error"],
+                          _WORKER["native"])
 
 
 def wilson_interval(failures: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -303,30 +328,77 @@ def check_ensemble_input(scenario: Scenario, seeds: int, variations, field_error
     return error
 
 
-ROLLOUT_BATCH = 64
-"""Samples handed to `mujoco.rollout` at a time (bounds the memory of controls and states)."""
+ROLLOUT_BATCH = 256
+"""Most samples handed to `mujoco.rollout` at a time (bounds the memory of inputs and states)."""
+MIN_ROLLOUT_BATCH = 32
+"""Fewest samples in a batch (of a large enough ensemble): each batch compiles its model once."""
+
+
+def _rollout_indices(scenario: Scenario, indices: Sequence[int], variations, field_error, threads: int,
+                     pool) -> list[Sample]:
+    """Samples `indices` in one `mujoco.rollout` batch."""
+    from tentacle_sim.runs.rollout import rollout_replays
+
+    batch = [sample_scenario(scenario, k, variations, field_error) for k in indices]
+    if not variations:  # one model for the batch: the designs are the same object
+        batch = [(dataclasses.replace(s, design=batch[0][0].design), d) for s, d in batch]
+    results = rollout_replays([s for s, _ in batch], threads=threads, pool=pool)
+    return [_sample_of(k, result, drawn) for k, (_, drawn), result in zip(indices, batch, results)]
+
+
+class _SerializedPool:
+    """One `mujoco.rollout.Rollout` shared by two Python threads, one call at a time: never more
+    than its threads step at once, while the other thread runs its batch's Python (metrics)."""
+
+    def __init__(self, pool):
+        import threading
+
+        self.pool, self.lock = pool, threading.Lock()
+
+    def rollout(self, *args, **kwargs):
+        with self.lock:
+            return self.pool.rollout(*args, **kwargs)
 
 
 def _rollout_samples(scenario: Scenario, seeds: int, variations, field_error, threads: int, progress) -> list[Sample]:
-    from tentacle_sim.runs.rollout import rollout_replays
+    """All samples on `mujoco.rollout`, two batches in flight on one thread pool: while one batch
+    steps on MuJoCo's threads (which release the GIL), the other's metrics run in Python."""
+    from concurrent.futures import ThreadPoolExecutor
 
-    samples = []
-    for start in range(0, seeds, ROLLOUT_BATCH):
-        batch = [sample_scenario(scenario, k, variations, field_error) for k in range(start, min(seeds, start + ROLLOUT_BATCH))]
-        if not variations:  # one model for the batch: the designs are the same object
-            batch = [(dataclasses.replace(s, design=batch[0][0].design), d) for s, d in batch]
-        results = rollout_replays([s for s, _ in batch], threads=threads)
-        for k, ((_, drawn), result) in enumerate(zip(batch, results)):
-            samples.append(_sample_of(start + k, result, drawn))
-        if progress:
-            progress(len(samples))
+    from mujoco import rollout
+
+    from tentacle_sim.native.build import load_plugin
+
+    load_plugin()  # registered once, here, before two threads compile models
+    size = min(ROLLOUT_BATCH, max(MIN_ROLLOUT_BATCH, -(-seeds // 4)))  # a few batches, so they overlap
+    samples: list[Sample] = []
+    with rollout.Rollout(nthread=threads if threads > 1 else 0) as pool:
+        shared = _SerializedPool(pool)
+
+        def batch(start: int) -> list[Sample]:
+            return _rollout_indices(scenario, range(start, min(seeds, start + size)), variations, field_error,
+                                    threads, shared)
+
+        executor = ThreadPoolExecutor(max_workers=2)
+        try:
+            for result in executor.map(batch, range(0, seeds, size)):  # in seed order
+                samples += result
+                if progress:
+                    progress(len(samples))
+        finally:  # on Ctrl-C: no new batch starts; the running ones end before the pool closes
+            executor.shutdown(wait=True, cancel_futures=True)
     return samples
 
 
 def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[Variation] = (),
                  field_error=None, workers: int | None = None, threads: int | None = None,
-                 progress: Callable[[int], None] | None = None) -> EnsembleResult:
+                 progress: Callable[[int], None] | None = None, native: bool | None = None) -> EnsembleResult:
     """Replay samples 0 ... seeds-1 of the scenario file (see the module docstring).
+
+    Which engine: `threads` given, MuJoCo's threads (`mujoco.rollout` with the native plugin; see
+    `tentacle_sim.runs.rollout`); `workers` given (and no `threads`), or `native` False, worker
+    processes replaying sample by sample; neither, MuJoCo's threads (one per CPU core) wherever
+    the plugin loads and models the scenario, else worker processes.
 
     Args:
         scenario_path: Scenario file.
@@ -334,9 +406,12 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
         variations: Design perturbations.
         field_error: A `FieldError` replacing the scenario's (seeded per sample), or None.
         workers: Worker processes (default: the CPU count, at most N); 1 runs in this process.
-        threads: Run on MuJoCo's threads instead (`mujoco.rollout` with the native plugin; see
-            `tentacle_sim.runs.rollout`, which says what it cannot run); None: processes.
+        threads: MuJoCo threads (NotAvailableError / OSError when the plugin cannot model the
+            scenario or does not load; worker processes when the model needs per-step inputs the
+            rollout plan does not know, `runs.blocks.replay_inputs`: `engine` says which ran).
         progress: Called with the number of samples done.
+        native: False: the numpy m x B path in every replay (worker processes; a check). None or
+            True: the native plugin wherever it loads (see `replay.run_replay`).
 
     Raises:
         InputError: a bad count, or an ensemble whose samples would all be the same run.
@@ -345,25 +420,34 @@ def run_ensemble(scenario_path: str | Path, seeds: int, *, variations: Sequence[
 
     scenario = load_scenario(scenario_path)
     error = check_ensemble_input(scenario, seeds, variations, field_error)
-    workers = max(1, min(workers or os.cpu_count() or 1, seeds))
     variations = tuple(variations)
+    chosen = threads is None and workers is None and native is not False
+    if chosen and rollout_engine_unavailable(scenario) is None:
+        threads = os.cpu_count() or 1
+    if native is False:
+        threads = None
+    workers = max(1, min(workers or os.cpu_count() or 1, seeds))
     tic = time.perf_counter()
     samples = []
     if threads is not None:
-        samples = _rollout_samples(scenario, seeds, variations, field_error, threads, progress)
-        workers = threads
-    elif workers == 1:
+        try:
+            samples = _rollout_samples(scenario, seeds, variations, field_error, threads, progress)
+        except NotAvailableError:  # per-step inputs the plan does not know (runs.blocks): replay by replay
+            threads, samples = None, []
+        else:
+            workers = threads
+    if threads is None and workers == 1:
         for k in range(seeds):
-            samples.append(_replay_sample(scenario, k, variations, field_error))
+            samples.append(_replay_sample(scenario, k, variations, field_error, native))
             if progress:
                 progress(k + 1)
-    else:
+    elif threads is None:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         ctx = multiprocessing.get_context("spawn")  # no inherited MuJoCo or BLAS state
         with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(str(scenario_path), variations, field_error)) as pool:
+                                 initargs=(str(scenario_path), variations, field_error, native)) as pool:
             chunk = max(1, seeds // (8 * workers))
             for k, sample in enumerate(pool.map(_worker_sample, range(seeds), chunksize=chunk)):
                 samples.append(sample)

@@ -41,6 +41,8 @@ class ReplayResult:
         diverged: The divergence message, or None.
         interrupted: True when stopped by Ctrl-C or another stop signal.
         stop_signal: The signal that stopped the run (``signal.SIGINT`` for Ctrl-C), or None.
+        engine: ``"native"`` (m x B in the plugin, stepped in blocks) or ``"numpy"`` (per step).
+        notice: Why a run that could have been native ran on the numpy path (one line), or None.
     """
 
     name: str
@@ -52,6 +54,8 @@ class ReplayResult:
     diverged: str | None = None
     interrupted: bool = False
     stop_signal: int | None = None
+    engine: str = "numpy"
+    notice: str | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -85,13 +89,15 @@ def build_scenario_chain(scenario: Scenario, *, native: bool = False) -> Chain:
                                  link_length=sim.link_length or scenario.design.link_length)
     if getattr(sim, "magnet_interaction", None) is not None:
         design = dataclasses.replace(design, magnet_interaction=sim.magnet_interaction)
-    build = build_chain
-    if native:
+    build, extra = build_chain, {}
+    if native:  # the plugin models the external magnets too: six pose controls each
         from tentacle_sim.chain.native_wrench import build_native_chain as build
+
+        extra = {"external": scenario.external}
     try:
         return build(design, timestep=sim.timestep, gravity=sim.gravity,
                      insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
-                     spec_edits=_spec_edits(scenario))
+                     spec_edits=_spec_edits(scenario), **extra)
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
         raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
 
@@ -183,7 +189,7 @@ def _close_all(recorders: Iterable[Recorder]) -> int | None:
 def run_replay(scenario: Scenario, recorders: Sequence[Recorder] = (), *,
                progress: Callable[[float], None] | None = None,
                stability_interval: float = 0.1, stop_signals: Iterable[int] = (),
-               native: bool = False) -> ReplayResult:
+               native: bool | None = None, blocks: bool = True) -> ReplayResult:
     """Replay `scenario`, writing every recorded frame to each recorder.
 
     Recorders are opened here and closed in every exit path (end, divergence, Ctrl-C, the
@@ -200,11 +206,35 @@ def run_replay(scenario: Scenario, recorders: Sequence[Recorder] = (), *,
         stop_signals: Signals that stop the run like Ctrl-C, for example ``(signal.SIGTERM,)``;
             their handlers are replaced for the run only (main thread), and restored after. By
             default no process-wide handler changes.
-        native: Apply the m x B load with the native MuJoCo plugin instead of the numpy
-            `MagneticWrench` (the same steps to rounding; raises OSError when it is unavailable).
+        native: Where the m x B load is computed. None (the default): in the native MuJoCo plugin
+            wherever it loads and models the scenario (`native_wrench.unsupported_by_plugin`),
+            else the numpy `MagneticWrench` (the result's `notice` says why). True: the plugin
+            (OSError when it does not load, NotAvailableError when it cannot model the
+            scenario). False: numpy, per step (the check; the same steps to rounding).
+        blocks: On the native path, step between recorded frames in ``mujoco.rollout``
+            (`runs.blocks`); False steps the same inputs one ``mj_step`` at a time from Python
+            (a check: the same bits).
     """
     with stop_on(stop_signals):
-        return _run(scenario, recorders, progress, stability_interval, native)
+        return _run(scenario, recorders, progress, stability_interval, native, blocks)
+
+
+def native_engine(scenario: Scenario, native: bool | None) -> tuple[bool, str | None]:
+    """(whether the replay runs on the native plugin, why not when it could have: one line or None)."""
+    if native is False:
+        return False, None
+    from tentacle_sim.chain.native_wrench import unsupported_by_plugin
+
+    reason = unsupported_by_plugin(scenario)
+    if native and reason:
+        raise NotAvailableError(f"{scenario.path}: {reason}; replay it without --native")
+    if native:
+        return True, None
+    if reason is None:
+        from tentacle_sim.native.build import plugin_unavailable_reason
+
+        reason = plugin_unavailable_reason()
+    return reason is None, reason
 
 
 RECORD_BLOCK = 250
@@ -284,30 +314,52 @@ def write_stored_frames(chain: Chain, data: mujoco.MjData, stored: list[StoredFr
 
 
 def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
-         native: bool = False) -> ReplayResult:
-    chain = build_scenario_chain(scenario, native=native)
+         native: bool | None = None, blocks: bool = True) -> ReplayResult:
+    use_native, notice = native_engine(scenario, native)
+    chain = build_scenario_chain(scenario, native=use_native)
     field = scenario.applied_field
-    wrench = MagneticWrench(chain, field, scenario.external)
     introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
-    hooks = [introducer] if introducer else []
-    if native:  # the load is inside mj_step; Python only writes B(t) into the controls
-        from tentacle_sim.chain.native_wrench import PluginField, unsupported_by_plugin
+    settings = scenario.simulation
+    total_steps, steps_per_frame = frame_schedule(settings)
 
-        reason = unsupported_by_plugin(scenario)
-        if reason:
-            raise NotAvailableError(f"{scenario.path}: {reason}; replay it without --native")
+    def frame_field(step: int, t: float) -> np.ndarray:
+        """The applied field at a recorded frame [T]."""
+        return np.asarray(field.field(t), dtype=float)
 
-        sim = Simulator(chain, [], [*hooks, PluginField(chain.model, field)])
+    if use_native:  # the load is inside mj_step and every per-step input is known: MuJoCo's own loop
+        from tentacle_sim.runs.blocks import replay_inputs
+
+        sim = Simulator(chain)
+        if introducer is not None:
+            introducer.before_step(sim.data, 0.0)
+            mujoco.mj_forward(chain.model, sim.data)
+        try:
+            inputs = replay_inputs(chain, field, total_steps, introducer, sim.data, external=scenario.external)
+        except NotAvailableError:  # inputs the plan does not know: Python writes them every step
+            from tentacle_sim.chain.native_wrench import PluginField
+
+            sim.hooks = [*([introducer] if introducer else []), PluginField(chain.model, field, scenario.external)]
+            advance = sim.step
+        else:
+            def advance(n: int) -> None:
+                inputs.advance(sim, inputs.done + n, blocks=blocks)
+
+            # the frames' fields too, all at once (a cubic or rotating field costs a SciPy call each)
+            from tentacle_sim.runs.blocks import field_sequence
+
+            at = np.fromiter(frame_steps(total_steps, steps_per_frame), dtype=np.int64)
+            fields = dict(zip(at.tolist(), field_sequence(field, np.round(at * settings.timestep, 9))))
+            frame_field = lambda step, t: fields[step]  # noqa: E731
     else:
-        sim = Simulator(chain, [wrench], hooks)
-    if introducer is not None:
-        introducer.before_step(sim.data, 0.0)
-        mujoco.mj_forward(chain.model, sim.data)
+        hooks = [introducer] if introducer else []
+        sim = Simulator(chain, [MagneticWrench(chain, field, scenario.external)], hooks)
+        if introducer is not None:
+            introducer.before_step(sim.data, 0.0)
+            mujoco.mj_forward(chain.model, sim.data)
+        advance = sim.step
     metrics = FrameMetrics(scenario.metric_names, chain, introducer, stability_interval,
                            path=scenario.desired_path, lumen=scenario.lumen,
                            deployed_length=scenario.deployed_length)
-    settings = scenario.simulation
-    total_steps, steps_per_frame = frame_schedule(settings)
     times, rows = [], []
     diverged, stopped_by = None, None
     info = recording_info(scenario, chain)
@@ -326,20 +378,24 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
         for step in frame_steps(total_steps, steps_per_frame):
             if step > previous:
                 try:
-                    sim.step(step - previous)
+                    advance(step - previous)
                 except SimulationDiverged as exc:
                     diverged = str(exc)
                     break
                 previous = step
             t = round(step * settings.timestep, 9)  # no drift from summed steps
             mujoco.mj_kinematics(chain.model, sim.data)
-            b = np.asarray(field.field(t), dtype=float)
+            b = frame_field(step, t)
             if not np.isfinite(b).all():
                 diverged = f"the field source returned a non-finite field {b.tolist()} T at t = {t:.6g} s"
                 break
             dipoles = scenario.external.at(t)
             metrics.state.external = dipoles  # the stability check includes the external magnets
-            _, values = metrics.compute(sim.data, t, b)
+            try:
+                _, values = metrics.compute(sim.data, t, b)
+            except SimulationDiverged as exc:  # e.g. a wall force no body can make (lumen_wall.contact_force_bound)
+                diverged = str(exc)
+                break
             times.append(t)
             rows.append(values)
             if opened:
@@ -369,4 +425,4 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
     results = evaluate_all(scenario.expectations, times_arr, series) if len(times_arr) else ()
     return ReplayResult(scenario.name, times_arr, series, tuple(results), wall,
                         float(times_arr[-1]) if len(times_arr) else 0.0, diverged, stopped_by is not None,
-                        stopped_by)
+                        stopped_by, "native" if use_native else "numpy", notice)

@@ -16,7 +16,7 @@ import numpy as np
 from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
 from tentacle_sim.errors import SimulationDiverged
 
-__all__ = ["Status", "Equilibrium", "solve_equilibrium", "sweep"]
+__all__ = ["Status", "Equilibrium", "solve_equilibrium", "ramp", "sweep", "RAMP_TURN", "RAMP_STEPS"]
 
 
 class Status(enum.Enum):
@@ -170,6 +170,128 @@ def solve_equilibrium(
         status = Status.UNSTABLE
     set_q = energy(state, q, b)  # leaves data's kinematics at the answer
     return Equilibrium(q, b.copy(), set_q, residual, lam_min, stable, it, status)
+
+
+RAMP_TURN = 0.5
+"""Largest summed change of the hinge angles in one adaptive load step of `ramp` [rad].
+
+The chain is serial, so this bounds how far any link turns in one step, whatever the number of
+links: the ramp follows the branch in steps of the shape, not of the load.
+"""
+
+RAMP_STEPS = 20
+"""Load levels of the fixed ramp (`static_equilibrium`'s before the adaptive one): `ramp` steps
+between these levels, several at a time where it can."""
+
+
+def _positive_definite(h: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(h)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _clean_newton(state: ChainState, b: np.ndarray, q: np.ndarray, mask: np.ndarray, tol: float,
+                  turn: float, max_step: float, max_iterations: int = 12):
+    """Plain Newton steps from the equilibrium `q` to the one under `b`, where they are unambiguous.
+
+    Accepted only while every iterate has a positive definite free-hinge Hessian (a minimum's basin,
+    no branch point), takes its full step (no hinge moves more than `max_step`), at least halves the
+    residual from the second step on, and the hinges turn by at most `turn` in all (L1 norm [rad]);
+    a start that is already an equilibrium must have a positive definite Hessian too (a symmetric
+    state stays one past its buckling load: the fixed ramp leaves it where it first loses stability).
+
+    Returns:
+        (q at the equilibrium, or None where not accepted; the summed turn so far [rad]).
+    """
+    start = q
+    q = q.copy()
+    previous = np.inf
+    for it in range(max_iterations):
+        g = gradient(state, q, b)[mask]
+        residual = float(np.abs(g).max())
+        change = float(np.abs(q - start).sum())
+        if residual < tol:
+            # a start that is already balanced is judged here; after a step, the last Hessian was
+            # positive definite and the step that followed it was tiny (quadratic convergence)
+            if change > turn or (it == 0 and not _positive_definite(hessian(state, q, b)[np.ix_(mask, mask)])):
+                return None, change
+            return q, change
+        if it > 0 and residual > 0.5 * previous:
+            return None, change
+        previous = residual
+        h = hessian(state, q, b)[np.ix_(mask, mask)]
+        if not _positive_definite(h):
+            return None, change
+        step = -np.linalg.solve(h, g)
+        if np.abs(step).max() > max_step:
+            return None, max(change, float(np.abs(step).sum()))
+        q[mask] += step
+        change = float(np.abs(q - start).sum())
+        if change > 2.0 * turn:
+            return None, change
+    return None, float(np.abs(q - start).sum())
+
+
+def ramp(
+    state: ChainState,
+    load: Callable[[float], np.ndarray],
+    q0: np.ndarray | None = None,
+    *,
+    free: np.ndarray | None = None,
+    turn: float = RAMP_TURN,
+    steps: int = RAMP_STEPS,
+    tolerance: float = 1e-10,
+    max_step: float = 0.3,
+) -> Equilibrium:
+    """The equilibrium under ``load(1)`` reached from `q0` as the load ``load(s)`` grows from s = 0.
+
+    An adaptive continuation over the levels ``s = i / steps`` of a fixed ramp: one step spans as
+    many levels as the shape allows (the hinges turn by at most `turn` in all) and is taken by plain
+    Newton steps from the last equilibrium while they are unambiguous (`_clean_newton`). Where they
+    are not (near a branch point or a saddle, a large first sag under gravity), the step is
+    shortened, down to one level, which `solve_equilibrium` takes from the same state as the fixed
+    ramp would. The answer is `solve_equilibrium`'s at ``load(1)``, so it is converged and classified
+    as a fixed ramp's; a fine chain costs no more load steps than a coarse one.
+
+    Args:
+        state: Chain and scratch data.
+        load: Field [T] at load fraction s in [0, 1], shape (3,).
+        q0: Starting hinge angles [rad] (rest when None), the state at s = 0.
+        free: Mask of hinges free to move, as for `solve_equilibrium`.
+        turn: Largest summed hinge turn of one adaptive step [rad].
+        steps: Load levels of the underlying fixed ramp.
+        tolerance: As for `solve_equilibrium`.
+        max_step: Largest change of any hinge angle in one Newton step [rad].
+    """
+    k = state.chain.stiffness
+    q = np.zeros_like(k) if q0 is None else np.array(q0, dtype=float)
+    mask = _free_mask(state, free)
+    tol = tolerance * float(k.max())
+    levels = np.linspace(0.0, 1.0, max(int(steps), 1) + 1)  # the fixed ramp's levels, exactly
+    last = len(levels) - 1
+    i, span, robust = 0, last, False
+    while mask.any() and i < last:
+        span = max(1, min(span, last - i))
+        b = np.asarray(load(levels[i + span]), dtype=float)
+        if not np.all(np.isfinite(b)):
+            raise SimulationDiverged(f"field {b} is not finite")
+        q_new, change = (None, np.inf) if robust and span == 1 else _clean_newton(state, b, q, mask, tol, turn,
+                                                                                max_step)
+        if q_new is None and span > 1:
+            shrink = 0.9 * turn / change if change > turn else 0.5
+            span = max(1, int(span * min(0.5, max(0.1, shrink))))
+            continue
+        robust = q_new is None
+        if robust:  # one level: the robust solver takes it from where the fixed ramp would
+            q_new = solve_equilibrium(state, b, q, free=free, tolerance=tolerance, max_step=max_step).q
+            change = float(np.abs(q_new - q).sum())
+            robust = change > 0.25 * turn  # the shape still moves fast: the next level goes the same way
+        q, i = q_new, i + span
+        span = max(1, int(span * min(2.0, 0.9 * turn / max(change, 1e-300))))
+    return solve_equilibrium(state, np.asarray(load(1.0), dtype=float), q, free=free, tolerance=tolerance,
+                             max_step=max_step)
 
 
 def sweep(

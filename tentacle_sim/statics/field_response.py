@@ -10,7 +10,7 @@ import numpy as np
 from tentacle_sim.chain.builder import Chain, build_chain
 from tentacle_sim.design.model import Design
 from tentacle_sim.chain.energy import ChainState, gradient, hessian, set_hinges
-from tentacle_sim.statics.equilibrium import Equilibrium, solve_equilibrium, sweep
+from tentacle_sim.statics.equilibrium import Equilibrium, ramp, solve_equilibrium, sweep
 from tentacle_sim.geometry.vectors import unit_vector
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.chain.metrics import MagnetPose, centreline, magnet_poses, tip_position
@@ -70,11 +70,23 @@ def _result(state: ChainState, eq: Equilibrium) -> StaticResult:
 
 @single_threaded_blas
 def static_equilibrium(design: Design | Chain, field: np.ndarray, *, error: FieldError = FieldError(),
-                       gravity: bool = True, ramp_steps: int = 20) -> StaticResult:
-    """Equilibrium under `field` [T] reached by ramping the field up from zero (rest state)."""
+                       gravity: bool = True, ramp_steps: int | None = None) -> StaticResult:
+    """Equilibrium under `field` [T] reached by ramping the field up from zero (rest state).
+
+    Args:
+        design: The design, or its chain (then `gravity` is the chain's).
+        field: Applied field [T], world frame, shape (3,).
+        error: Field error applied along the ramp.
+        gravity: Build the chain with gravity.
+        ramp_steps: None: the adaptive ramp (`equilibrium.ramp`: load steps as long as the shape
+            allows, so a fine chain costs no more steps than a coarse one); a number: that many equal
+            load steps, each solved from the last.
+    """
     chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
     state = ChainState.create(chain)
     b = np.asarray(field, dtype=float)
+    if ramp_steps is None:
+        return _result(state, ramp(state, lambda s: error.apply(s * b)))
     steps = [error.apply(s * b) for s in np.linspace(0.0, 1.0, max(ramp_steps, 1) + 1)[1:]]
     eq = sweep(state, steps, ramp_steps=1)[-1]
     return _result(state, eq)
