@@ -27,10 +27,11 @@ Names are imported on first use, so ``import tentacle_sim`` (and ``tentacle-sim 
 
 from __future__ import annotations
 
-import importlib
 import os as _os
 import sys as _sys
 from typing import TYPE_CHECKING
+
+from tentacle_sim.lazy import lazy_exports
 
 # The matrices here are small (a few hundred rows): BLAS threads only fight each other and the
 # other core. Set before numpy loads; a user who imported numpy first (or MuJoCo, whose plugin
@@ -109,14 +110,4 @@ if TYPE_CHECKING:  # editors and type checkers see the real objects and their do
     from tentacle_sim.chain.simulator import Simulator
 
 
-def __getattr__(name: str):
-    """Import the module that defines `name` on first access and keep the name here."""
-    if name not in _SOURCES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{_SOURCES[name]}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_SOURCES))
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES, globals())

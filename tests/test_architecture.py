@@ -137,7 +137,7 @@ def test_the_limit_check_can_fail(tmp_path):
 
 
 LAYERS = [
-    {"errors", "constants", "materials", "tomlio", "shipped", "threads", "figures"},
+    {"errors", "constants", "materials", "tomlio", "shipped", "threads", "figures", "lazy"},
     {"geometry", "native"},
     {"design", "homogenization", "anatomy"},
     {"magnetics"},

@@ -10,10 +10,11 @@ loads neither the readers, the routes nor the wall.
 
 from __future__ import annotations
 
-import importlib
 import sys
 import types
 from typing import TYPE_CHECKING
+
+from tentacle_sim.lazy import lazy_exports
 
 _SOURCES = {
     "Branch": "lumen",
@@ -52,17 +53,7 @@ if TYPE_CHECKING:  # editors and type checkers see the real objects
     from tentacle_sim.anatomy.tube_mesh import inward_mesh, tube_mesh
 
 
-def __getattr__(name: str):
-    """Import the module that defines `name` on first access and keep the name here."""
-    if name not in _SOURCES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_SOURCES[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_SOURCES))
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES, globals())
 
 
 _SHADOWED = ("route", "tube_mesh")

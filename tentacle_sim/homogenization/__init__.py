@@ -24,8 +24,9 @@ Public API:
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from tentacle_sim.lazy import lazy_exports
 
 # names are imported on first use: reading a design (its limits) loads neither the FE cell nor the cache
 _SOURCES = {
@@ -91,14 +92,4 @@ if TYPE_CHECKING:  # editors and type checkers see the real objects
     from tentacle_sim.homogenization.voigt import voigt_estimate
 
 
-def __getattr__(name: str):
-    """Import the module that defines `name` on first access and keep the name here."""
-    if name not in _SOURCES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_SOURCES[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_SOURCES))
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES, globals())

@@ -9,7 +9,8 @@ rerun nor PyAV. ``rerun`` itself is imported only when a `RerunRecorder` is open
 
 from __future__ import annotations
 
-import importlib
+from tentacle_sim.lazy import lazy_exports
+
 
 _SOURCES = {
     "Frame": "base",
@@ -35,14 +36,4 @@ _SOURCES = {
 __all__ = list(_SOURCES)
 
 
-def __getattr__(name: str):
-    """Import the submodule that defines `name` on first access and cache the name here."""
-    if name not in _SOURCES:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_SOURCES[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_SOURCES))
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES, globals())
