@@ -153,13 +153,7 @@ class EpmCoDesign:
     def _linearize(self, eq, poses: EpmPoses, p, dmoments):
         """(r, dr/d(x_k, p), points, d points/d(x_k, p)) of one step (as `EpmPlanner._linearize`)."""
         pl, dep = self.planner, self.planner.dep
-        sigma, pts, arcs = pl._points(eq.q)
-        scale = 1.0 / np.sqrt(sigma.size)
-        r = (pts - pl.path.points(sigma)).reshape(-1) * scale
-        wall_grad = None
-        if pl.wall is not None:
-            r_wall, wall_grad = pl.wall.residual(pts, arcs)
-            r = np.concatenate([r, r_wall * scale])
+        r, sigma, pts, arcs, wall_grad, scale = pl.residual(eq.q)
         free = dep.free()
         n_x = EPM_PARAMETERS * len(poses) + p.size
         if not free.any():

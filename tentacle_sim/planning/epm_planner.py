@@ -73,16 +73,22 @@ class EpmPlanner:
         sigma = dep.sigma()
         return sigma, dep.points(q, sigma), dep.length - dep.insertion + sigma
 
-    def _linearize(self, eq, poses: EpmPoses):
-        """(r, dr/dx, points, d points/dx): residual as `Planner._linearize`, x the poses' step."""
-        dep = self.dep
-        sigma, pts, arcs = self._points(eq.q)
+    def residual(self, q):
+        """(r, sigma, points, arcs, wall gradient or None, scale) at hinge angles `q`: the FTL residual
+        (and the wall penalty's) as `Planner._linearize` stacks it, scaled by 1/sqrt(samples)."""
+        sigma, pts, arcs = self._points(q)
         scale = 1.0 / np.sqrt(sigma.size)
         r = (pts - self.path.points(sigma)).reshape(-1) * scale
         wall_grad = None
         if self.wall is not None:
             r_wall, wall_grad = self.wall.residual(pts, arcs)
             r = np.concatenate([r, r_wall * scale])
+        return r, sigma, pts, arcs, wall_grad, scale
+
+    def _linearize(self, eq, poses: EpmPoses):
+        """(r, dr/dx, points, d points/dx): residual as `Planner._linearize`, x the poses' step."""
+        dep = self.dep
+        r, sigma, pts, arcs, wall_grad, scale = self.residual(eq.q)
         free = dep.free()
         n_x = EPM_PARAMETERS * len(poses)
         if not free.any():
