@@ -22,6 +22,7 @@ if build.plugin_unavailable_reason():
     pytest.skip(build.plugin_unavailable_reason(), allow_module_level=True)
 
 from tentacle_sim.chain.native_wrench import unsupported_by_plugin  # noqa: E402
+from helpers import magnet_pulled_in  # noqa: E402
 
 SHIPPED = sorted(SCENARIOS_DIR.glob("*.toml"))
 PREFIX_STEPS = 300
@@ -149,20 +150,7 @@ def test_native_and_numpy_metrics_agree_on_the_whole_run(path):
 def test_a_magnet_pulled_into_the_tentacle_stops_the_native_run_as_the_numpy_one(tmp_path):
     """The tip is pulled onto an approaching magnet (a pull-in snap, so the two paths part by
     rounding on the way): both stop with the point-dipole model's message, at nearly one time."""
-    path = tmp_path / "close.toml"
-    path.write_text(f'''[scenario]
-name = "close"
-design = "{DESIGNS_DIR / 'single_segment_20mm.toml'}"
-[simulation]
-duration = 1.0
-timestep = 0.001
-record_interval = 0.01
-gravity = false
-[[field.dipole]]
-name = "epm"
-keyframes = [[0.0, 0.030, 0.0, -0.018, 0.5, 0.0, 0.0], [0.5, 0.004, 0.0, -0.018, 0.5, 0.0, 0.0]]
-''')
-    scenario = load_scenario(path)
+    scenario = magnet_pulled_in(tmp_path)
     for run in (run_replay(scenario, native=False), run_replay(scenario, native=True)):
         assert run.diverged and "external magnet 'epm' came within the section radius (3 mm)" in run.diverged
         assert 0.3 < run.sim_seconds < 0.5

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tentacle_sim.runs.blocks import INPUT_SPEC, field_sequence, replay_inputs, step_times
+from tentacle_sim.runs.blocks import field_sequence, replay_inputs, step_times
 from tentacle_sim.runs.replay import build_scenario_chain, run_replay
 from tentacle_sim.scenario.reader import load_scenario
 from test_replay import ROOT, SCENARIOS
@@ -210,22 +210,9 @@ def test_a_magnet_pulled_into_the_tentacle_stops_the_blocks_where_the_per_step_h
     at the frame the per-step `PluginField` hook stops it at, with its message."""
     import tentacle_sim.runs.blocks as blocks
     from tentacle_sim.errors import NotAvailableError
-    from tentacle_sim.shipped import DESIGNS_DIR
+    from helpers import magnet_pulled_in
 
-    path = tmp_path / "close.toml"
-    path.write_text(f'''[scenario]
-name = "close"
-design = "{DESIGNS_DIR / 'single_segment_20mm.toml'}"
-[simulation]
-duration = 1.0
-timestep = 0.001
-record_interval = 0.01
-gravity = false
-[[field.dipole]]
-name = "epm"
-keyframes = [[0.0, 0.030, 0.0, -0.018, 0.5, 0.0, 0.0], [0.5, 0.004, 0.0, -0.018, 0.5, 0.0, 0.0]]
-''')
-    scenario = load_scenario(path)
+    scenario = magnet_pulled_in(tmp_path)
     planned = run_replay(scenario)
 
     def refuse(*args, **kwargs):

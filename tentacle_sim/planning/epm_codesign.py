@@ -40,7 +40,7 @@ from tentacle_sim.chain.magnet_points import MagneticPoints, field_points
 from tentacle_sim.planning.epm import (EPM_PARAMETERS, EpmPoses, epm_coupling, field_at, field_point_jacobian,
                                        tangent_basis)
 from tentacle_sim.planning.magnetization import DirectionParameters, design_with_directions
-from tentacle_sim.planning.least_squares import Damping
+from tentacle_sim.planning.least_squares import Damping, damped_normal_equations
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, interaction_coupling, point_jacobian
 
 __all__ = ["DirectedPoints", "DirectedState", "magnetization_coupling", "EpmCoDesign"]
@@ -247,14 +247,7 @@ class EpmCoDesign:
     def _step(self, jac, r, lam, poses, pts, dpts, dts):
         """The damped Gauss-Newton step under the constraints."""
         n_x = jac.shape[1]
-        a = jac.T @ jac
-        g = jac.T @ r
-        diag = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
-        m = a + lam * np.diag(diag)
-        try:
-            d0 = -np.linalg.solve(m, g)
-        except np.linalg.LinAlgError:
-            d0 = -np.linalg.lstsq(m, g, rcond=None)[0]
+        m, g, d0 = damped_normal_equations(jac, r, lam)
         bounds, cons = self._constraints(poses, pts, dpts, dts, n_x)
         if self.planner._inside(d0, bounds, cons):
             return d0

@@ -24,16 +24,15 @@ import numpy as np
 
 from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.errors import InputError
-from tentacle_sim.geometry.path import DesiredPath, check_path_for_insertion
+from tentacle_sim.geometry.path import DesiredPath
 from tentacle_sim.magnetics.dipoles import K_DIPOLE
 from tentacle_sim.magnetics.external import MAX_DIPOLE_MOMENT
 from tentacle_sim.planning.epm import EpmPoses
 from tentacle_sim.planning.epm_codesign import EpmCoDesign
 from tentacle_sim.planning.epm_planner import EpmPlan, EpmPlanner, EpmSettings, EpmStepResult, PoseError
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
-from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE, WallPenalty, check_lumen_for_plan
-from tentacle_sim.planning.navigation import NavigationReport
-from tentacle_sim.planning.planner import default_insertions
+from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE
+from tentacle_sim.planning.navigation import NavigationReport, deployment_inputs
 from tentacle_sim.planning.steps import overall_error
 from tentacle_sim.threads import single_threaded_blas
 
@@ -218,15 +217,7 @@ def plan_epm_navigation(design, path: DesiredPath, *, count: int = 1, settings: 
     if not (np.isfinite(settings.moment) and 0 < settings.moment <= MAX_DIPOLE_MOMENT):
         raise InputError("command line", "--epm-moment", f"a moment in (0, {MAX_DIPOLE_MOMENT:g}] A m^2",
                          settings.moment)
-    if insertions is None:
-        insertions = default_insertions(design.total_length, steps)
-    insertions = np.asarray(insertions, float)
-    check_path_for_insertion(path, float(insertions[-1]), path.source)
-    wall = None
-    if lumen is not None:
-        lumen_file = lumen_file or lumen.source
-        check_lumen_for_plan(lumen, lumen_file, design, design.source, path, path.source, float(insertions[-1]))
-        wall = WallPenalty(lumen, design, float(clearance), wall_weight, lumen_file)
+    insertions, wall = deployment_inputs(design, path, steps, insertions, lumen, clearance, wall_weight, lumen_file)
     check_epm_setup(design, path, float(insertions[-1]), settings, lumen=lumen)
     if optimize_magnetization and not magnetization_groups(design):  # every magnet held by the clamp
         raise InputError(design.source or "design", "magnet", "a magnet or magnetized segment outside the clamp "

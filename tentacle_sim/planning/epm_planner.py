@@ -33,7 +33,7 @@ from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.epm import EPM_PARAMETERS, EpmPoses, epm_coupling, field_at, tangent_basis
 from tentacle_sim.planning.epm_results import (FEASIBILITY_TOLERANCE, EpmPlan, EpmSettings, EpmStepResult, PoseError,
                                                distances, feasible, lumen_distance)
-from tentacle_sim.planning.least_squares import Damping
+from tentacle_sim.planning.least_squares import Damping, damped_normal_equations
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, point_jacobian
 from tentacle_sim.planning.steps import StepResult, overall_error, step_result
 
@@ -146,14 +146,7 @@ class EpmPlanner:
         s = self.settings
         k = len(poses)
         n_x = EPM_PARAMETERS * k
-        a = jac.T @ jac
-        g = jac.T @ r
-        diag = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
-        m = a + lam * np.diag(diag)
-        try:
-            d0 = -np.linalg.solve(m, g)
-        except np.linalg.LinAlgError:
-            d0 = -np.linalg.lstsq(m, g, rcond=None)[0]
+        m, g, d0 = damped_normal_equations(jac, r, lam)
         cons = []
         lo, hi = s.workspace
         bounds = []

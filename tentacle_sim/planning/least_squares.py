@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-__all__ = ["Ball", "damped_step", "project", "Damping"]
+__all__ = ["Ball", "damped_normal_equations", "damped_step", "project", "Damping"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,21 @@ def project(x: np.ndarray, balls: list[Ball]) -> np.ndarray:
     return x
 
 
+def damped_normal_equations(jac: np.ndarray, r: np.ndarray, lam: float):
+    """(M, g, d) of the unconstrained Levenberg-Marquardt step: M = J^T J + lam diag(J^T J) (the
+    diagonal floored at 1e-12 of its largest entry), g = J^T r, d = -M^-1 g (least squares where M
+    is singular)."""
+    a = jac.T @ jac
+    g = jac.T @ r
+    scale = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
+    m = a + lam * np.diag(scale)
+    try:
+        d = -np.linalg.solve(m, g)
+    except np.linalg.LinAlgError:
+        d = -np.linalg.lstsq(m, g, rcond=None)[0]
+    return m, g, d
+
+
 def damped_step(jac: np.ndarray, r: np.ndarray, x: np.ndarray, lam: float, balls: list[Ball]) -> np.ndarray:
     """The constrained Levenberg-Marquardt step d (x + d satisfies every ball).
 
@@ -72,14 +87,7 @@ def damped_step(jac: np.ndarray, r: np.ndarray, x: np.ndarray, lam: float, balls
         lam: Damping >= 0.
         balls: Constraints on x + d.
     """
-    a = jac.T @ jac
-    g = jac.T @ r
-    scale = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
-    m = a + lam * np.diag(scale)
-    try:
-        d = -np.linalg.solve(m, g)
-    except np.linalg.LinAlgError:
-        d = -np.linalg.lstsq(m, g, rcond=None)[0]
+    m, g, d = damped_normal_equations(jac, r, lam)
     tol = 1e-12
     if all(b.residual(x + d) >= -tol * b.radius ** 2 for b in balls):
         return d

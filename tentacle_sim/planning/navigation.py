@@ -28,7 +28,7 @@ from tentacle_sim.planning.robustness import Robustness, evaluate_robustness
 from tentacle_sim.planning.steps import StepResult, overall_error
 from tentacle_sim.threads import single_threaded_blas
 
-__all__ = ["NavigationReport", "plan_navigation"]
+__all__ = ["NavigationReport", "deployment_inputs", "plan_navigation"]
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,26 @@ class NavigationReport:
         return out
 
 
+def deployment_inputs(design, path: DesiredPath, steps: int, insertions, lumen, clearance: float,
+                      wall_weight: float, lumen_file: str | None):
+    """(insertions [m], wall penalty or None) of a plan, checked: the insertion steps (`steps` even
+    ones when `insertions` is None) fit the path, and with a lumen the exit and path lie inside it.
+
+    Raises:
+        InputError: the path is shorter than the deployment; the exit or path is outside the lumen.
+    """
+    if insertions is None:
+        insertions = default_insertions(design.total_length, steps)
+    insertions = np.asarray(insertions, float)
+    check_path_for_insertion(path, float(insertions[-1]), path.source)
+    wall = None
+    if lumen is not None:
+        lumen_file = lumen_file or lumen.source
+        check_lumen_for_plan(lumen, lumen_file, design, design.source, path, path.source, float(insertions[-1]))
+        wall = WallPenalty(lumen, design, float(clearance), wall_weight, lumen_file)
+    return insertions, wall
+
+
 @single_threaded_blas
 def plan_navigation(design, path: DesiredPath, *, steps: int = 20, insertions=None,
                     settings: PlanSettings = PlanSettings(), gravity: bool = True,
@@ -91,15 +111,8 @@ def plan_navigation(design, path: DesiredPath, *, steps: int = 20, insertions=No
         InputError: the path is shorter than the deployment; with a lumen, the exit is outside it or
             the path leaves it.
     """
-    if insertions is None:
-        insertions = default_insertions(design.total_length, steps)
-    insertions = np.asarray(insertions, float)
-    check_path_for_insertion(path, float(insertions[-1]), path.source)
-    wall = None
-    if lumen is not None:
-        lumen_file = lumen_file or lumen.source
-        check_lumen_for_plan(lumen, lumen_file, design, design.source, path, path.source, float(insertions[-1]))
-        wall = WallPenalty(lumen, design, float(clearance), settings.wall_weight, lumen_file)
+    insertions, wall = deployment_inputs(design, path, steps, insertions, lumen, clearance,
+                                         settings.wall_weight, lumen_file)
     chain = build_chain(design, gravity=gravity, insertion=True)
     planner = Planner(chain, path, settings, wall)
     plan = planner.plan(insertions, optimize_magnetization=optimize_magnetization, on_step=on_step,
