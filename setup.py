@@ -1,4 +1,5 @@
-"""Build step that compiles the native m x B MuJoCo plugin (tentacle_sim/native/magnetic_plugin.c).
+"""Build step that compiles the native m x B MuJoCo plugin (tentacle_sim/native/magnetic_plugin.c) and
+the energy-Hessian library beside it (energy_hessian.c, loaded with ctypes; named and loaded the same way).
 
 Everything else about the package is in pyproject.toml. The plugin is a plain shared library that
 MuJoCo loads (``mj_loadPluginLibrary``), compiled here with the system C compiler against the
@@ -23,14 +24,20 @@ def _mujoco():
     return mujoco
 
 
+_SOURCES = {"libtentacle_magnetic": "magnetic_plugin.c", "libtentacle_energy_hessian": "energy_hessian.c"}
+"""Library -> its C file in tentacle_sim/native (the energy Hessian is a plain ctypes library, not a plugin)."""
+
+
 class BuildMagneticPlugin(build_ext):
     def get_ext_filename(self, fullname):
         mujoco = _mujoco()
         version = mujoco.__version__ if mujoco else "unknown"
-        # the source digest as in tentacle_sim.native.library.library_name: a stale build is never loaded
+        # the source digest as in tentacle_sim.native.library.library_name (and energy_hessian_build.
+        # hessian_library_name): a stale build is never loaded
+        *package, name = fullname.split(".")
         digest = hashlib.sha256(Path(__file__).with_name("tentacle_sim").joinpath(
-            "native", "magnetic_plugin.c").read_bytes()).hexdigest()[:12]
-        return os.path.join(*fullname.split(".")[:-1], f"libtentacle_magnetic-mujoco{version}-{digest}.so")
+            "native", _SOURCES[name]).read_bytes()).hexdigest()[:12]
+        return os.path.join(*package, f"{name}-mujoco{version}-{digest}.so")
 
     def build_extension(self, ext):
         mujoco = _mujoco()
@@ -50,7 +57,7 @@ class BuildMagneticPlugin(build_ext):
 
 
 setup(
-    ext_modules=[Extension("tentacle_sim.native.libtentacle_magnetic", sources=["tentacle_sim/native/magnetic_plugin.c"],
-                           extra_compile_args=["-O2", "-std=c11"], optional=True)],
+    ext_modules=[Extension(f"tentacle_sim.native.{name}", sources=[f"tentacle_sim/native/{source}"],
+                           extra_compile_args=["-O2", "-std=c11"], optional=True) for name, source in _SOURCES.items()],
     cmdclass={"build_ext": BuildMagneticPlugin},
 )

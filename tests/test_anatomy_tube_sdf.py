@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from tentacle_sim.anatomy.reader import load_lumen
+from tentacle_sim.anatomy.wall import DEFAULT_FILLET_FRACTION
 from tentacle_sim.chain.lumen_wall import wall_segments
 from tentacle_sim.shipped import DESIGNS_DIR, MODELS_DIR
 
@@ -87,7 +88,7 @@ def test_distance_without_fillet_is_the_union_of_tubes():
 def test_query_cache_returns_the_full_search_values():
     lumen = load_lumen(BRONCHI)
     rows = wall_segments(lumen)
-    fillet = 0.5 * rows[:, 6:].min()  # the default of anatomy.wall
+    fillet = DEFAULT_FILLET_FRACTION * rows[:, 6:].min()
     q = _capsule_bursts(lumen, 150, seed=2)
     full, full_grad = _phi(rows, q, fillet, cached=False)
     cached, cached_grad = _phi(rows, q, fillet, cached=True)
@@ -95,25 +96,112 @@ def test_query_cache_returns_the_full_search_values():
     np.testing.assert_array_equal(cached_grad, full_grad)
 
 
-def test_fillet_rounds_by_at_most_a_quarter_of_it():
-    """The polynomial smooth maximum a + k/4 h^2 lies between the sharp maximum and k/4 above it,
-    and reaches k/4 where two tubes tie (a carina's ridge)."""
+def _tubes(rows: np.ndarray) -> np.ndarray:
+    """Tube of each segment, as tube_sdf.c joins them: two segments sharing an end point (1e-9 m)
+    where only they meet are one tube."""
+    n = len(rows)
+    ends = np.concatenate([rows[:, :3], rows[:, 3:6]])  # end u of segment u % n
+    same = np.abs(ends[:, None] - ends[None]).sum(-1) < 1e-9
+    tube = np.arange(n)
+    for u, w in zip(*np.nonzero(same & (same.sum(1) == 2)[:, None])):
+        if u % n != w % n:
+            tube[tube == max(tube[u % n], tube[w % n])] = min(tube[u % n], tube[w % n])
+    return tube
+
+
+def _blend_reference(rows: np.ndarray, q: np.ndarray, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(phi, gradient, (best segment, best segment of another tube or -1)) of the conservative blend,
+    computed here: phi = a - k (1 - x)^2 (1/8 + 3 x / 4), x = (a - b) / k < 1, a the best segment's
+    value, b the best value of another tube's segment; gradient (1 - u') grad a + u' grad b."""
+    a, b, ra, rb = rows[:, :3], rows[:, 3:6], rows[:, 6], rows[:, 7]
+    ab = b - a
+    raw = np.einsum("kmi,mi->km", q[:, None] - a[None], ab) / np.einsum("mi,mi->m", ab, ab)
+    t = np.clip(raw, 0, 1)
+    v = q[:, None] - a[None] - t[..., None] * ab[None]
+    d = np.linalg.norm(v, axis=2)
+    phi = ra + t * (rb - ra) - d
+    grad = -v / d[..., None] + np.where(((raw > 0) & (raw < 1))[..., None],
+                                        ((rb - ra) / np.einsum("mi,mi->m", ab, ab))[:, None] * ab, 0.0)
+    rows_k = np.arange(len(q))
+    best = np.argmax(phi, axis=1)
+    tube = _tubes(rows)
+    other = np.where(tube[None] != tube[best][:, None], phi, -np.inf)
+    second = np.argmax(other, axis=1)
+    x = (phi[rows_k, best] - other[rows_k, second]) / k
+    blended = x < 1
+    u = np.where(blended, k * (1 - x) ** 2 * (0.125 + 0.75 * x), 0.0)
+    du = np.where(blended, (1 - x) * (0.5 - 2.25 * x), 0.0)
+    g = (1 - du)[:, None] * grad[rows_k, best] + du[:, None] * grad[rows_k, second]
+    return phi[rows_k, best] - u, g, np.column_stack([best, np.where(blended, second, -1)])
+
+
+def _around_joints(lumen, n: int, seed: int) -> np.ndarray:
+    """`n` points uniform in a ball of 1.5 parent radii round each joint (where branches meet: the
+    carinas and the inner corners of the daughters' bends)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for branch in lumen.branches[1:]:
+        r = 1.5 * lumen.branch(branch.parent).radii[-1]
+        u = rng.normal(size=(n, 3))
+        u *= (r * rng.uniform(size=n) ** (1 / 3) / np.linalg.norm(u, axis=1))[:, None]
+        out.append(branch.points[0] + u)
+    return np.vstack(out)
+
+
+def test_fillet_never_puts_the_contact_wall_beyond_the_union_of_tubes():
+    """The junctions' blend lies inside the sharp union of tubes (phi <= the sharp max everywhere:
+    the wall the contacts see never lies beyond the wall the clearance is measured against; the
+    smooth maximum of the previous release lay up to k/4 beyond it), equals it where no other tube
+    is within k, blunts a tie by exactly k/8 and never by more than 0.1765 k; values and gradients
+    are those of the formula computed here."""
     lumen = load_lumen(BRONCHI)
     rows = wall_segments(lumen)
-    k = 0.5 * rows[:, 6:].min()
-    q = _capsule_bursts(lumen, 60, seed=3)
-    blended, _ = _phi(rows, q, k, cached=False)
+    k = DEFAULT_FILLET_FRACTION * rows[:, 6:].min()
+    q = _around_joints(lumen, 400, seed=3)
+    blended, grad = _phi(rows, q, k, cached=False)
     sharp = _sharp_reference(rows, q)
-    assert np.all(blended >= sharp - 1e-15)
-    assert np.all(blended <= sharp + k / 4 + 1e-15)
+    reference, reference_grad, pair = _blend_reference(rows, q, k)
+    assert np.max(blended - sharp) <= 1e-15  # never beyond the sharp union (to rounding)
+    inside = pair[:, 1] >= 0
+    assert inside.mean() > 0.1  # the samples do reach into the blends
+    np.testing.assert_allclose(blended[~inside], sharp[~inside], rtol=0, atol=1e-15)
+    assert np.min(blended - sharp) >= -0.1765 * k - 1e-15
+    np.testing.assert_allclose(blended, reference, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(grad, reference_grad, rtol=0, atol=1e-12)
+    # |grad phi| = |(1 - u') grad a + u' grad b| with u' in [-0.34, 1/2]: at most 1.68
+    assert np.max(np.linalg.norm(grad, axis=1)) < 1.68
     # on the bisecting plane of two straight daughters, at their shared start: a tie
     child = lumen.branches[1]
     sibling = next(b for b in lumen.branches[2:] if b.parent == child.parent)
     mid = 0.5 * (child.points[1] + sibling.points[1])
     tie = child.points[0] + 0.2 * (mid - child.points[0])
     value, _ = _phi(rows, tie[None], k, cached=False)
-    base = _sharp_reference(rows, tie[None])
-    assert value[0] - base[0] == pytest.approx(k / 4, rel=0.05)
+    assert value[0] - _sharp_reference(rows, tie[None])[0] == pytest.approx(-k / 8, rel=1e-6)  # a near tie
+
+
+def test_filleted_gradient_is_the_derivative_of_the_distance():
+    """Central differences of the plugin's own phi (step 1e-7 m) against its gradient, at points
+    round the joints whose best pair of segments stays the same over the stencil and that lie at
+    least 0.2 mm off every centreline (nearer, |d^3 phi| ~ 1/d^2 makes the difference's own error
+    reach 1e-6)."""
+    lumen = load_lumen(BRONCHI)
+    rows = wall_segments(lumen)
+    k = DEFAULT_FILLET_FRACTION * rows[:, 6:].min()
+    q = _around_joints(lumen, 40, seed=4)
+    _, grad = _phi(rows, q, k, cached=True)
+    h = 1e-7
+    pair = _blend_reference(rows, q, k)[2]
+    keep = lumen.distance(q) > 2e-4
+    fd = np.empty_like(grad)
+    for axis in range(3):
+        step = np.zeros(3)
+        step[axis] = h
+        plus, minus = _phi(rows, q + step, k, cached=False)[0], _phi(rows, q - step, k, cached=False)[0]
+        fd[:, axis] = (plus - minus) / (2 * h)
+        for shifted in (q + step, q - step):
+            keep &= (_blend_reference(rows, shifted, k)[2] == pair).all(axis=1)
+    assert keep.sum() > 0.8 * len(q) and (pair[keep, 1] >= 0).sum() > 100
+    np.testing.assert_allclose(fd[keep], grad[keep], rtol=0, atol=1e-6)
 
 
 def _replay(gate: bool, duration: float):

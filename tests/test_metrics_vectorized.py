@@ -1,13 +1,18 @@
 """`metrics.FrameMetrics` and `magnet_poses`, vectorized, against the implementation they replaced.
 
-The reference below is the per-magnet, per-name code as it stood (copied, renamed `*_ref`), run on
-the same MuJoCo states: shipped scenarios (two magnets, an introducer and a path, an external
-magnet), a replay inside a lumen, random hinge angles and fields (stability checks both ways).
-Every metric must agree to 1e-12; poses to rounding.
+The reference below is the per-magnet, per-name code as it stood (copied, renamed `*_ref`), with
+the desired path's evaluation and the FTL samples as they stood too (`path_points_ref`,
+`exposed_samples_ref`: `geometry.path` before its per-frame costs were cut), run on the same MuJoCo
+states: shipped scenarios (two magnets, an introducer and a path, an external magnet), a replay
+inside a lumen, random hinge angles and fields (stability checks both ways), and stepped runs
+(the introducer deploying the tentacle along its path). The rewrites reorder no arithmetic, so the
+metrics agree to rounding: 1e-15 relative (they are bitwise equal on the development machine; the
+margin is a few units in the last place for another BLAS). Random states are checked at 1e-12.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -18,11 +23,14 @@ import pytest
 from tentacle_sim.chain.builder import CLAMP, Chain
 from tentacle_sim.chain.energy import ChainState, hessian
 from tentacle_sim.chain.insertion import Introducer
-from tentacle_sim.chain.metrics import FrameMetrics, MagnetPose, magnet_poses
+from tentacle_sim.chain.metrics import (FrameMetrics, MagnetPose, centreline_at, ftl_error, magnet_poses,
+                                        path_distance)
+from tentacle_sim.chain.simulator import Simulator
+from tentacle_sim.chain.wrench import MagneticWrench
 from tentacle_sim.constants import MU0
-from tentacle_sim.geometry.path import DesiredPath, exposed_samples
+from tentacle_sim.geometry.path import DesiredPath, exposed_samples, load_path
 from tentacle_sim.geometry.rotations import quat_to_matrix
-from tentacle_sim.runs.replay import build_scenario_chain
+from tentacle_sim.runs.replay import build_scenario_chain, run_replay
 from tentacle_sim.scenario.reader import load_scenario, parse_scenario
 from tentacle_sim.shipped import shipped_model
 
@@ -30,6 +38,39 @@ if TYPE_CHECKING:
     from tentacle_sim.anatomy.lumen import Lumen
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+# ---- the reference: tentacle_sim/geometry/path.py before its per-frame costs were cut -----------------
+
+def path_points_ref(path: DesiredPath, sigma, tangent: bool = False) -> np.ndarray:
+    """`DesiredPath.points` (or `tangents`) as `_locate` and `_evaluate` stood."""
+    s = np.atleast_1d(np.asarray(sigma, dtype=float))
+    if s.ndim != 1:
+        raise ValueError(f"sigma must be a 1-D array, got shape {s.shape}")
+    length = float(path.knots[-1])
+    slack = 1e-12 * length
+    if not np.all(np.isfinite(s)) or np.any(s < -slack) or np.any(s > length + slack):
+        raise ValueError(f"sigma must lie in [0, {length:.9g}] m (path {path.name!r})")
+    s = np.clip(s, 0.0, length)
+    index = np.clip(np.searchsorted(path.knots, s, side="right") - 1, 0, len(path.knots) - 2)
+    if path.polyline is not None:
+        step = path.polyline[index + 1] - path.polyline[index]
+        lengths = np.diff(path.knots)[index][:, None]
+        if tangent:
+            return step / lengths
+        return path.polyline[index] + step * ((s - path.knots[index])[:, None] / lengths)
+    out = np.empty((len(s), 3))
+    for i, piece in enumerate(path.pieces):
+        mask = index == i
+        u = s[mask] - piece.sigma0
+        out[mask] = piece.evaluate(u, tangent)
+    return out
+
+
+def exposed_samples_ref(exposed: float, spacing: float) -> np.ndarray:
+    """`exposed_samples` as it stood."""
+    n = max(2, math.ceil(exposed / spacing - 1e-9) + 1)
+    return np.linspace(0.0, exposed, n)
 
 
 # ---- the reference: tentacle_sim/chain/metrics.py before vectorization -------------------------------
@@ -144,9 +185,9 @@ def ftl_error_ref(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed:
     (path), sampled every half link length on [0, exposed]; body points beyond the path's end
     are compared with its end point. Kinematics must be current.
     """
-    sigma = exposed_samples(exposed, 0.5 * chain.design.link_length)  # as the planner measures it
+    sigma = exposed_samples_ref(exposed, 0.5 * chain.design.link_length)  # as the planner measures it
     body = centreline_at_ref(chain, data, chain.design.total_length - exposed + sigma)
-    target = path.points(np.minimum(sigma, path.length))
+    target = path_points_ref(path, np.minimum(sigma, float(path.knots[-1])))
     return float(np.max(np.linalg.norm(body - target, axis=1)))
 
 
@@ -184,7 +225,8 @@ class FrameMetricsRef:
         self.path_curve = DesiredPath.from_points(self.path) if self.path is not None else None
         # the target: where the deployment ends on the path, at the longest exposed length
         self.target = (None if self.path is None else
-                       self.path_curve.points(np.array([min(deployed_length or np.inf, self.path_curve.length)]))[0])
+                       path_points_ref(self.path_curve, np.array([min(deployed_length or np.inf,
+                                                                      float(self.path_curve.knots[-1]))]))[0])
         self.introducer = introducer
         self.axis = quat_to_matrix(chain.design.base_quaternion)[:, 2]  # the introducer's axis, fixed
         self.state = ChainState.create(chain)
@@ -323,6 +365,7 @@ def test_frame_metrics_match_the_per_magnet_reference(name, tmp_path):
         poses, values = new.compute(data, t, field)
         poses_ref, values_ref = old.compute(data, t, field)
         np.testing.assert_allclose(values, values_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(new.values(data, t, field), values)  # the replay's call: the same row
         assert np.array_equal(np.isnan(values), np.isnan(values_ref))
         for p, r in zip(poses, poses_ref, strict=True):
             assert p.name == r.name
@@ -367,3 +410,131 @@ def test_magnet_poses_follow_the_chain_they_are_asked_about():
         for p, r in zip(got, ref):
             assert (p.bend, p.twist) == pytest.approx((r.bend, r.twist), rel=1e-12, abs=1e-12)
             np.testing.assert_allclose(p.position, r.position, rtol=0, atol=1e-15)
+
+
+def _stepped(scenario, chain, introducer, steps: int, every: int):
+    """(data, t, field) every `every` steps of a numpy-stepped run (the introducer deploying), `steps` in all."""
+    sim = Simulator(chain, [MagneticWrench(chain, scenario.applied_field, scenario.external)],
+                    [introducer] if introducer is not None else [])
+    if introducer is not None:
+        introducer.before_step(sim.data, 0.0)
+        mujoco.mj_forward(chain.model, sim.data)
+    dt = scenario.simulation.timestep
+    for k in range(0, steps, every):
+        sim.step(every)
+        mujoco.mj_kinematics(chain.model, sim.data)
+        t = round((k + every) * dt, 9)
+        yield sim.data, t, np.asarray(scenario.applied_field.field(t), dtype=float)
+
+
+@pytest.mark.parametrize("name", ["fig7_unreinforced", "ftl_j_curve", "insertion", "epm_pull_and_steer", "lumen"])
+def test_stepped_frames_match_the_reference_to_rounding(name, tmp_path):
+    # the states a replay meets: the introducer deploying the tentacle, the exposed length growing
+    # frame by frame (the FTL samples and the path's pieces change every frame), contacts
+    scenario = _scenario(name, tmp_path)
+    chain = build_scenario_chain(scenario)
+    introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
+    kwargs = dict(path=scenario.desired_path, lumen=scenario.lumen, deployed_length=scenario.deployed_length)
+    new = FrameMetrics(scenario.metric_names, chain, introducer, 0.1, **kwargs)
+    old = FrameMetricsRef(scenario.metric_names, chain, introducer, 0.1, **kwargs)
+    sim = scenario.simulation
+    steps = min(int(round(sim.duration / sim.timestep)), 1600)
+    every = max(1, int(round(sim.record_interval / sim.timestep)))
+    exposed = []
+    for data, t, field in _stepped(scenario, chain, introducer, steps, every):
+        new.state.external = old.state.external = scenario.external.at(t)
+        values = new.values(data, t, field)
+        poses, row = new.compute(data, t, field)  # the same frame again: no second check
+        poses_ref, values_ref = old.compute(data, t, field)
+        np.testing.assert_allclose(values, values_ref, rtol=1e-15, atol=0)
+        np.testing.assert_array_equal(row, values)
+        for p, r in zip(poses, poses_ref, strict=True):
+            assert (p.bend, p.twist) == pytest.approx((r.bend, r.twist), rel=1e-15, abs=0)
+            np.testing.assert_allclose(p.position, r.position, rtol=0, atol=2e-17)  # [m], 3 ulp at 4 cm
+            # one product per magnet before, one einsum now: a few ulp of the moment's size
+            np.testing.assert_allclose(p.moment, r.moment, rtol=0, atol=1e-15 * np.linalg.norm(r.moment))  # [A m^2]
+        exposed.append(new._exposed(data))
+    if introducer is not None:  # the run deployed: the samples changed from frame to frame
+        assert exposed[-1] > exposed[0] + 5 * chain.design.link_length
+
+
+def _paths():
+    """A polyline path (a scenario's [path], as the metrics measure it) and an exact composite one."""
+    scenario = load_scenario(shipped_model("scenarios", "ftl_j_curve"))
+    polyline = DesiredPath.from_points(scenario.desired_path)
+    design = scenario.design
+    composite = load_path(shipped_model("paths", "j_curve"), base_position=design.base_position,
+                          base_quaternion=design.base_quaternion)
+    return polyline, composite
+
+
+def test_desired_paths_evaluate_as_the_reference():
+    rng = np.random.default_rng(11)
+    for path in _paths():
+        length = float(path.knots[-1])
+        slack = 0.5e-12 * length  # inside the slack `points` accepts, either side
+        sigma = np.concatenate([rng.uniform(0.0, length, 500), path.knots, [-slack, length + slack, 0.0, length],
+                                np.nextafter(path.knots[1:-1], 0.0), np.nextafter(path.knots[1:-1], np.inf)])
+        for s in (sigma, np.sort(sigma), sigma[:1], np.array([]), 0.5 * length):
+            np.testing.assert_array_equal(path.points(s), path_points_ref(path, s))
+            np.testing.assert_array_equal(path.tangents(s), path_points_ref(path, s, tangent=True))
+        assert path.points(0.5 * length).shape == (1, 3)
+        assert path.points(np.array([])).shape == (0, 3)
+        for bad in ([np.nan], [np.inf], [-np.inf], [-1e-9 * length], [length * (1 + 1e-9)], [0.0, np.nan]):
+            with pytest.raises(ValueError, match="sigma must lie in"):
+                path.points(np.array(bad))
+        with pytest.raises(ValueError, match="1-D"):
+            path.points(np.zeros((2, 2)))
+
+
+def test_exposed_samples_are_linspace_to_the_bit():
+    rng = np.random.default_rng(5)
+    spacings = (5e-4, 1e-3, 0.3e-3)
+    for exposed in [0.0, 5e-324, 1e-310, 1e-9, *rng.uniform(0.0, 0.08, 300), 0.04, 0.0405]:
+        for spacing in spacings:
+            got = exposed_samples(exposed, spacing)
+            ref = exposed_samples_ref(exposed, spacing)
+            assert got.dtype == ref.dtype and got.shape == ref.shape
+            assert np.array_equal(got, ref), (exposed, spacing)
+            assert got[0] == 0.0 and got[-1] == exposed and np.all(np.diff(got) <= spacing * (1 + 1e-9))
+
+
+def test_public_helpers_match_the_reference():
+    scenario = load_scenario(shipped_model("scenarios", "ftl_j_curve"))
+    chain = build_scenario_chain(scenario)
+    polyline, composite = _paths()
+    for data, t, field, _ in _states(scenario, chain, seed=2, count=20):
+        tip = data.site("tip").xpos
+        assert path_distance(tip, scenario.desired_path) == pytest.approx(
+            path_distance_ref(tip, scenario.desired_path), rel=1e-15, abs=0)
+        exposed = float(np.clip(chain.design.total_length + (data.mocap_pos[chain.carriage_mocap]
+                                                              - chain.design.base_position)
+                                @ quat_to_matrix(chain.design.base_quaternion)[:, 2], 0.0, chain.design.total_length))
+        for path in (polyline, composite):
+            assert ftl_error(chain, data, path, exposed) == pytest.approx(ftl_error_ref(chain, data, path, exposed),
+                                                                        rel=1e-15, abs=0)
+        arcs = np.linspace(0.0, chain.design.total_length, 57)
+        np.testing.assert_allclose(centreline_at(chain, data, arcs), centreline_at_ref(chain, data, arcs),
+                                   rtol=0, atol=1e-17)  # [m]
+
+
+def test_the_stability_checks_of_a_replay_see_the_external_magnets_of_their_time(monkeypatch):
+    # the replay reads the external magnets only where something uses them (a check, a recorder):
+    # each check must still see the magnets where they are at that frame, not where they last were
+    scenario = load_scenario(shipped_model("scenarios", "epm_pull_and_steer"))
+    checked = []
+    stable = FrameMetrics._stable
+
+    def spy(self, data, field):
+        now = scenario.external.at(self.last_check)
+        np.testing.assert_array_equal(self.state.external.positions, now.positions)
+        np.testing.assert_array_equal(self.state.external.moments, now.moments)
+        checked.append(self.last_check)
+        return stable(self, data, field)
+
+    monkeypatch.setattr(FrameMetrics, "_stable", spy)
+    result = run_replay(scenario)
+    assert result.diverged is None
+    assert len(checked) >= 0.9 * scenario.simulation.duration / 0.1
+    moved = [np.linalg.norm(scenario.external.at(t).positions - scenario.external.at(0.0).positions) for t in checked]
+    assert max(moved) > 1e-3  # [m] the magnet moved between checks: a stale pose would have been seen

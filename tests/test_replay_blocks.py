@@ -45,7 +45,8 @@ def _short(name, duration):
 
 
 @pytest.mark.parametrize("name, duration", [("fig7_unreinforced", 1.2), ("insertion", 2.5),
-                                            ("epm_pull_and_steer", 1.0)])  # an external magnet's poses as inputs
+                                            ("epm_pull_and_steer", 1.0),  # an external magnet's poses as inputs
+                                            ("ftl_j_curve", 3.0)])  # blocks over many frames, ending at the exit's crossings
 def test_blocks_give_the_bits_of_one_step_at_a_time(name, duration):
     scenario = _short(name, duration)
     a, b = Keep(), Keep()
@@ -226,3 +227,36 @@ def test_a_magnet_pulled_into_the_tentacle_stops_the_blocks_where_the_per_step_h
     np.testing.assert_array_equal(planned.times, hooked.times)
     for key in planned.metrics:
         np.testing.assert_allclose(planned.metrics[key], hooked.metrics[key], rtol=1e-12, atol=1e-15)
+
+
+def test_one_rollout_over_many_frames_sets_each_frame_to_its_own_state():
+    """`ReplayInputs.advance` with `ahead`: the state and controls at every target, and the steps
+    after the stored block, are those of blocks that end at each target (an introducer's crossings
+    included), bit for bit."""
+    from tentacle_sim.chain.insertion import Introducer
+    from tentacle_sim.chain.simulator import Simulator
+
+    scenario = _short("ftl_j_curve", 2.0)
+    runs = []
+    for ahead in (0, 37):
+        chain = build_scenario_chain(scenario, native=True)
+        intro = Introducer(chain, scenario.insertion)
+        sim = Simulator(chain)
+        intro.before_step(sim.data, 0.0)
+        mujoco.mj_forward(chain.model, sim.data)
+        inputs = replay_inputs(chain, scenario.field, 2000, intro, sim.data)
+        assert len(inputs.events) > 2
+        seen = []
+        for target in list(range(3, 2000, 7)) + [2000]:
+            inputs.advance(sim, target, ahead=ahead)
+            seen.append(np.concatenate([sim.data.qpos, sim.data.qvel, sim.data.ctrl, sim.data.mocap_pos.ravel(), [sim.data.time]]))
+        runs.append(np.array(seen))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_cannot_collide_reads_the_contact_bits():
+    from tentacle_sim.chain.collision import cannot_collide
+
+    free = build_scenario_chain(load_scenario(ROOT / "models" / "scenarios" / "fig7_unreinforced.toml"), native=True).model
+    obstacle = build_scenario_chain(load_scenario(ROOT / "models" / "scenarios" / "insertion.toml"), native=True).model
+    assert cannot_collide(free) and not cannot_collide(obstacle)

@@ -1,5 +1,11 @@
 """A built wheel, installed into a fresh venv outside the repository, runs the main commands from an
-empty folder: outputs land there, nothing is written into site-packages or the user cache."""
+empty folder: outputs land there, nothing is written into site-packages or the user cache.
+
+The wheel is installed without its dependencies; the fresh venv reads them from this test's own
+environment through a path file (appended after its own site-packages, whose path files alone are
+processed: the repository's editable install is not). Installing mujoco, scipy, rerun and the rest
+again took over a minute of the suite and tests pip rather than the wheel; that the declared
+dependencies install is what `.ci/run`'s own `pip install -e ".[test]"` checks."""
 
 import json
 import os
@@ -11,7 +17,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.slow  # builds a wheel and installs it with its dependencies (~1-2 min)
+pytestmark = pytest.mark.slow  # builds a wheel (compiles the plugins) and installs it (~20-40 s)
 
 
 def _files(root: Path) -> dict[str, tuple[int, int]]:
@@ -32,9 +38,15 @@ def test_wheel_runs_from_an_empty_folder(tmp_path):
     (wheel,) = wheels.glob("tentacle_sim-*.whl")
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", str(venv)])
-    _run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", str(wheel)])
+    _run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--no-deps", str(wheel)])
     site = Path(_run([str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                      cwd=tmp_path).stdout.strip())
+    import numpy  # noqa: PLC0415 - where this environment keeps the dependencies
+
+    (site / "zz_test_dependencies.pth").write_text(str(Path(numpy.__file__).parents[1]) + "\n")
+    where = _run([str(venv / "bin" / "python"), "-c", "import tentacle_sim; print(tentacle_sim.__file__)"],
+                 cwd=tmp_path).stdout.strip()
+    assert Path(where).is_relative_to(site), f"tentacle_sim imported from {where}, not from the wheel"
     before = _files(site)
     shipped_cache = _files(REPO / "models" / "stiffness")
 

@@ -80,6 +80,7 @@ if TYPE_CHECKING:
     import trimesh
 
 from tentacle_sim.anatomy.wall import (
+    DEFAULT_FILLET_FRACTION,
     DEFAULT_MARGIN,
     METHODS,
     add_lumen_wall,
@@ -90,8 +91,8 @@ from tentacle_sim.anatomy.wall import (
 DT = 0.005
 MURRAY = 0.8
 """Branch / trunk radius of the ytree (Murray's law: 2^(-1/3) = 0.79)."""
-FILLET_FRACTION = 0.5
-"""Junctions of the ytree are rounded (wall.DEFAULT_FILLET_FRACTION): the same lumen for every method."""
+FILLET_FRACTION = DEFAULT_FILLET_FRACTION
+"""Junctions of the ytree are rounded as wall.add_lumen_wall rounds them: the same lumen for every method."""
 INSERT_FORCE = 0.1
 """Largest push of the insertion servo [N] (a blocked chain is pressed with this, not more)."""
 
@@ -146,8 +147,8 @@ def same_tube_pairs(rows: np.ndarray) -> np.ndarray:
 
 
 def wall_phi(points: np.ndarray, rows: np.ndarray, fillet: float = 0.0) -> np.ndarray:
-    """Analytic distance to the wall, positive inside the lumen: tube_sdf.c's phi (smooth maximum
-    of the best segments of two tubes when `fillet` > 0)."""
+    """Analytic distance to the wall, positive inside the lumen: tube_sdf.c's phi (its conservative
+    blend of the best segments of two tubes when `fillet` > 0, never above their max)."""
     a, b, ra, rb = rows[:, :3], rows[:, 3:6], rows[:, 6], rows[:, 7]
     ab = b - a
     ap = points[:, None, :] - a[None]
@@ -159,8 +160,8 @@ def wall_phi(points: np.ndarray, rows: np.ndarray, fillet: float = 0.0) -> np.nd
     if fillet <= 0 or len(rows) < 2:
         return top
     others = np.where(same_tube_pairs(rows)[best], -np.inf, phi)
-    h = np.clip(1 - (top - others.max(axis=1)) / fillet, 0, None)
-    return top + 0.25 * fillet * h ** 2
+    x = np.minimum((top - others.max(axis=1)) / fillet, 1.0)
+    return top - fillet * (1 - x) ** 2 * (0.125 + 0.75 * x)
 
 
 def _sphere_directions(n: int = 64) -> np.ndarray:

@@ -10,7 +10,7 @@ scenario; the planned J-curve through the introducer (the README's main job: `te
 then `replay logs/j_curve_plan.toml`; planned here into a temporary folder unless ``--plan`` names a
 plan); a replay with an external magnet (``epm_pull_and_steer``).
 
-Frames: `FrameMetrics.compute` per recorded frame (its stability check, every 0.1 s of simulated
+Frames: `FrameMetrics.values` per recorded frame (its stability check, every 0.1 s of simulated
 time, amortized over the frames it spans) against the bare steps between two frames.
 
 Ensembles of Fig. 7 (`run_ensemble`, its default engine): wall time, per seed, against N bare
@@ -144,7 +144,7 @@ def _ensemble_rows(seeds: list[int], loops: int, repeats: int) -> list[dict]:
 
 
 def _frame_rows(names: list[str], repeats: int) -> list[dict]:
-    """Per recorded frame: `FrameMetrics.compute` (its stability check amortized over the frames it
+    """Per recorded frame: `FrameMetrics.values` (its stability check amortized over the frames it
     spans) against the bare steps between two frames, at a mid-run state of each scenario."""
     from tentacle_sim.chain.metrics import FrameMetrics
     from tentacle_sim.runs.replay import build_scenario_chain
@@ -172,7 +172,7 @@ def _frame_rows(names: list[str], repeats: int) -> list[dict]:
                 t0 = time.perf_counter()
                 for _ in range(n):
                     metrics.last_check = -np.inf if check else np.inf
-                    metrics.compute(data, t, field)
+                    metrics.values(data, t, field)
                 best = min(best, (time.perf_counter() - t0) / n)
             return best
 
@@ -332,7 +332,7 @@ def main() -> None:
 
         def frames():
             rows = _frame_rows(["fig7_unreinforced", "ftl_j_curve", "epm_pull_and_steer", "insertion"], args.repeats)
-            print("\nmetrics per recorded frame (FrameMetrics.compute at mid-run; the stability check every 0.1 s, "
+            print("\nmetrics per recorded frame (FrameMetrics.values at mid-run; the stability check every 0.1 s, "
                   "amortized) against the bare steps between two frames")
             print(_table(["scenario", "metrics per frame [us]", "without the check [us]", "one check [us]",
                           "checks per frame", "steps between frames", "their bare cost [us]", "ratio"],

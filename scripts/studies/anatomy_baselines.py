@@ -6,8 +6,9 @@ deployed 80 mm x 2 mm catheter (``models/designs/bronchial_80x2.toml``) ends 0.5
 bronchus's end; from there the catheter is deployed four ways, and each is REPLAYED inside the
 lumen, with wall contact:
 
-- ``contact-aware``: `plan_navigation` with the lumen (wall penalty) and the magnetization
-  directions co-designed (``--optimize-magnetization``);
+- ``contact-aware``: `plan_navigation` with the lumen (wall penalty, `AWARE_CLEARANCE`) and the
+  magnetization directions co-designed (``--optimize-magnetization``), the tip's error at the last
+  step weighted (`AWARE_TARGET_WEIGHT`);
 - ``free-space``: the same co-designed plan made without the lumen, replayed in it;
 - ``axial, length``: all four segments magnetized along the body, tip-tangent steering
   (B = b_max along the route's tangent at the tip);
@@ -51,6 +52,8 @@ from tentacle_sim.geometry.path import parse_path
 from tentacle_sim.geometry.rotations import quat_to_matrix
 from tentacle_sim.planning import plan_navigation
 from tentacle_sim.planning.baselines import tip_tangent_fields
+from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE
+from tentacle_sim.planning.planner import PlanSettings
 from tentacle_sim.planning.scenario_writer import plan_scenario_table
 from tentacle_sim.runs.replay import lumen_summary, run_replay
 from tentacle_sim.scenario.reader import parse_scenario
@@ -64,6 +67,14 @@ ROUTES = ("B111", "B212", "B1111", "B1222", "B2211")
 """Destinations: two generation-3 and three generation-4 bronchi, in both lungs."""
 VARIANTS = ("contact-aware", "free-space", "axial, length", "axial, tip")
 OUT = Path("logs") / "anatomy_study"
+AWARE_CLEARANCE = 4e-4
+"""Clearance the contact-aware plan keeps [m]: 0.4 mm, measured best of 0.2, 0.4 and 0.6 mm on B111 and B212
+(replayed contact 17 / 10 % of frames with `AWARE_TARGET_WEIGHT`; 0.6 mm: 16 / 15 %)."""
+AWARE_TARGET_WEIGHT = 3.0
+"""Weight of the tip's error at the contact-aware plan's last step (`PlanSettings.target_weight`) [-]: the
+last fillet lies within the last 11-23 mm of the body, too close to the free tip to be held
+(`bronchial_ftl_limit.py`), so the plain FTL objective leaves the tip 1.7-1.9 mm off the target; with 3,
+0.5-0.6 mm (B111, B212)."""
 EXIT_MARGIN = 0.5e-3
 """How far short of a route's end the deployed tip aims [m] (a route is at least the tentacle's length)."""
 
@@ -133,6 +144,16 @@ def main(argv=None) -> int:
     parser.add_argument("--b-max", type=float, default=0.02, help="field limit [T] (default 0.02)")
     parser.add_argument("--timestep", type=float, default=2.5e-3,
                         help="replay step [s] (default 2.5e-3; 5e-3 let the wall contact go unstable, see above)")
+    parser.add_argument("--clearance", type=float, default=AWARE_CLEARANCE,
+                        help=f"clearance the contact-aware plan keeps from the wall [m] (default {AWARE_CLEARANCE:g}; "
+                             f"`plan --lumen` defaults to {DEFAULT_CLEARANCE:g})")
+    parser.add_argument("--wall-weight", type=float, default=PlanSettings().wall_weight,
+                        help=f"weight of the contact-aware plan's wall penalty [-] (default {PlanSettings().wall_weight:g})")
+    parser.add_argument("--target-weight", type=float, default=AWARE_TARGET_WEIGHT,
+                        help="weight of the tip's error at the last step of the contact-aware plan [-] "
+                             f"(`PlanSettings.target_weight`, default {AWARE_TARGET_WEIGHT:g}; the free-space "
+                             "plan keeps the plain FTL objective: without the wall, the target term pulls its body "
+                             "through the wall)")
     parser.add_argument("--wall-timeconst", type=float, default=None,
                         help="the wall's contact time constant [s] in the replays (default: the lumen file's, 0.01; "
                              "at least twice --timestep)")
@@ -161,7 +182,8 @@ def main(argv=None) -> int:
         runs = {}
         t0 = time.perf_counter()
         aware = plan_navigation(placed, path, steps=args.steps, lumen=lumen, optimize_magnetization=True,
-                                lumen_file=str(LUMEN))
+                                lumen_file=str(LUMEN), clearance=args.clearance,
+                                settings=PlanSettings(wall_weight=args.wall_weight, target_weight=args.target_weight))
         free = plan_navigation(placed, path, steps=args.steps, optimize_magnetization=True)
         print(f"  planned in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
         runs["contact-aware"] = _replay(aware.plan, aware.plan.design, f"{branch}_aware", speed=args.speed,

@@ -8,9 +8,13 @@ magnitude. ``--segments 8`` replans with the same catheter cut into 8 magnetized
 tip passes the second joint, more magnetization freedom or a stronger field does not help: a single
 uniform field cannot hold bends in three planes at once. ``--epms 1|2`` plans robot-held magnets
 instead (50 mm N52 cubes, at least 50 mm from the body, the `plan --actuator epm` defaults), whose
-field varies along the body.
+field varies along the body. Why the error jumps when the tip enters a fillet (the bending moment a
+homogeneous field can build up near the free tip and along a uniformly magnetized segment):
+``bronchial_ftl_limit.py``.
 
-Run: python scripts/studies/bronchial_planned_error.py [--routes B1111 B2211] [--segments 4|8] [--b-max 0.02] [--epms 0|1|2]
+``--lumen`` plans contact-aware (the wall penalty) and adds each step's planned min clearance.
+
+Run: python scripts/studies/bronchial_planned_error.py [--routes B1111 B2211] [--segments 4|8] [--b-max 0.02] [--epms 0|1|2] [--lumen]
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import anatomy_baselines as study  # noqa: E402  (shares its placement and route
 from tentacle_sim.anatomy.reader import load_lumen  # noqa: E402
 from tentacle_sim.design.reader import load_design  # noqa: E402
 from tentacle_sim.planning import plan_navigation  # noqa: E402
+from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE  # noqa: E402
 from tentacle_sim.planning.planner import PlanSettings  # noqa: E402
 
 
@@ -58,6 +63,14 @@ def main(argv=None) -> int:
     ap.add_argument("--segments", type=int, default=4, help="magnetized segments (a multiple of 4)")
     ap.add_argument("--b-max", type=float, default=0.02, help="field limit [T] (default 0.02)")
     ap.add_argument("--steps", type=int, default=12, help="insertion steps (default 12)")
+    ap.add_argument("--lumen", action="store_true",
+                    help="plan contact-aware (the wall penalty of `plan --lumen`) and print each step's min clearance")
+    ap.add_argument("--clearance", type=float, default=DEFAULT_CLEARANCE,
+                    help=f"with --lumen: the clearance to keep [m] (default {DEFAULT_CLEARANCE:g})")
+    ap.add_argument("--wall-weight", type=float, default=PlanSettings().wall_weight,
+                    help=f"with --lumen: the wall penalty's weight [-] (default {PlanSettings().wall_weight:g})")
+    ap.add_argument("--target-weight", type=float, default=PlanSettings().target_weight,
+                    help=f"weight of the tip's error at the last step [-] (default {PlanSettings().target_weight:g})")
     ap.add_argument("--epms", type=int, default=0, choices=(0, 1, 2),
                     help="plan 1 or 2 robot-held magnets instead of homogeneous fields (default 0: fields)")
     args = ap.parse_args(argv)
@@ -72,15 +85,20 @@ def main(argv=None) -> int:
             what = f"{args.epms} EPM(s) of {report.plan.moment:.0f} A m^2"
         else:
             report = plan_navigation(placed, path, steps=args.steps, optimize_magnetization=True,
-                                     settings=PlanSettings(b_max=args.b_max))
+                                     settings=PlanSettings(b_max=args.b_max, wall_weight=args.wall_weight,
+                                                           target_weight=args.target_weight),
+                                     lumen=lumen if args.lumen else None, clearance=args.clearance)
             peaks = np.linalg.norm(report.plan.fields, axis=1)
-            what = f"|B| <= {args.b_max * 1e3:g} mT"
+            what = f"|B| <= {args.b_max * 1e3:g} mT" + (", contact-aware" if args.lumen else "")
         print(f"route {branch} ({' > '.join(r.branches)}), {args.segments} segments, {what}")
-        print("| insertion [mm] | planned FTL error max / RMS [mm] | peak |B| on the body [mT] |")
-        print("|---|---|---|")
+        print("| insertion [mm] | planned FTL error max / RMS [mm] | peak |B| on the body [mT] | min clearance [mm] |")
+        print("|---|---|---|---|")
         for step, b in zip(report.plan.steps, peaks):
+            clearance = "-" if step.min_clearance is None else f"{step.min_clearance * 1e3:.2f}"
             print(f"| {step.insertion * 1e3:.1f} | {step.ftl_error_max * 1e3:.2f} / "
-                  f"{step.ftl_error_rms * 1e3:.2f} | {b * 1e3:.1f} |")
+                  f"{step.ftl_error_rms * 1e3:.2f} | {b * 1e3:.1f} | {clearance} |")
+        tip = report.plan.steps[-1].shape[-1]
+        print(f"planned tip to the route's end: {np.linalg.norm(tip - r.points[-1]) * 1e3:.2f} mm")
     return 0
 
 

@@ -42,6 +42,21 @@ _CHUNK = 1_000_000
 """Point-segment pairs evaluated at once (memory: about 100 bytes each)."""
 
 
+def _fibonacci_sphere(n: int) -> np.ndarray:
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    t = np.pi * (1 + 5 ** 0.5) * k
+    return np.column_stack([np.sqrt(1 - z * z) * np.cos(t), np.sqrt(1 - z * z) * np.sin(t), z])
+
+
+_BALL_DIRECTIONS = _fibonacci_sphere(400)
+"""Unit directions sampling a ball's sphere in `Lumen.ball_clearance` (about 10 deg apart)."""
+_BALL_TOLERANCE = 1e-4
+"""Window half-width [rad] at which `Lumen.ball_clearance`'s zooming grids stop (0.1 um on a 1 mm ball)."""
+_BALL_GRID = 11
+"""Points a side of the grids with which `Lumen.ball_clearance` zooms in on a ball's deepest point."""
+
+
 @dataclass(frozen=True)
 class WallProperties:
     """Contact properties of the lumen wall (MuJoCo conventions).
@@ -319,6 +334,102 @@ class Lumen:
         """
         loc, (_, shape) = self._locate(points, True)
         return (loc.clearance - body_radius).reshape(shape)
+
+    def ball_clearance(self, centres, radii, *, smallest: bool = False):
+        """Smallest clearance over each ball (a body's cross-section swept round its centre) [m], (k,).
+
+        `clearance(c) - r` is a lower bound: exact inside one tube, but in front of a ridge where
+        tubes meet (a carina) it is too small by up to r (1 - sin beta), beta the ridge's half-angle
+        (0.43 r at 35 deg: a 1 mm body merely touching a carina reads -0.43 mm). This is the min over
+        the ball of the union's clearance (outside the lumen, minus the distance to it: where < 0,
+        exactly how far the ball's deepest point lies beyond the wall). Where the ball's farthest
+        point from its centre's own segment lies in no other tube deeper, that point is the
+        minimum (exact for an untapered segment); elsewhere the ball is searched
+        (`_BALL_DIRECTIONS` directions on its surface and on the sphere of half its radius, then
+        grids of directions round the best one, on its sphere, each 1.67 times finer, down to
+        `_BALL_TOLERANCE` rad), which can only return a value at or above the true minimum and at
+        or above the lower bound (measured: within 2.4 um of a dense search at the bronchial
+        tree's carinas, tests/test_lumen_ball_clearance.py). About 10 ms for a few balls near a
+        ridge.
+
+        Args:
+            centres: (k, 3) ball centres, world frame [m].
+            radii: (k,) or scalar ball radii [m].
+            smallest: Return only the least value, a float (`least_ball_clearance`).
+
+        Returns:
+            (k,) clearances [m], or their least with `smallest`.
+        """
+        c = np.asarray(centres, dtype=float).reshape(-1, 3)
+        r = np.broadcast_to(np.asarray(radii, dtype=float), (len(c),)).copy()
+        loc = self.locate(c)
+        lower = loc.clearance - r
+        away = c - loc.foot
+        norm = np.linalg.norm(away, axis=1)
+        fallback = np.cross(self.segments.d[loc.segment], [[1.0, 0.0, 0.0]])  # on the centreline: any normal
+        away = np.where(norm[:, None] > 0, away, fallback)
+        away /= np.maximum(np.linalg.norm(away, axis=1), 1e-300)[:, None]
+        far = c + r[:, None] * away
+        out = np.maximum(lower, self.clearance(far))
+        search = np.flatnonzero(out > lower + 1e-12)  # another tube is deeper there: near a ridge
+        if smallest and len(search):  # only balls that could beat the least value known
+            search = search[lower[search] < np.min(out)]
+        if len(search):
+            out[search] = self._search_balls(c[search], r[search], out[search])
+        out = np.maximum(out, lower)
+        return float(np.min(out)) if smallest else out
+
+    def least_ball_clearance(self, centres, radii) -> float:
+        """min of `ball_clearance` over the balls [m] (a body's clearance), searching only the balls
+        whose lower bound could beat the least value known."""
+        return self.ball_clearance(centres, radii, smallest=True)
+
+    def _search_balls(self, c: np.ndarray, r: np.ndarray, best: np.ndarray) -> np.ndarray:
+        """Min of the clearance over balls (c, r) by sampling, then grids that zoom in on the best
+        direction (see `ball_clearance`); `best` a value already found in each ball."""
+        k, n = len(c), len(_BALL_DIRECTIONS)
+        clearance = self._local_clearance(c, r)
+        shells = np.array([1.0, 0.5])
+        pts = c[:, None, None] + (r[:, None, None] * shells[None, :, None])[..., None] * _BALL_DIRECTIONS[None, None]
+        phi = clearance(pts.reshape(-1, 3)).reshape(k, len(shells) * n)
+        pick = np.argmin(phi, axis=1)
+        best = np.minimum(best, phi[np.arange(k), pick])
+        u = _BALL_DIRECTIONS[pick % n].copy()
+        rho = r * shells[pick // n]
+        grid = np.linspace(-1.0, 1.0, _BALL_GRID)
+        a, b = [g.ravel() for g in np.meshgrid(grid, grid)]
+        half = np.full(k, 4.0 / n ** 0.5)  # the window's half-width [rad]: about twice the samples' spacing
+        while half[0] > _BALL_TOLERANCE:  # the window shrinks to 2 grid spacings round the best point
+            e1 = np.cross(u, np.where(np.abs(u[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+            e1 /= np.linalg.norm(e1, axis=1)[:, None]
+            e2 = np.cross(u, e1)
+            trials = u[:, None] + half[:, None, None] * (a[None, :, None] * e1[:, None] + b[None, :, None] * e2[:, None])
+            trials /= np.linalg.norm(trials, axis=2)[..., None]
+            values = clearance((c[:, None] + rho[:, None, None] * trials).reshape(-1, 3)).reshape(k, -1)
+            j = np.argmin(values, axis=1)
+            better = values[np.arange(k), j] < best
+            u[better] = trials[better, j[better]]
+            best[better] = values[better, j[better]]
+            half *= 6.0 / (_BALL_GRID - 1)
+        return best
+
+    def _local_clearance(self, c: np.ndarray, r: np.ndarray):
+        """`clearance` restricted to the segments that can be the deepest somewhere in the balls
+        (c, r): segment i can only where phi_i(c) + (L_i + L) r >= max_j phi_j(c), L_i = 1 +
+        |taper_i| its phi's Lipschitz constant and L the largest (the same values, at a fraction of
+        the cost)."""
+        s = self.segments
+        t = np.clip(np.einsum("kmi,mi->km", c[:, None] - s.p0, s.d) * s.inv_len2, 0.0, 1.0)
+        phi = s.r0 + t * s.dr - np.linalg.norm(c[:, None] - s.p0 - t[..., None] * s.d, axis=2)
+        slope = 1.0 + np.abs(s.dr) * np.sqrt(s.inv_len2)
+        keep = np.any(phi + (slope + slope.max()) * r[:, None] >= phi.max(axis=1)[:, None], axis=0)
+        p0, d, r0, dr, inv = s.p0[keep], s.d[keep], s.r0[keep], s.dr[keep], s.inv_len2[keep]
+
+        def clearance(q: np.ndarray) -> np.ndarray:
+            tq = np.clip(np.einsum("kmi,mi->km", q[:, None] - p0, d) * inv, 0.0, 1.0)
+            return np.max(r0 + tq * dr - np.linalg.norm(q[:, None] - p0 - tq[..., None] * d, axis=2), axis=1)
+
+        return clearance
 
     def clearance_gradient(self, points, body_radius: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Clearance [m] (...) and its exact gradient d clearance / d point [-] (..., 3).

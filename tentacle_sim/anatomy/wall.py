@@ -7,7 +7,8 @@ A mesh geom collides as its convex hull (the cavity would be solid), so the wall
 
 - ``"tube_sdf"`` (the default when the lumen's centreline tree, ``segments``, is given): the exact
   tube-tree distance in the native SDF plugin ``tentacle_sim.tube_sdf`` (native/tube_sdf.c,
-  compiled on first use), junctions rounded (``fillet``), as a ``type="sdf"`` geom.
+  compiled on first use), junctions rounded (``fillet``) without reaching beyond the sharp union of
+  tubes, as a ``type="sdf"`` geom.
 - ``"sdf"`` (the default for a bare mesh): a closed cavity mesh (OUTWARD normals [m]) reversed,
   inside a box, as a ``type="sdf"`` geom on MuJoCo's distance octree of it (``mjsMesh.needsdf``,
   ``octree_maxdepth``): any closed mesh, but its accuracy is the octree's.
@@ -83,8 +84,12 @@ DEFAULT_OCTREE_DEPTH = 7
 DEFAULT_VOXEL_FRACTION = 0.25
 """``"tube_sdf"``: marching-cubes voxel / smallest tube radius."""
 DEFAULT_FILLET_FRACTION = 0.5
-"""``"tube_sdf"``: blending distance of the junctions / smallest tube radius (a carina is rounded by
-a quarter of it). A knife-edge carina let a pressed tip sink 0.3 mm into it (measured)."""
+"""``"tube_sdf"``: blending distance of the junctions / smallest tube radius. The blend never lies
+beyond the sharp union of tubes (a carina's ridge is blunted by a nose an eighth of it high, at most
+0.18 of it, into the lumen; see tube_sdf.c). A knife-edge carina let a pressed tip sink 0.6-1.4 mm
+into it off its apex (measured, tests/test_lumen_carina.py). 0.25 was measured too: two of the 20
+bronchial study replays went unstable (50 and 173 N) and 10 lay beyond 0.2 mm, against none and 4
+at 0.5."""
 COACD_THRESHOLD = 0.01
 """CoACD concavity threshold [-] (relative to the shell's size)."""
 
@@ -124,8 +129,9 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
             ``"sdf"``'s mesh and of ``"tube_sdf"``'s visual mesh.
         voxel: ``"tube_sdf"`` only: voxel of its marching-cubes mesh, which seeds the contacts [m]
             (default: `DEFAULT_VOXEL_FRACTION` x the smallest tube radius; see tube_sdf.c).
-        fillet: ``"tube_sdf"`` only: junctions (carinas) are rounded over this distance [m]
-            (default: `DEFAULT_FILLET_FRACTION` x the smallest tube radius; 0: sharp).
+        fillet: ``"tube_sdf"`` only: junctions (carinas) are rounded over this distance [m], inside
+            the sharp union of tubes (default: `DEFAULT_FILLET_FRACTION` x the smallest tube
+            radius; 0: sharp).
         coacd_threshold: ``"coacd"`` only: CoACD's concavity threshold.
         query_cache: ``"tube_sdf"`` only: the plugin's per-instance query cache (the same distances,
             about 4x cheaper; see tube_sdf.c); False searches the tree on every query, to measure.

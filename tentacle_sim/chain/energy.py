@@ -27,6 +27,9 @@ g = dU_x/dx and dx/dq_j = (a_j x (p_a - p_j), a_j x m_a) for every point beyond 
 
 (the second term from d2x/dq_k dq_j = a_k x (a_j x (x - p_j)) for the positions, likewise for m).
 Both are exact; none of this runs when there is no interaction and no external dipole.
+
+`hessian(..., native=True)` computes the same d2U/dq2 in C (`tentacle_sim.chain.native_hessian`,
+``native/energy_hessian.c``), about 20 times faster; the numpy code here stays the reference.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tentacle_sim.chain import native_hessian
 from tentacle_sim.chain.builder import Chain
 from tentacle_sim.magnetics.dipoles import pair_derivatives, pair_energy
 from tentacle_sim.magnetics.external import NO_DIPOLES, DipoleSet
@@ -67,6 +71,7 @@ class ChainState:
 
     def __post_init__(self):
         self._field_points = None
+        self._native_arguments = None  # native_hessian's C structs for this state, built on first use
 
     @classmethod
     def create(cls, chain: Chain, external: DipoleSet = NO_DIPOLES) -> "ChainState":
@@ -294,9 +299,22 @@ def gradient(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def hessian(state: ChainState, q: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """d2U/dq2 [N m/rad], shape (nv_hinge, nv_hinge), symmetric: elastic + magnetic + gravity."""
+def hessian(state: ChainState, q: np.ndarray, b: np.ndarray, *, native: bool = False) -> np.ndarray:
+    """d2U/dq2 [N m/rad], shape (nv_hinge, nv_hinge), symmetric: elastic + magnetic + gravity.
+
+    By numpy (the reference), or with `native` in C (`native_hessian`: the same terms to rounding,
+    20x faster) wherever its library loads, unless ``TENTACLE_SIM_NUMPY_HESSIAN=1`` or
+    `state.external` is not a plain `DipoleSet` (the C code knows point dipoles only). The replay's
+    stability check asks for C; the solvers keep numpy, whose rounding picks the side a symmetric
+    saddle is left by (either rounding picks one of two mirror equilibria, but not always the same).
+    """
     set_hinges(state, q)
+    if native and type(state.external) is DipoleSet and native_hessian.available():
+        return native_hessian.hessian(state, b)
+    return _numpy_hessian(state, b)
+
+
+def _numpy_hessian(state: ChainState, b: np.ndarray) -> np.ndarray:
     c = state.chain
     ld, axes, anchors, torque, force = _beyond(state, b)
     moment_sum = _rev_cumsum(ld.moments)[c.dof_body]

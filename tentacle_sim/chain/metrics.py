@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
@@ -14,6 +15,7 @@ from tentacle_sim.constants import MU0
 from tentacle_sim.errors import SimulationDiverged
 from tentacle_sim.geometry.path import DesiredPath, exposed_samples
 from tentacle_sim.chain.energy import ChainState, hessian
+from tentacle_sim.chain.native_hessian import definite_sign
 from tentacle_sim.geometry.rotations import quat_to_matrix
 from tentacle_sim.magnetics.sources import MAX_FIELD
 
@@ -52,17 +54,6 @@ def swing_twist(q_rel: np.ndarray) -> tuple[float, float]:
     return theta, float(psi)
 
 
-def swing_twists(q_rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`swing_twist` of many rotations at once: (theta, psi) [rad], shape (n,) each, from (n, 4)."""
-    q_rel = np.asarray(q_rel, dtype=float).reshape(-1, 4)
-    w, x, y, z = q_rel.T
-    psi = 2.0 * np.arctan2(z, w)
-    psi = (psi + np.pi) % (2 * np.pi) - np.pi
-    psi[psi <= -np.pi] += 2 * np.pi
-    r22 = 1.0 - 2.0 * (x * x + y * y)
-    return np.arccos(np.clip(r22, -1.0, 1.0)), psi
-
-
 @dataclass(frozen=True)
 class MagnetPose:
     """Per-magnet result.
@@ -86,38 +77,63 @@ def _rest_rotation(chain: Chain) -> np.ndarray:
     return quat_to_matrix(chain.design.base_quaternion)
 
 
+class _Arcs:
+    """Material arc length -> the body holding it, for one chain: arcs before the first joint lie on
+    the clamp (or the insertion carriage, the root body), from arc 0."""
+
+    def __init__(self, chain: Chain, starts: np.ndarray | None = None, root: int | None = None):
+        self.starts = np.array([b.start for b in chain.layout.bodies]) if starts is None else starts
+        root = chain.root_body_id if root is None else root
+        self.ids = np.concatenate([[root], chain.body_ids]).astype(np.intp)  # by searchsorted(..., "right")
+        self.origins = np.concatenate([[0.0], self.starts])
+
+    def points(self, data: mujoco.MjData, arcs: np.ndarray) -> np.ndarray:
+        """Centreline points (n, 3) [m] at material arcs (n,) [m] (`centreline_at`)."""
+        k = np.searchsorted(self.starts, arcs, side="right")
+        ids = self.ids[k]
+        # take: a fraction of fancy indexing's cost on rows of these small arrays
+        return data.xpos.take(ids, axis=0) + (arcs - self.origins[k])[:, None] * data.xmat.take(ids, axis=0)[:, 2::3]
+
+
 class _MagnetFrames:
-    """What `magnet_poses` needs of a chain, computed once: body ids, offsets, moments, rest frame."""
+    """What `magnet_poses` and the metrics need of a chain, computed once: body ids, offsets, moments,
+    rest frame, the bodies' arcs."""
 
     def __init__(self, chain: Chain):
         self.names = tuple(m.name for m in chain.design.magnets)
         self.rest_t = _rest_rotation(chain).T
         self.body_ids = chain.magnet_body_ids
         self.offsets = chain.magnet_offsets()
-        self.on_clamp = np.array([b == CLAMP for b in chain.layout.magnet_bodies], dtype=bool)
+        self.off_clamp = [i for i, b in enumerate(chain.layout.magnet_bodies) if b != CLAMP]
+        self.identities = np.tile([1.0, 0.0, 0.0, 0.0], (len(self.names), 1))
         self.moments = np.array([m.remanence / MU0 * m.volume * np.asarray(m.direction, dtype=float)
                                  for m in chain.design.magnets]).reshape(-1, 3)
+        self.carried = np.stack([self.offsets, self.moments], axis=1)  # (n, 2, 3): what turns with each body
+        self.arcs = _Arcs(chain)
 
-    def angles(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """Bend and twist [rad] of each magnet, shape (nmagnet,) each."""
-        n = len(self.names)
-        quats = np.zeros((n, 4))
-        rots = data.xmat[self.body_ids].reshape(-1, 3, 3)
-        for i in range(n):  # one small product and one C call each: the same arithmetic as `swing_twist`'s callers
-            if not self.on_clamp[i]:
-                mujoco.mju_mat2Quat(quats[i], np.ascontiguousarray(self.rest_t @ rots[i]).reshape(9))
-        theta, psi = swing_twists(quats)
-        theta[self.on_clamp] = 0.0  # the clamp's frame is the rest frame
-        psi[self.on_clamp] = 0.0
-        return theta, psi
+    def angles(self, data: mujoco.MjData) -> tuple[list[float], list[float]]:
+        """Bend and twist [rad] of each magnet, one float each (`swing_twist`'s arithmetic)."""
+        rel = np.matmul(self.rest_t, data.xmat.take(self.body_ids, axis=0).reshape(-1, 3, 3)).reshape(-1, 9)
+        quats = self.identities.copy()  # a magnet on the clamp stays at rest: bend and twist 0
+        for i in self.off_clamp:
+            mujoco.mju_mat2Quat(quats[i], rel[i])
+        w, x, y, z = quats.T
+        # numpy's arctan2 and arccos, one call each, as `swing_twist` (math's round differently)
+        r22 = [min(max(1.0 - 2.0 * (a * a + b * b), -1.0), 1.0) for a, b in zip(x.tolist(), y.tolist())]
+        bend = np.arccos(r22).tolist()
+        twist = []
+        for half in np.arctan2(z, w).tolist():
+            psi = (2.0 * half + math.pi) % (2 * math.pi) - math.pi
+            twist.append(psi + 2 * math.pi if psi <= -math.pi else psi)
+        return bend, twist
 
     def poses(self, data: mujoco.MjData) -> list[MagnetPose]:
         theta, psi = self.angles(data)
-        rots = data.xmat[self.body_ids].reshape(-1, 3, 3)
-        positions = data.xpos[self.body_ids] + np.einsum("nij,nj->ni", rots, self.offsets)
-        moments = np.einsum("nij,nj->ni", rots, self.moments)
-        return [MagnetPose(name, float(theta[i]), float(psi[i]), positions[i], moments[i])
-                for i, name in enumerate(self.names)]
+        rots = data.xmat.take(self.body_ids, axis=0).reshape(-1, 3, 3)
+        turned = np.einsum("nij,nkj->nki", rots, self.carried)  # each magnet's offset and moment, in one call
+        positions = data.xpos.take(self.body_ids, axis=0) + turned[:, 0]
+        moments = turned[:, 1]
+        return [MagnetPose(name, theta[i], psi[i], positions[i], moments[i]) for i, name in enumerate(self.names)]
 
 
 _FRAMES: dict[int, tuple[weakref.ref, _MagnetFrames]] = {}
@@ -175,29 +191,35 @@ def centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray) -> np.nda
     Returns:
         Points [m], shape (n, 3).
     """
-    return _centreline_at(chain, data, arcs, np.array([b.start for b in chain.layout.bodies]))
+    return _magnet_frames(chain).arcs.points(data, np.asarray(arcs, dtype=float).reshape(-1))
 
 
 def _centreline_at(chain: Chain, data: mujoco.MjData, arcs: np.ndarray, starts: np.ndarray,
                    root: int | None = None) -> np.ndarray:
-    """`centreline_at` with the bodies' start arcs [m] (and the root's body id) given by a caller that
-    looks them up once."""
-    arcs = np.asarray(arcs, dtype=float).reshape(-1)
-    index = np.searchsorted(starts, arcs, side="right") - 1
-    root = chain.root_body_id if root is None else root
-    ids = np.where(index >= 0, chain.body_ids[np.maximum(index, 0)], root)
-    local = arcs - np.where(index >= 0, starts[np.maximum(index, 0)], 0.0)
-    rot_z = data.xmat[ids].reshape(-1, 3, 3)[:, :, 2]
-    return data.xpos[ids] + local[:, None] * rot_z
+    """`centreline_at` with the bodies' start arcs [m] (and the root's body id) given by the caller."""
+    return _Arcs(chain, starts, root).points(data, np.asarray(arcs, dtype=float).reshape(-1))
+
+
+class _Polyline:
+    """A fixed polyline (n, 3) [m], its segments precomputed for `distance`."""
+
+    def __init__(self, path: np.ndarray):
+        path = np.array(path, dtype=float)  # a copy: its segments stay the ones precomputed here
+        self.start = path[:-1]
+        self.step = path[1:] - path[:-1]
+        self.squared = np.maximum(np.einsum("ij,ij->i", self.step, self.step), 1e-30)
+
+    def distance(self, point: np.ndarray) -> float:
+        """Distance [m] from `point` (3,) [m] to the polyline."""
+        t = np.einsum("ij,ij->i", point - self.start, self.step) / self.squared
+        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip(t, 0, 1), without its overhead
+        gap = self.start + t[:, None] * self.step - point
+        return math.sqrt(_squared_norms(gap).min())  # the min of the norms, one root
 
 
 def path_distance(point: np.ndarray, path: np.ndarray) -> float:
     """Distance from `point` to the polyline `path` [m], shape (n, 3)."""
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30), 0, 1)
-    closest = a + t[:, None] * ab
-    return float(np.min(np.linalg.norm(closest - point, axis=1)))
+    return _Polyline(path).distance(np.asarray(point, dtype=float))
 
 
 def ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: float) -> float:
@@ -207,15 +229,22 @@ def ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: flo
     (path), sampled every half link length on [0, exposed]; body points beyond the path's end
     are compared with its end point. Kinematics must be current.
     """
-    return _ftl_error(chain, data, path, exposed, np.array([b.start for b in chain.layout.bodies]))
+    return _ftl_error(_magnet_frames(chain).arcs, data, path, exposed, chain.design.total_length,
+                      0.5 * chain.design.link_length)
 
 
-def _ftl_error(chain: Chain, data: mujoco.MjData, path: DesiredPath, exposed: float, starts: np.ndarray,
-               root: int | None = None) -> float:
-    sigma = exposed_samples(exposed, 0.5 * chain.design.link_length)  # as the planner measures it
-    body = _centreline_at(chain, data, chain.design.total_length - exposed + sigma, starts, root)
-    target = path.points(np.minimum(sigma, path.length))
-    return float(np.max(np.linalg.norm(body - target, axis=1)))
+def _ftl_error(arcs: _Arcs, data: mujoco.MjData, path: DesiredPath, exposed: float, length: float,
+               spacing: float) -> float:
+    """`ftl_error` of a body `length` [m] long, sampled every `spacing` [m]."""
+    sigma = exposed_samples(exposed, spacing)  # as the planner measures it
+    gap = arcs.points(data, length - exposed + sigma) - path.points(np.minimum(sigma, path.length))
+    return math.sqrt(_squared_norms(gap).max())  # the max of the norms, one root
+
+
+def _squared_norms(rows: np.ndarray) -> np.ndarray:
+    """|row|^2 of each row (n, 3): np.linalg.norm's sum, in its order, at half the cost of a reduction."""
+    sq = rows * rows
+    return sq[:, 0] + sq[:, 1] + sq[:, 2]
 
 
 def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
@@ -226,17 +255,6 @@ def contact_force(model: mujoco.MjModel, data: mujoco.MjData) -> float:
         mujoco.mj_contactForce(model, data, i, wrench)
         total += abs(wrench[0])
     return total
-
-
-def _positive_definite(h: np.ndarray, shift: float = 0.0) -> bool:
-    """Whether ``h + shift I`` has a Cholesky factorization."""
-    shifted = h.copy()
-    shifted.flat[::len(h) + 1] += shift
-    try:
-        np.linalg.cholesky(shifted)
-    except np.linalg.LinAlgError:
-        return False
-    return True
 
 
 class FrameMetrics:
@@ -271,16 +289,21 @@ class FrameMetrics:
         self.last_check = -np.inf
         self.stable = 1.0
         self.lumen = lumen
-        # what every frame reads, looked up once: the magnets' frames, the metrics' slots, the bodies' arcs
+        # what every frame reads, looked up once: the magnets' frames, the bodies' arcs, the row's slots
         self._magnets = _magnet_frames(chain)
+        self._arcs = self._magnets.arcs
         slot = self.index.__getitem__
-        self._bend = np.array([slot(f"{n}.bend_deg") for n in self._magnets.names], dtype=int)
-        self._twist = np.array([slot(f"{n}.twist_deg") for n in self._magnets.names], dtype=int)
-        self._abs_twist = np.array([slot(f"{n}.abs_twist_deg") for n in self._magnets.names], dtype=int)
-        self._tip = np.array([slot(f"tip.{axis}") for axis in "xyz"], dtype=int)
+        magnets = self._magnets.names
+        row = ([f"{n}.bend_deg" for n in magnets] + [f"{n}.twist_deg" for n in magnets]
+               + [f"{n}.abs_twist_deg" for n in magnets] + [f"tip.{axis}" for axis in "xyz"]
+               + ["field.magnitude", "contact.force"] + (["path.error", "ftl.error"] if path is not None else []))
+        self._slots = np.array([slot(n) for n in row], dtype=np.intp)  # `values` fills them in this order
+        self._blank = np.full(len(self.names), np.nan)
         self._tip_site = int(chain.model.site("tip").id)
-        self._starts = np.array([b.start for b in chain.layout.bodies])
-        self._root = chain.root_body_id
+        self._base = np.asarray(chain.design.base_position, dtype=float)
+        self._length = float(chain.design.total_length)
+        self._spacing = 0.5 * chain.design.link_length  # the FTL error's samples, as the planner's
+        self._polyline = _Polyline(path) if path is not None else None  # as given (duplicate points too)
         if self.lumen is not None:
             from tentacle_sim.chain.lumen_wall import WALL_NAME, BodySamples
 
@@ -303,32 +326,32 @@ class FrameMetrics:
 
     def values(self, data: mujoco.MjData, t: float, field: np.ndarray, poses: list[MagnetPose] | None = None):
         """The metric row alone (`compute` without building the poses, unless given)."""
-        values = np.full(len(self.names), np.nan)
         if poses is None:
             bend, twist = self._magnets.angles(data)
         else:
-            bend = np.array([p.bend for p in poses])
-            twist = np.array([p.twist for p in poses])
-        twist_deg = np.degrees(twist)
-        values[self._bend] = np.degrees(bend)
-        values[self._twist] = twist_deg
-        values[self._abs_twist] = np.abs(twist_deg)
+            bend = [p.bend for p in poses]
+            twist = [p.twist for p in poses]
+        twist_deg = [math.degrees(x) for x in twist]
+        field = np.asarray(field, dtype=float)
         tip = data.site_xpos[self._tip_site]
-        values[self._tip] = tip
-        values[self.index["field.magnitude"]] = float(np.linalg.norm(field))
-        values[self.index["contact.force"]] = contact_force(self.chain.model, data) if data.ncon else 0.0
+        row = [*map(math.degrees, bend), *twist_deg, *map(abs, twist_deg), *tip.tolist(),
+               math.sqrt(field.dot(field)), contact_force(self.chain.model, data) if data.ncon else 0.0]
         if self.path is not None:
-            values[self.index["path.error"]] = path_distance(tip, self.path)
-            exposed = self._exposed(data)
-            values[self.index["ftl.error"]] = _ftl_error(self.chain, data, self.path_curve, exposed, self._starts,
-                                                            self._root)
+            row.append(self._polyline.distance(tip))
+            row.append(_ftl_error(self._arcs, data, self.path_curve, self._exposed(data), self._length, self._spacing))
+        values = self._blank.copy()
+        values[self._slots] = row
         if self.lumen is not None:
             self._lumen_metrics(data, values, tip)
-        if t - self.last_check >= self.stability_interval - 1e-12:
+        if self.check_due(t):
             self.last_check = t
             self.stable = self._stable(data, field)
         values[self.index["stable"]] = self.stable
         return values
+
+    def check_due(self, t: float) -> bool:
+        """Whether the frame at time `t` [s] runs the stability check (one every `stability_interval`)."""
+        return t - self.last_check >= self.stability_interval - 1e-12
 
     def _lumen_metrics(self, data: mujoco.MjData, values: np.ndarray, tip: np.ndarray) -> None:
         """`LUMEN_METRICS` of this frame into `values`."""
@@ -337,9 +360,7 @@ class FrameMetrics:
 
         s = self.samples
         out = s.exposed(self._exposed(data), self.chain.design.total_length)
-        clearance = float(np.min(self.lumen.clearance(_centreline_at(self.chain, data, s.arcs[out], self._starts,
-                                                                     self._root))
-                                 - s.radii[out]))
+        clearance = float(np.min(self.lumen.clearance(self._arcs.points(data, s.arcs[out])) - s.radii[out]))
         _, _, forces = wall_contact_forces(self.chain.model, data, self.wall_ids)
         total = float(forces.sum())
         # an external magnet's field at the body is not |field|: bound it by the largest field accepted
@@ -361,8 +382,8 @@ class FrameMetrics:
         c = self.chain
         if c.carriage_mocap < 0:
             return c.design.total_length
-        offset = float((data.mocap_pos[c.carriage_mocap] - c.design.base_position) @ self.axis)
-        return float(np.clip(c.design.total_length + offset, 0.0, c.design.total_length))
+        offset = float((data.mocap_pos[c.carriage_mocap] - self._base) @ self.axis)
+        return min(max(self._length + offset, 0.0), self._length)  # np.clip's, without its overhead
 
     def _stable(self, data: mujoco.MjData, field: np.ndarray) -> float:
         """1.0 when the energy is locally convex in the free hinges here (stable), else 0.0."""
@@ -371,19 +392,14 @@ class FrameMetrics:
         st.data.mocap_pos[:] = data.mocap_pos
         st.data.mocap_quat[:] = data.mocap_quat
         q = data.qpos[self.chain.hinge_qpos]
-        h = hessian(st, q, field)
-        if self.introducer is not None:
-            free = self.introducer.free
+        h = hessian(st, q, field, native=True)  # in C where it loads (native_hessian)
+        free = self.introducer.free if self.introducer is not None else None
+        # two Cholesky factorizations (in C where it loads), at a tenth of an eigenvalue solve's cost,
+        # settle the sign of the smallest eigenvalue wherever it is clearly away from zero; in the band
+        # between, the eigenvalue decides as before
+        sign = definite_sign(h, free)
+        if sign:
+            return float(sign > 0)
+        if free is not None:
             h = h[np.ix_(free, free)]
-        if h.size == 0:
-            return 1.0
-        # Cholesky factorizations, at a tenth of an eigenvalue solve's cost, settle the sign of the
-        # smallest eigenvalue wherever it is clearly away from zero: h - delta I positive definite means
-        # it is above delta > 0, h + delta I not means it is below -delta (delta is 1e5 times
-        # the rounding error of either method); in the band between, the eigenvalue decides as before
-        delta = 1e-9 * float(np.abs(h).max())
-        if _positive_definite(h, -delta):
-            return 1.0
-        if not _positive_definite(h, delta):
-            return 0.0
         return float(np.linalg.eigvalsh(h)[0] > 0)

@@ -45,6 +45,7 @@ class Simulator:
         self._buffers = None  # step_inputs' rollout arrays, reused
         self._pool = None  # step_inputs' mujoco.rollout.Rollout
         self.last_good_state: np.ndarray | None = None  # after a divergence in step_inputs
+        self.good_steps = 0  # steps of the last `_rollout` block that ended finite (all of them unless it diverged)
         mujoco.mj_forward(self.model, self.data)
 
     @property
@@ -129,12 +130,20 @@ class Simulator:
                            initial_warmstart=warm, nstep=n, state=states[:, :n], sensordata=sensors[:, :n],
                            skip_checks=True)
         times = states[0, :n, 0]
+        self.good_steps = n
         if not (times[0] > t0 and (n == 1 or np.all(times[1:] > times[:-1]))):
             # MuJoCo reset a non-finite state (time back to 0): the step that started at the last good time
             ok = np.concatenate(([t0], times))
             j = int(np.flatnonzero(np.diff(ok) <= 0)[0])
+            self.good_steps = j
             self.last_good_state = (initial[0] if j == 0 else states[0, j - 1]).copy()
             self._diverged(float(ok[j]))
+
+    def block_states(self) -> np.ndarray:
+        """The full physics state (``mjSTATE_FULLPHYSICS``) after each step of the last
+        ``step_inputs`` block (``blocks=True``, at most `MAX_BLOCK` steps), shape
+        (`good_steps`, ``mj_stateSize``): a view into buffers the next block overwrites."""
+        return self._buffers[1][0, :self.good_steps]
 
     def _diverged(self, t: float) -> None:
         m = self.model

@@ -61,6 +61,10 @@ def register(subparsers) -> None:
     p.add_argument("--clearance", type=float, default=None, metavar="M",
                    help="required clearance between the body surface and the lumen wall [m] (with --lumen; "
                    "default 0.0002)")
+    p.add_argument("--target-weight", type=float, default=0.0, metavar="W",
+                   help="weight of the tip's distance to the path's end at the last step, against the FTL error "
+                   "(0, the default: none; 3: a 1 mm tip error weighs as a 3 mm RMS body error); for routes whose "
+                   "last stretch the body cannot follow exactly (docs/anatomy.md)")
     p.add_argument("--out", metavar="SCENARIO.toml", help="scenario to write (default: logs/<path>_plan.toml)")
     p.add_argument("--out-design", metavar="DESIGN.toml",
                    help="write the design planned for (with optimized magnetization) here")
@@ -71,6 +75,10 @@ def register(subparsers) -> None:
 
     register_epm_options(p)
     p.set_defaults(func=run)
+
+
+MAX_TARGET_WEIGHT = 100.0
+"""Largest `--target-weight` [-]: beyond it the tip term alone decides the last step."""
 
 
 def _check_number(value, option: str, expected: str, ok) -> None:
@@ -106,6 +114,8 @@ def _check_args(args) -> None:
                   "not mm)", lambda v: 0 <= v <= MAX_CLEARANCE)
     if args.clearance is not None and args.lumen is None:
         raise InputError("command line", "--clearance", "only together with --lumen", args.clearance)
+    _check_number(args.target_weight, "--target-weight", f"a weight in [0, {MAX_TARGET_WEIGHT:g}]",
+                  lambda v: 0 <= v <= MAX_TARGET_WEIGHT)
     if args.magnetization_plane and not args.optimize_magnetization:
         raise InputError("command line", "--magnetization-plane", "only together with --optimize-magnetization",
                          args.magnetization_plane)
@@ -268,7 +278,7 @@ def run(args) -> int:
     outputs = _outputs(args, Path(args.path).stem)
     settings = PlanSettings(b_max=args.b_max, b_rate=args.b_rate, speed=args.speed,
                             magnetization_plane=args.magnetization_plane, robust_seeds=args.robust_plan,
-                            robust_error=args.field_error)
+                            robust_error=args.field_error, target_weight=args.target_weight)
     quiet = args.quiet or args.json
     bars = {"steps": _LazyBar(args.steps, f"plan {path.name}", quiet),
             "magnetization": _LazyBar(settings.magnetization_iterations, "magnetization", quiet),

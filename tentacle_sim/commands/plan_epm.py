@@ -157,7 +157,8 @@ def run_epm(args, start: float, *, outputs, report, bar, check_duration) -> int:
     if count not in range(1, MAX_EPM_COUNT + 1):
         raise InputError("command line", "--epm-count", f"1 or {MAX_EPM_COUNT}", count)
     for option, value in (("--robust-plan", args.robust_plan), ("--b-rate", args.b_rate),
-                          ("--scenario-field-error", args.scenario_field_error)):
+                          ("--scenario-field-error", args.scenario_field_error),
+                          ("--target-weight", getattr(args, "target_weight", 0.0))):
         if value:
             raise InputError("command line", option, "not with --actuator epm (see docs/epm.md)", value)
     design = load_design(args.design)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -124,31 +125,47 @@ class DesiredPath:
         knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
         return cls(name, "", source, (), pts, knots)
 
-    @property
+    @cached_property
     def length(self) -> float:
         """Total arc length [m]."""
         return float(self.knots[-1])
 
+    @cached_property
+    def _tables(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """What each evaluation looks up, computed once (frames evaluate the path every time): the
+        interior knots (k - 2,), and for a polyline one row per piece (k - 1, 8): its start point
+        [m], its step [m], its start arc [m] and its length [m]."""
+        if self.polyline is None:
+            return self.knots[1:-1], None
+        start, step = self.polyline[:-1], self.polyline[1:] - self.polyline[:-1]
+        return self.knots[1:-1], np.hstack([start, step, self.knots[:-1, None], np.diff(self.knots)[:, None]])
+
     def _locate(self, sigma) -> tuple[np.ndarray, np.ndarray]:
         """Clipped sigma (m,) and the index (m,) of the piece holding each."""
-        s = np.atleast_1d(np.asarray(sigma, dtype=float))
+        s = np.asarray(sigma, dtype=float)
         if s.ndim != 1:
-            raise ValueError(f"sigma must be a 1-D array, got shape {s.shape}")
-        slack = _SIGMA_SLACK * self.length
-        if not np.all(np.isfinite(s)) or np.any(s < -slack) or np.any(s > self.length + slack):
-            raise ValueError(f"sigma must lie in [0, {self.length:.9g}] m (path {self.name!r})")
-        s = np.clip(s, 0.0, self.length)
-        index = np.clip(np.searchsorted(self.knots, s, side="right") - 1, 0, len(self.knots) - 2)
-        return s, index
+            s = np.atleast_1d(s)
+            if s.ndim != 1:
+                raise ValueError(f"sigma must be a 1-D array, got shape {s.shape}")
+        if len(s):
+            # min and max are NaN where any entry is: one comparison each refuses NaN, inf and out of range
+            slack = _SIGMA_SLACK * self.length
+            low, high = s.min(), s.max()
+            if not (low >= -slack and high <= self.length + slack):
+                raise ValueError(f"sigma must lie in [0, {self.length:.9g}] m (path {self.name!r})")
+            if low < 0.0 or high > self.length:  # within the slack: clipped (np.clip's result, without its cost)
+                s = np.minimum(np.maximum(s, 0.0), self.length)
+        # 0 = knots[0] <= s <= knots[-1]: the interior knots at or below s count the pieces before s's
+        return s, np.searchsorted(self._tables[0], s, side="right")
 
     def _evaluate(self, sigma, tangent: bool) -> np.ndarray:
         s, index = self._locate(sigma)
-        if self.polyline is not None:
-            step = self.polyline[index + 1] - self.polyline[index]
-            lengths = np.diff(self.knots)[index][:, None]
+        table = self._tables[1]
+        if table is not None:  # a polyline: start + step * (u / length) of each sigma's piece
+            row = table.take(index, axis=0)
             if tangent:
-                return step / lengths
-            return self.polyline[index] + step * ((s - self.knots[index])[:, None] / lengths)
+                return row[:, 3:6] / row[:, 7:8]
+            return row[:, :3] + row[:, 3:6] * ((s - row[:, 6])[:, None] / row[:, 7:8])
         out = np.empty((len(s), 3))
         for i, piece in enumerate(self.pieces):
             mask = index == i
@@ -299,7 +316,16 @@ def exposed_samples(exposed: float, spacing: float) -> np.ndarray:
     """Arc lengths sigma [m] from the exit where the FTL error is measured: uniform on
     [0, exposed], at most `spacing` [m] apart, at least the two ends."""
     n = max(2, math.ceil(exposed / spacing - 1e-9) + 1)
-    return np.linspace(0.0, exposed, n)
+    # np.linspace(0, exposed, n) to the bit, without its Python overhead (this runs every frame)
+    step = exposed / (n - 1)
+    sigma = np.arange(n, dtype=float)
+    if step == 0:  # linspace's care for a subnormal step
+        sigma /= n - 1
+        sigma *= exposed
+    else:
+        sigma *= step
+    sigma[-1] = exposed
+    return sigma
 
 
 def arc_matched_error(body_points: np.ndarray, path: DesiredPath, sigma: np.ndarray) -> tuple[float, float]:

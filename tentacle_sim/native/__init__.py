@@ -1,4 +1,6 @@
-"""Compiled MuJoCo engine plugins: the m x B load (C, `magnetic_plugin.c`) and their build.
+"""Compiled C: the MuJoCo engine plugins (the m x B load, `magnetic_plugin.c`; the lumen's tube
+distance, `tube_sdf.c`), the energy Hessian of the stability check (`energy_hessian.c`, a plain
+library that `tentacle_sim.chain.native_hessian` calls through ctypes), and their build.
 
 - `build`: finds, compiles (system C compiler, mujoco wheel headers) and loads the plugin library;
 - `library`: the library's names and MuJoCo's plugin entry point.

@@ -5,12 +5,16 @@
 //   phi(p) = max_i (ra_i + t_i (rb_i - ra_i) - d_i)
 // is positive and the solid (the wall) where it is negative: phi is MuJoCo's signed distance of the
 // wall, the clearance of tentacle_sim.anatomy.lumen. With `fillet` > 0, the creases where tubes
-// meet (a bifurcation's carina) are rounded: the max of the best segments of two different tubes
-// (chains of segments joined end to end where only two meet) is a polynomial smooth maximum. For untapered segments it is the exact distance
-// to the lumen surface inside the wall, and near the surface inside the lumen (away from the creases
-// where branches join; deeper inside it is a lower bound); |grad phi| = 1 (1 + O(taper) when tapered),
-// as MuJoCo's SDF narrowphase wants. A query costs a few point-segment distances: a bounding-volume
-// tree over the segments is searched by branch and bound.
+// meet (a bifurcation's carina, the inner corner of a daughter's turn) are rounded: the max of the
+// best segments of two different tubes (chains of segments joined end to end where only two meet) is
+// replaced by a conservative blend (see `blend`) that never exceeds it, so the wall the contacts see
+// never lies beyond the sharp union that the clearance is measured against: a ridge is blunted by a
+// smooth nose at most 0.18 fillet (fillet/8 on the ridge) into the lumen, instead of being cut. For
+// untapered segments phi is the exact distance to the lumen surface inside the wall, and near the
+// surface inside the lumen (away from the creases where branches join; deeper inside it is a lower
+// bound); |grad phi| = 1 (1 + O(taper) when tapered), as MuJoCo's SDF narrowphase wants, except in
+// the blends (between |grad a + grad b| / 2 on a ridge and 1.68). A query costs a few point-segment
+// distances: a bounding-volume tree over the segments is searched by branch and bound.
 //
 // Queries come in bursts around one spot (MuJoCo's capsule-SDF narrowphase evaluates phi at about
 // 86 points of each capsule's surface, every step), so each run-time instance keeps a cache: the
@@ -24,9 +28,14 @@
 // Config attributes (MJCF <instance plugin=...><config key=... value=.../>, or MjSpec plugin.config):
 //   segments  "ax ay az bx by bz ra rb  ax ay ..." in the geom's frame [m], 8 numbers a segment.
 //   pad       margin added around the lumen's bounding box [m] (default 0.002).
-//   fillet    blending distance k of the smooth maximum at junctions [m] (default 0: sharp). A
-//             knife-edge carina makes MuJoCo's SDF narrowphase lose a tip pressed into it (measured:
-//             0.3 mm deep); rounding it by k/4 (radius ~k) keeps the contact.
+//   fillet    blending distance k of the junctions' blend [m] (default 0: sharp). A knife-edge carina
+//             makes MuJoCo's SDF narrowphase lose a tip pressed into it (measured: 0.3 mm deep, and
+//             0.6-1.4 mm off the apex of tests/test_lumen_carina.py's Y); the blend's nose keeps the
+//             contact. The nose rises from the faces as a smooth bump (up to 0.18 k): a thick link
+//             wedged at a junction can snap over it (bench_lumen_contact.py r3 Y: 2.2 mm transient). The smooth maximum of the previous release (>= the
+//             sharp max) cut the ridge by k/4 instead, and a 1 mm tip pressed tip-first onto a Y's
+//             carina with 2 mN sank 1.9 mm into the sharp wall (tests/test_lumen_carina.py: now
+//             0.025 mm clear of it).
 //   gate      a contact bit (default "0": off), with
 //   gate_contype  the contype bits of the geoms it manages (the tentacle's capsules). Every step
 //             (mj_passive: the plugin is also a passive plugin, adding no force), each geom with
@@ -330,10 +339,17 @@ static int gather(const TubeTree* tree, const double p[3], double slack, int* se
 }
 
 // the blended phi at p of candidate segments seg[0..n) with their values (that hold every segment
-// within `fillet` of the best at p): the polynomial smooth maximum phi = a + fillet/4 h^2,
-// h = max(0, 1 - (a - b)/fillet), of the best value a and the best value b of a segment of another
-// tube (so that junctions are rounded and the polylines of single tubes are not bulged); gradient
-// to match
+// within `fillet` of the best at p): with a the best value, b the best value of a segment of another
+// tube (so that junctions are rounded and the polylines of single tubes are not bulged), s = a - b and
+// x = s / fillet, the conservative blend
+//   phi = a - u(s),   u = fillet (1 - x)^2 (1/8 + 3 x / 4) for x < 1, else 0,
+// never above the sharp max a (u >= 0: the contact wall never lies beyond the union of tubes), equal
+// to it where s >= fillet (u = u' = 0 there: C1), and smooth across the tie s = 0: max(a, b) has a
+// kink of slope 1/2 in |a - b| there, which u'(0) = 1/2 cancels. At a tie phi = a - fillet/8 (the
+// ridge of a carina is blunted by a nose fillet/8 high); u is largest, 0.1765 fillet, at x = 2/9.
+// Gradient to match: (1 - u') grad a + u' grad b, u' = (1 - x)(1/2 - 9 x / 4) in [-0.34, 1/2].
+#define BLEND_DEPTH 0.1765  // max of u / fillet (at x = 2/9: (7/9)^2 (1/8 + 1/6) = 0.17644)
+
 static double blend(const TubeTree* tree, const int* seg, const double* value, int n, const double p[3],
                     double grad[3]) {
   double k = tree->fillet;
@@ -344,16 +360,16 @@ static double blend(const TubeTree* tree, const int* seg, const double* value, i
     for (int c = 0; c < n; c++)
       if (c != ia && value[c] > value[ia] - k && (ib < 0 || value[c] > value[ib]) && !same_tube(tree, seg[ia], seg[c]))
         ib = c;
-  double h = ib < 0 ? 0 : 1 - (value[ia] - value[ib]) / k;
+  double x = ib < 0 ? 1 : (value[ia] - value[ib]) / k;
   if (grad) {
     segment_phi(tree->seg + NUM_PER_SEGMENT * seg[ia], p, grad);
-    if (h > 0) {
-      double gb[3];
+    if (x < 1) {
+      double gb[3], du = (1 - x) * (0.5 - 2.25 * x);
       segment_phi(tree->seg + NUM_PER_SEGMENT * seg[ib], p, gb);
-      for (int q = 0; q < 3; q++) grad[q] = (1 - 0.5 * h) * grad[q] + 0.5 * h * gb[q];
+      for (int q = 0; q < 3; q++) grad[q] = (1 - du) * grad[q] + du * gb[q];
     }
   }
-  return value[ia] + (h > 0 ? 0.25 * k * h * h : 0);
+  return value[ia] - (x < 1 ? k * (1 - x) * (1 - x) * (0.125 + 0.75 * x) : 0);
 }
 
 // phi(p) by a full search of the tree
@@ -586,8 +602,10 @@ static void gate_update(const mjModel* m, mjData* d, int instance, TubeTree* tre
       for (int k = 0; k < 3; k++) local[k] = wmat[k] * e[0] + wmat[3 + k] * e[1] + wmat[6 + k] * e[2];
       near = fmin(near, cached_distance(tree, local, NULL));
     }
+    // the blend lies between the sharp max and BLEND_DEPTH fillet below it, and the sharp max is
+    // L-Lipschitz: phi(surface) >= phi(sample) - L extent - BLEND_DEPTH fillet
     double extent = capsule ? m->geom_size[3 * i] + 0.5 * half : r;
-    if (near - tree->lipschitz * extent > reach)
+    if (near - tree->lipschitz * extent - BLEND_DEPTH * tree->fillet > reach)
       conaffinity[i] &= ~tree->gate;
     else
       conaffinity[i] |= tree->gate;

@@ -15,6 +15,15 @@ times dq*/dx), grad c the lumen's exact clearance gradient, so the Jacobian bloc
 the clearance is differentiable (not on a centreline, at a tie between two tubes or exactly at
 c_i = c0, where the squared penalty is still continuously differentiable).
 
+In a branched lumen the penalty's clearance is measured against the route's corridor (`corridor`:
+the branches the desired path runs through, their ancestors and the last one's children), not the
+whole tree: a sibling branch the path does not enter counts as wall. Against the whole tree a tip
+that strayed into the sibling at a bifurcation sat in a basin of its own, walled off from the
+route by the carina's penalty (measured on the shipped bronchial tree: the contact-aware plan to
+B111 ended 8.0 mm off the target, in B112); against the corridor the penalty pulls it back across.
+The reported clearances (`clearances`, `min_clearance`) stay those of the whole lumen: contact is
+physical.
+
 The penalty is zero while every sample keeps c0 from the wall, so a plan that fits is the
 free-space plan. Where none does, it minimizes sum_i (c0 - c_i)^2 over the violating samples: for a
 linear wall spring of stiffness k whose rest surface lies c0 inside the lumen, the contact force at
@@ -27,6 +36,7 @@ min_i c_i [m]; < 0 means the planned body cuts into the wall (contact).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +51,7 @@ __all__ = [
     "WallPenalty",
     "body_radius_at",
     "check_lumen_for_plan",
+    "corridor",
 ]
 
 DEFAULT_CLEARANCE = 2e-4
@@ -74,6 +85,7 @@ class WallPenalty:
         clearance: Required clearance c0 [m] >= 0.
         weight: Weight w [-] > 0.
         file: The lumen file (for outputs), or None.
+        corridor: The part of `lumen` the penalty measures against (`corridor`), or None (all of it).
     """
 
     lumen: Lumen
@@ -81,6 +93,7 @@ class WallPenalty:
     clearance: float = DEFAULT_CLEARANCE
     weight: float = DEFAULT_WALL_WEIGHT
     file: str | None = None
+    corridor: Lumen | None = None
 
     def clearances(self, points: np.ndarray, arcs: np.ndarray) -> np.ndarray:
         """c_i [m] of body points (n, 3) at material arcs (n,)."""
@@ -88,8 +101,9 @@ class WallPenalty:
         return np.asarray(self.lumen.clearance(points), float) - radius
 
     def residual(self, points: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Unscaled residuals w max(0, c0 - c_i) (n,) and their point gradients dr_i/dx_i (n, 3)."""
-        c, grad = self.lumen.clearance_gradient(points)
+        """Unscaled residuals w max(0, c0 - c_i) (n,) and their point gradients dr_i/dx_i (n, 3), with
+        c_i measured against the corridor."""
+        c, grad = (self.corridor or self.lumen).clearance_gradient(points)
         c = c - body_radius_at(self.design, arcs)
         short = self.clearance - c
         active = short > 0
@@ -99,6 +113,29 @@ class WallPenalty:
     def min_clearance(self, points: np.ndarray, arcs: np.ndarray) -> float:
         """min_i c_i [m]."""
         return float(np.min(self.clearances(points, arcs)))
+
+
+def corridor(lumen: Lumen, path, spacing: float = 2.5e-4) -> Lumen:
+    """The sub-tree of `lumen` a desired path runs through: the branch the path's end is deepest in,
+    its ancestors and its children (so that a tip pushed past the path's end is not walled in), and
+    the ancestors of any branch holding a path point (sampled every `spacing` [m]) that lies outside
+    those; so the whole path lies in its corridor. An unbranched lumen is its own corridor.
+    """
+    if len(lumen.branches) == 1:
+        return lumen
+    points = path.sample(spacing)
+    where = lumen.locate(points)
+    last = lumen.branches[int(where.branch[-1])].name
+    keep = set(lumen.path_to(last)) | {b.name for b in lumen.children(last)}
+
+    def sub(names):
+        return dataclasses.replace(lumen, branches=tuple(b for b in lumen.branches if b.name in names),
+                                   mesh_file=None)
+
+    outside = np.asarray(sub(keep).clearance(points)) < 0.0
+    for i in dict.fromkeys(where.branch[outside].tolist()):
+        keep |= set(lumen.path_to(lumen.branches[i].name))
+    return sub(keep)
 
 
 def check_lumen_for_plan(lumen: Lumen, lumen_file: str, design, design_file: str, path, path_file: str,

@@ -22,7 +22,7 @@ import numpy as np
 from tentacle_sim.chain.builder import build_chain
 from tentacle_sim.geometry.path import DesiredPath, check_path_for_insertion
 from tentacle_sim.planning.baselines import baseline_fields
-from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE, WallPenalty, check_lumen_for_plan
+from tentacle_sim.planning.lumen_terms import DEFAULT_CLEARANCE, WallPenalty, check_lumen_for_plan, corridor
 from tentacle_sim.planning.planner import Plan, Planner, PlanSettings, default_insertions
 from tentacle_sim.planning.robustness import Robustness, evaluate_robustness
 from tentacle_sim.planning.steps import StepResult, overall_error
@@ -64,7 +64,8 @@ class NavigationReport:
 def deployment_inputs(design, path: DesiredPath, steps: int, insertions, lumen, clearance: float,
                       wall_weight: float, lumen_file: str | None):
     """(insertions [m], wall penalty or None) of a plan, checked: the insertion steps (`steps` even
-    ones when `insertions` is None) fit the path, and with a lumen the exit and path lie inside it.
+    ones when `insertions` is None) fit the path, and with a lumen the exit and path lie inside it; the
+    penalty measures against the path's corridor (`lumen_terms.corridor`).
 
     Raises:
         InputError: the path is shorter than the deployment; the exit or path is outside the lumen.
@@ -77,7 +78,8 @@ def deployment_inputs(design, path: DesiredPath, steps: int, insertions, lumen, 
     if lumen is not None:
         lumen_file = lumen_file or lumen.source
         check_lumen_for_plan(lumen, lumen_file, design, design.source, path, path.source, float(insertions[-1]))
-        wall = WallPenalty(lumen, design, float(clearance), wall_weight, lumen_file)
+        wall = WallPenalty(lumen, design, float(clearance), wall_weight, lumen_file,
+                           corridor(lumen, path))
     return insertions, wall
 
 

@@ -7,7 +7,9 @@ implicit function theorem (`sensitivity`); Levenberg-Marquardt steps keep |B| <=
 |B_k - B_k-1| <= b_rate * dt). Each step starts from the previous step's field and shape
 (continuation), so the planned sequence is one a slow deployment can follow. With
 `optimize_magnetization`, a joint Levenberg-Marquardt over all fields and the magnetization
-directions (shared by all steps) refines the per-step plan.
+directions (shared by all steps) refines the per-step plan; in a lumen it is also run from the
+free-space co-designed plan, and the plan with the smaller objective is kept, so the contact-aware
+plan is never worse under the wall than the free-space one (`_better_of_warm_start`).
 
 Every reported number comes from `steps.follow`: the plan's fields replayed quasi-statically
 from rest, with a stability check of each equilibrium.
@@ -61,6 +63,11 @@ class PlanSettings:
         robust_error: Their magnitude relative to |B| [-].
         wall_weight: Weight w of the lumen wall penalty relative to the FTL residual [-] (only
             with a lumen; `lumen_terms`).
+        target_weight: Weight w_t >= 0 of the target term at the last step [-]: the residual
+            gains w_t (x_tip - P(s_K)), so a 1 mm tip error there weighs as a w_t mm RMS FTL error
+            (0: none, the plain FTL objective). Where the last stretch cannot be followed exactly
+            (a fillet within the last ~20 mm of the 80 mm bronchial catheter, `bronchial_ftl_limit.py`)
+            it trades body error at the last step for the tip's position.
     """
 
     b_max: float = 0.02
@@ -73,6 +80,7 @@ class PlanSettings:
     robust_seeds: int = 0
     robust_error: float = 0.02
     wall_weight: float = 10.0
+    target_weight: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -156,12 +164,14 @@ class Planner:
         self.solves += 1
         return self.dep.solve(b, q)
 
-    def _linearize(self, eq, b, dmoments=None, interaction=None):
+    def _linearize(self, eq, b, dmoments=None, interaction=None, target_weight: float = 0.0):
         """Residual r (|r|^2 = mean squared FTL error) and dr/dB (and dr/dp) at equilibrium `eq`.
 
         `dmoments` (d m_b/dp, local frames) and `interaction` (the interaction's d2U/dq dp) add the
         magnetization columns. With a lumen, the wall penalty's rows (`lumen_terms`) follow the FTL
-        rows, with their exact Jacobian through the same point sensitivities."""
+        rows, with their exact Jacobian through the same point sensitivities. A `target_weight`
+        w_t > 0 appends the target rows w_t (x_tip - P(s)), unscaled: a 1 mm tip error then weighs
+        as much as a w_t mm RMS FTL error (`PlanSettings.target_weight`, the last step only)."""
         dep = self.dep
         sigma = dep.sigma()
         pts = dep.points(eq.q, sigma)
@@ -172,6 +182,9 @@ class Planner:
         if self.wall is not None:
             r_wall, wall_grad = self.wall.residual(pts, arcs)
             r = np.concatenate([r, r_wall * scale])
+        n3 = 3 * sigma.size
+        if target_weight > 0:  # the tip is the last sample (sigma = s)
+            r = np.concatenate([r, target_weight / scale * r[n3 - 3:n3]])
         free = dep.free()
         h = hessian(dep.state, eq.q, b)[np.ix_(free, free)]
         coupling = field_coupling(dep.state)[free]
@@ -186,7 +199,9 @@ class Planner:
             return r, np.zeros((r.size, coupling.shape[1]))
         jac = scale * jp @ equilibrium_sensitivity(h, coupling)  # d(points)/dx / sqrt(n), (3n, n_x)
         if wall_grad is not None:  # dr_i/dx = dr_i/dx_i . dx_i/dx
-            jac = np.vstack([jac, np.einsum("ni,nix->nx", wall_grad, jac.reshape(sigma.size, 3, -1))])
+            jac = np.vstack([jac, np.einsum("ni,nix->nx", wall_grad, jac[:n3].reshape(sigma.size, 3, -1))])
+        if target_weight > 0:
+            jac = np.vstack([jac, target_weight / scale * jac[n3 - 3:n3]])
         return r, jac
 
     def _errors(self) -> list[FieldError]:
@@ -195,20 +210,22 @@ class Planner:
         return [FieldError()] + [FieldError(relative=s.robust_error, seed=ROBUST_PLANNING_FIRST_SEED + i)
                                  for i in range(s.robust_seeds)]
 
-    def _evaluate_all(self, b, qs, errors):
+    def _evaluate_all(self, b, qs, errors, target_weight: float = 0.0):
         """Equilibria, stacked residual and Jacobian over the error models, for commanded field b."""
         eqs = [self._solve(e.apply(b), q) for e, q in zip(errors, qs)]
         scale = 1.0 / np.sqrt(len(errors))
-        parts = [self._linearize(eq, e.apply(b)) for eq, e in zip(eqs, errors)]
+        parts = [self._linearize(eq, e.apply(b), target_weight=target_weight) for eq, e in zip(eqs, errors)]
         r = np.concatenate([p[0] for p in parts]) * scale
         jac = np.vstack([p[1] @ e.jacobian(b) for p, e in zip(parts, errors)]) * scale
         return eqs, r, jac
 
-    def optimize_step(self, b0: np.ndarray, qs: list[np.ndarray], b_prev: np.ndarray | None, dt: float):
+    def optimize_step(self, b0: np.ndarray, qs: list[np.ndarray], b_prev: np.ndarray | None, dt: float,
+                      target_weight: float = 0.0):
         """Best field at the current insertion, from field `b0` and shapes `qs` (one per error model).
 
         The objective is the mean over the error models (`_errors`: the nominal field, plus
-        `robust_seeds` seeded field errors) of the squared FTL error.
+        `robust_seeds` seeded field errors) of the squared FTL error (with the wall's rows, and the
+        target rows when `target_weight` > 0, see `_linearize`).
 
         Returns:
             (field [T], equilibria, one per error model).
@@ -219,7 +236,7 @@ class Planner:
         if s.b_rate is not None and b_prev is not None:
             balls.append(Ball(np.arange(3), s.b_rate * dt, centre=np.asarray(b_prev, float)))
         b = np.array(b0, float)
-        eqs, r, jac = self._evaluate_all(b, qs, errors)
+        eqs, r, jac = self._evaluate_all(b, qs, errors, target_weight)
         f = float(r @ r)
         damping = Damping()
         for _ in range(s.max_iterations):
@@ -228,7 +245,7 @@ class Planner:
             d = damped_step(jac, r, b, damping.lam, balls)
             if np.linalg.norm(d) < 1e-12:
                 break
-            trial, rt, jt = self._evaluate_all(b + d, [eq.q for eq in eqs], errors)
+            trial, rt, jt = self._evaluate_all(b + d, [eq.q for eq in eqs], errors, target_weight)
             ft = float(rt @ rt)
             if damping.update(f, ft, f - float(np.sum((r + jac @ d) ** 2))):
                 gain = f - ft
@@ -256,7 +273,8 @@ class Planner:
                 self.dep.set_insertion(previous + a * (sk - previous))
                 qs = [self._solve(e.apply(b), q).q for e, q in zip(errors, qs)]
             dt = (sk - previous) / s.speed
-            b, eqs = self.optimize_step(b, qs, fields[-1] if fields else None, dt)
+            last = s.target_weight if k == len(insertions) - 1 else 0.0
+            b, eqs = self.optimize_step(b, qs, fields[-1] if fields else None, dt, last)
             qs = [eq.q for eq in eqs]
             fields.append(b.copy())
             if on_step is not None:
@@ -277,6 +295,8 @@ class Planner:
         if optimize_magnetization:
             params = DirectionParameters(magnetization_groups(self.design), self.settings.magnetization_plane)
             p, fields = self.refine_with_magnetization(insertions, fields, params, on_iteration=on_iteration)
+            if self.wall is not None:
+                p, fields = self._better_of_warm_start(insertions, params, p, fields)
             self.design = params.design(self.design, p)  # the chain's moments are now this design's
             directions = {g.name: n for g, n in zip(params.groups, params.directions(p))}
         design = self.design
@@ -301,13 +321,46 @@ class Planner:
             b = fields[k]
             ok = ok and eq.stable
             interaction = interaction_coupling(self.dep.state, eq.q, design_at, p)
-            r, jac = self._linearize(eq, b, dmoments, interaction)
+            last = self.settings.target_weight if k == n_steps - 1 else 0.0
+            r, jac = self._linearize(eq, b, dmoments, interaction, last)
             full = np.zeros((r.size, 3 * n_steps + params.size))
             full[:, 3 * k:3 * k + 3] = jac[:, :3]
             full[:, 3 * n_steps:] = jac[:, 3:]
             rows.append(r / np.sqrt(n_steps))
             jacs.append(full / np.sqrt(n_steps))
         return np.concatenate(rows), np.vstack(jacs), ok
+
+    def _objective(self, insertions, fields, params: DirectionParameters, p) -> float:
+        """The joint refinement's objective |r|^2 (FTL, wall and target rows) of fields (K, 3) and directions p."""
+        r, _, _ = self._stacked(insertions, np.asarray(fields, float), params, p)
+        return float(r @ r)
+
+    def _better_of_warm_start(self, insertions, params: DirectionParameters, p, fields):
+        """(p, fields): the co-designed plan made with the wall from the start, or the free-space
+        co-designed plan refined with the wall, whichever has the smaller objective.
+
+        Started from the free-space plan, the refinement only moves where that plan violates the
+        clearance (the penalty is zero elsewhere), and it accepts only steps that lower the
+        objective, so the result is never worse than the free-space plan under the wall; planned
+        with the wall from the first step, a plan can end in a worse minimum (measured on the
+        shipped bronchial tree: to B212 with 0.6 mm clearance, 10 mm off the target against
+        1.7 mm free). The chain's moments are left at the winner's."""
+        base = params.design(self.chain.design, params.initial)
+        f_wall = self._objective(insertions, fields, params, p)
+        wall, self.wall = self.wall, None
+        try:
+            self.chain.moments_local[:] = params.moments_local(params.initial)
+            self.dep.state.redirect_magnets(base)
+            free_p, free_fields = self.refine_with_magnetization(insertions, self.plan_fields(insertions), params)
+        finally:
+            self.wall = wall
+        warm = DirectionParameters(magnetization_groups(params.design(base, free_p)), params.plane)
+        warm_p, warm_fields = self.refine_with_magnetization(insertions, free_fields, warm)
+        if self._objective(insertions, warm_fields, warm, warm_p) < f_wall:
+            return warm_p, warm_fields
+        self.chain.moments_local[:] = params.moments_local(p)
+        self.dep.state.redirect_magnets(params.design(base, p))
+        return p, fields
 
     def refine_with_magnetization(self, insertions, fields, params: DirectionParameters, *, on_iteration=None):
         """Joint Levenberg-Marquardt on all fields and the directions; returns (p, fields)."""

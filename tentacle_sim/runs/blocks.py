@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Callable
 import mujoco
 import numpy as np
 
+from tentacle_sim.chain.simulator import MAX_BLOCK
 from tentacle_sim.errors import SimulationDiverged
 
 if TYPE_CHECKING:
@@ -37,6 +38,8 @@ if TYPE_CHECKING:
     from tentacle_sim.chain.simulator import Simulator
 
 __all__ = ["step_times", "field_sequence", "with_errors", "ReplayInputs", "replay_inputs", "INPUT_SPEC"]
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 INPUT_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT
 """What a row of `ReplayInputs.rows` holds: controls, then mocap positions and orientations."""
@@ -140,14 +143,29 @@ class ReplayInputs:
     reach: Callable[[mujoco.MjData], tuple[str, float] | None] | None = None
     times: np.ndarray | None = None
     pending: str | None = None
+    _ahead: tuple | None = None  # (first step, states after each later step, the divergence after them or None)
 
-    def advance(self, sim: Simulator, target: int, *, blocks: bool = True) -> None:
+    def advance(self, sim: Simulator, target: int, *, blocks: bool = True, ahead: int = 0) -> None:
         """Step `sim` from step `done` to step `target`, applying the introducer's model changes
         before the steps they belong to.
+
+        Args:
+            sim: The simulator, at step `done`.
+            target: The step to reach.
+            blocks: Step in ``mujoco.rollout`` blocks (False: one ``mj_step`` at a time, the check).
+            ahead: With `blocks` and no external magnets, run the last block up to this many steps
+                past `target` (never across an introducer event) and keep its states: a later call
+                that ends within them only sets ``sim.data`` to the stored state of its step (the
+                full physics; the solver's warm start stays the block's end's, so the steps after
+                the block are the same bits). One ``mujoco.rollout`` call then spans many recorded
+                frames. What ``sim.data`` holds beyond the state (contacts, forces of the step
+                before) is the block end's, not the frame's: for chains that cannot collide.
 
         Raises:
             SimulationDiverged: the state became non-finite.
         """
+        if self._ahead is not None and self._replay_stored(sim, target):
+            return
         while self.done < target:
             if self.pending:
                 raise SimulationDiverged(self.pending)
@@ -159,6 +177,22 @@ class ReplayInputs:
                     k += 1
                 if k < len(self.events):
                     stop = min(stop, int(self.events[k]))
+            last = stop == target
+            if last and ahead > 0 and blocks and self.reach is None:
+                stop = min(target + ahead, len(self.rows), self.done + MAX_BLOCK)
+                if self.introducer is not None and k < len(self.events):
+                    stop = min(stop, int(self.events[k]))
+                if stop > target:
+                    start = self.done
+                    try:
+                        sim.step_inputs(self.rows[start:stop], INPUT_SPEC)
+                        error = None
+                    except SimulationDiverged as exc:
+                        error = exc
+                    self._ahead = (start, sim.block_states().copy(), error)
+                    self.done = start  # what sim.data holds is set by the stored states
+                    self._replay_stored(sim, target)
+                    return
             try:
                 sim.step_inputs(self.rows[self.done:stop], INPUT_SPEC, blocks=blocks)
             except SimulationDiverged:
@@ -172,6 +206,25 @@ class ReplayInputs:
                     raise SimulationDiverged(message)
                 self.pending = message
 
+
+    def _replay_stored(self, sim: Simulator, target: int) -> bool:
+        """Set `sim` to step `target` from the stored block, if it holds it (True); else set it to the
+        block's end, raise its divergence if it had one, and return False (step on from there)."""
+        start, states, error = self._ahead
+        end = start + len(states)
+        step = min(target, end)
+        if step > self.done:
+            mujoco.mj_setState(sim.model, sim.data, states[step - start - 1], _FULL)
+            mujoco.mj_setState(sim.model, sim.data, self.rows[step - 1], INPUT_SPEC)  # the controls of its last step, as a block ending there leaves them
+            self.done = step
+        if target <= end:  # (a divergence right after `end` is raised by the call that steps past it)
+            if target == end and error is None:
+                self._ahead = None
+            return True
+        self._ahead = None
+        if error is not None:
+            raise error
+        return False
 
     def _reached_first(self, sim: Simulator) -> None:
         """Raise the reach violation of the state before a divergence, when there was one (the

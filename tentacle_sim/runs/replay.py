@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.chain.builder import Chain, build_chain
+from tentacle_sim.chain.collision import cannot_collide
 from tentacle_sim.errors import InputError, NotAvailableError, SimulationDiverged
 from tentacle_sim.scenario.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.chain.insertion import Introducer
@@ -313,10 +314,18 @@ def write_stored_frames(chain: Chain, data: mujoco.MjData, stored: list[StoredFr
             del stored[0]
 
 
+LOOKAHEAD_STEPS = 1000
+"""Most steps one ``mujoco.rollout`` call of a native replay runs past the frame it was asked for
+(`blocks.ReplayInputs.advance`'s `ahead`), for chains that cannot collide: the later frames are
+then set from its stored states instead of a rollout call each (a call costs about as much as
+a few steps)."""
+
+
 def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_interval: float,
          native: bool | None = None, blocks: bool = True) -> ReplayResult:
     use_native, notice = native_engine(scenario, native)
     chain = build_scenario_chain(scenario, native=use_native)
+    collision_free = cannot_collide(chain.model)  # before the introducer clears any contact bits
     field = scenario.applied_field
     introducer = Introducer(chain, scenario.insertion) if scenario.insertion is not None else None
     settings = scenario.simulation
@@ -341,8 +350,11 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
             sim.hooks = [*([introducer] if introducer else []), PluginField(chain.model, field, scenario.external)]
             advance = sim.step
         else:
+            # a chain that cannot touch anything: one rollout spans many frames, each frame set from its stored state
+            ahead = LOOKAHEAD_STEPS if collision_free else 0
+
             def advance(n: int) -> None:
-                inputs.advance(sim, inputs.done + n, blocks=blocks)
+                inputs.advance(sim, inputs.done + n, blocks=blocks, ahead=ahead)
 
             # the frames' fields too, all at once (a cubic or rotating field costs a SciPy call each)
             from tentacle_sim.runs.blocks import field_sequence
@@ -389,10 +401,11 @@ def _run(scenario: Scenario, recorders: Sequence[Recorder], progress, stability_
             if not np.isfinite(b).all():
                 diverged = f"the field source returned a non-finite field {b.tolist()} T at t = {t:.6g} s"
                 break
-            dipoles = scenario.external.at(t)
-            metrics.state.external = dipoles  # the stability check includes the external magnets
+            if opened or metrics.check_due(t):  # the stored frame and the stability check read the external magnets
+                dipoles = scenario.external.at(t)
+                metrics.state.external = dipoles
             try:
-                _, values = metrics.compute(sim.data, t, b)
+                values = metrics.values(sim.data, t, b)  # the poses are the recorders', from the stored state
             except SimulationDiverged as exc:  # e.g. a wall force no body can make (lumen_wall.contact_force_bound)
                 diverged = str(exc)
                 break

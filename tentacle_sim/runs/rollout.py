@@ -286,7 +286,7 @@ class _Frames:
             fm.last_check, fm.stable = (-np.inf if check else t), self.stable[i]  # the loop's check here, or none
             fm.state.external = s.external.at(t)  # the stability check includes the external magnets
             try:
-                _, values = fm.compute(d, t, np.asarray(s.applied_field.field(t), dtype=float))
+                values = fm.values(d, t, np.asarray(s.applied_field.field(t), dtype=float))
             except SimulationDiverged as exc:  # a wall force no body can make (lumen_wall.contact_force_bound)
                 self.diverged[i] = str(exc)
                 continue
