@@ -27,6 +27,7 @@ import functools
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -101,7 +102,18 @@ def main(argv=None) -> int:
                         help="shipped design names (default: the 40 mm two-segment tentacle and the 80 mm catheter)")
     parser.add_argument("--duration", type=float, default=4.0, help="simulated time of each replay [s] (default 4)")
     parser.add_argument("--repeats", type=int, default=3, help="replays of each, the median is reported (default 3)")
+    parser.add_argument("--tube-sdf-source", metavar="FILE.c", default=None,
+                        help="compile the tube-SDF plugin from this C file instead of the package's (to time "
+                             "another version of it in the same run, e.g. `git show HEAD~1:tentacle_sim/native/tube_sdf.c`)")
     args = parser.parse_args(argv)
+    if args.tube_sdf_source:
+        import tentacle_sim.native.tube_sdf_build as tube_sdf_build
+
+        source = Path(args.tube_sdf_source)
+        if not source.is_file():
+            print(f"bench_lumen_replay.py: error: --tube-sdf-source: no file {source}", file=sys.stderr)
+            return 2
+        tube_sdf_build.TUBE_SDF_SOURCE = source  # compiled under its own digest, beside the package's
     rows = []
     for design in args.designs:
         free = measure(design, args.duration, None, args.repeats)

@@ -302,6 +302,9 @@ def main() -> None:
     cpu = " ".join(x for x in (platform.machine(), platform.processor()) if x)
     print(f"machine: {cpu}, {os.cpu_count()} cores, load average {load:.2f} at the start; "
           f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}")
+    if sys.dont_write_bytecode:  # every process then compiles every module: start-up and processes cost more
+        print("note: PYTHONDONTWRITEBYTECODE is set, so no bytecode cache: the start-up and process times include "
+              "compiling tentacle_sim's sources (unset it for what an installed package costs)")
     md = args.markdown
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

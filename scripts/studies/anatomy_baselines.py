@@ -138,7 +138,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--routes", nargs="+", default=list(ROUTES), help=f"destination branches (default {ROUTES})")
     parser.add_argument("--steps", type=int, default=12, help="insertion steps of every plan (default 12)")
-    parser.add_argument("--speed", type=float, default=0.01, help="insertion speed of the replays [m/s] (default 0.01)")
+    parser.add_argument("--speed", type=float, default=PlanSettings().speed,
+                        help=f"insertion speed of the replays [m/s] (default {PlanSettings().speed:g}, the speed "
+                             "`tentacle-sim plan` writes: the plans are sequences of equilibria, and at 0.01 the "
+                             "replayed body lags them in the last bends)")
     parser.add_argument("--corner-deviation", type=float, default=1e-3,
                         help="how far routes cut inside a joint [m] (default 1e-3: the 2 mm body in a >= 2.25 mm bronchus)")
     parser.add_argument("--b-max", type=float, default=0.02, help="field limit [T] (default 0.02)")
