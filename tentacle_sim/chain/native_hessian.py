@@ -5,9 +5,10 @@ gravity, the magnet-magnet interaction and external point dipoles) from the kine
 in the state's MjData, in a few tens of microseconds where numpy's many small calls cost about a
 millisecond. `definite_sign` is `FrameMetrics._stable`'s pair of Cholesky factorizations.
 
-`energy.hessian` calls it by default wherever the library loads (`unavailable_reason` says why
-not: no C compiler, or ``TENTACLE_SIM_NUMPY_HESSIAN=1`` in the environment, which keeps the numpy
-reference for a whole process); the numpy path stays the reference (tests/test_native_hessian.py).
+`energy.hessian(..., native=True)` calls it wherever the library loads (`unavailable_reason`
+says why not: no C compiler, or ``TENTACLE_SIM_NUMPY_HESSIAN=1`` in the environment, which keeps
+the numpy reference for a whole process): the replay's stability check asks for it, the statics
+and planners keep numpy. The numpy path stays the reference (tests/test_native_hessian.py).
 """
 
 from __future__ import annotations
