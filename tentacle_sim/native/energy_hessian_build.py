@@ -10,26 +10,20 @@ a second, once. Without a compiler the numpy Hessian stays (`find_or_build_libra
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
+
+from tentacle_sim.native.library import user_cache_library, versioned_library_name
 
 __all__ = ["HESSIAN_SOURCE", "hessian_library_name", "packaged_hessian_library", "user_hessian_library",
            "find_or_build_library"]
 
 HESSIAN_SOURCE = Path(__file__).with_name("energy_hessian.c")
-
-
-def _digest() -> str:
-    return hashlib.sha256(HESSIAN_SOURCE.read_bytes()).hexdigest()[:12]
+_STEM = "libtentacle_energy_hessian"
 
 
 def hessian_library_name(mujoco_version: str | None = None) -> str:
     """``libtentacle_energy_hessian-mujoco<version>-<source digest>.so`` (setup.py names it the same way)."""
-    if mujoco_version is None:
-        import mujoco
-
-        mujoco_version = mujoco.__version__
-    return f"libtentacle_energy_hessian-mujoco{mujoco_version}-{_digest()}.so"
+    return versioned_library_name(_STEM, HESSIAN_SOURCE, mujoco_version)
 
 
 def packaged_hessian_library() -> Path:
@@ -39,10 +33,7 @@ def packaged_hessian_library() -> Path:
 
 def user_hessian_library() -> Path:
     """Where it is compiled on first use: the user cache, one folder per source version."""
-    import platformdirs
-
-    return (platformdirs.user_cache_path("tentacle_sim", appauthor=False) / "native" / _digest()
-            / hessian_library_name())
+    return user_cache_library(_STEM, HESSIAN_SOURCE)
 
 
 def find_or_build_library(*, compiler: str | None = None) -> Path:
