@@ -40,7 +40,7 @@ from tentacle_sim.chain.magnet_points import MagneticPoints, field_points
 from tentacle_sim.planning.epm import (EPM_PARAMETERS, EpmPoses, epm_coupling, field_at, field_point_jacobian,
                                        tangent_basis)
 from tentacle_sim.planning.magnetization import DirectionParameters, design_with_directions
-from tentacle_sim.planning.least_squares import Damping, damped_normal_equations
+from tentacle_sim.planning.least_squares import Linearization, damped_normal_equations, levenberg_marquardt
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, interaction_coupling, point_jacobian
 
 __all__ = ["DirectedPoints", "DirectedState", "magnetization_coupling", "EpmCoDesign"]
@@ -267,33 +267,32 @@ class EpmCoDesign:
         dts = np.diff(insertions) / s.speed
         n_e = EPM_PARAMETERS * len(poses[0])
         n_steps = len(poses)
-        p = self.params.initial.copy()
-        poses = list(poses)
-        r, jac, pts, dpts, _, margins = self.stacked(insertions, poses, p)
-        f = float(r @ r)
-        damping = Damping()
-        for it in range(iterations):
-            if f < 1e-18:
-                break
-            d = self._step(jac, r, damping.lam, poses, pts, dpts, dts)
-            if np.linalg.norm(d) < 1e-12:
-                break
-            trial = [pose.moved(d[n_e * k:n_e * (k + 1)]) for k, pose in enumerate(poses)]
-            tp = self.params.normalized(p + d[n_e * n_steps:])
-            rt, jt, ptt, dptt, teqs, tmargins = self.stacked(insertions, trial, tp)
-            ft = float(rt @ rt)
-            ok = all(eq.stable for eq in teqs) and all(
-                pl.feasible(trial[k], ptt[k], trial[k - 1] if k else None, dts[k - 1] if k else 0.0)
-                and tmargins[k] >= min(s.min_margin, margins[k]) for k in range(n_steps))
-            if damping.update(f, ft if ok else np.inf, f - float(np.sum((r + jac @ d) ** 2))):
-                gain = f - ft
-                poses, p, r, jac, pts, dpts, margins, f = trial, tp, rt, jt, ptt, dptt, tmargins, ft
-                if gain < 1e-7 * f:
-                    break
-            elif damping.exhausted:
-                break
-            if on_iteration is not None:
-                on_iteration(it, np.sqrt(f))
+
+        def linearize(point: tuple[list[EpmPoses], np.ndarray], current: Linearization | None) -> Linearization:
+            """At point = (poses per step, directions p); `extra` = (points, their Jacobians, margins).
+            A trial (from `current`) is feasible when every equilibrium is stable, every step's
+            poses keep the constraints and every margin is at least min(min_margin, the current one)."""
+            poses, p = point
+            r, jac, pts, dpts, eqs, margins = self.stacked(insertions, poses, p)
+            ok = current is None or (all(eq.stable for eq in eqs) and all(
+                pl.feasible(poses[k], pts[k], poses[k - 1] if k else None, dts[k - 1] if k else 0.0)
+                and margins[k] >= min(s.min_margin, current.extra[2][k]) for k in range(n_steps)))
+            return Linearization(r, jac, ok, (pts, dpts, margins))
+
+        def step(point: tuple[list[EpmPoses], np.ndarray], current: Linearization, lam: float) -> np.ndarray:
+            pts, dpts, _ = current.extra
+            return self._step(current.jac, current.r, lam, point[0], pts, dpts, dts)
+
+        def move(point: tuple[list[EpmPoses], np.ndarray], d: np.ndarray) -> tuple[list[EpmPoses], np.ndarray]:
+            """Every step's poses moved by its block of d, the directions by the last block (renormalized)."""
+            poses, p = point
+            return ([pose.moved(d[n_e * k:n_e * (k + 1)]) for k, pose in enumerate(poses)],
+                    self.params.normalized(p + d[n_e * n_steps:]))
+
+        start = (list(poses), self.params.initial.copy())
+        (poses, p), _ = levenberg_marquardt(start, linearize(start, None), linearize, step, move,
+                                            iterations=iterations, gain_tolerance=1e-7, stop_at_zero_jacobian=False,
+                                            on_iteration=on_iteration)
         self.set_directions(p)
         return p, poses
 

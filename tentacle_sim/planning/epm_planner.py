@@ -33,7 +33,7 @@ from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.epm import EPM_PARAMETERS, EpmPoses, epm_coupling, field_at, tangent_basis
 from tentacle_sim.planning.epm_results import (FEASIBILITY_TOLERANCE, EpmPlan, EpmSettings, EpmStepResult, PoseError,
                                                distances, feasible, lumen_distance)
-from tentacle_sim.planning.least_squares import Damping, damped_normal_equations
+from tentacle_sim.planning.least_squares import Linearization, damped_normal_equations, levenberg_marquardt
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, point_jacobian
 from tentacle_sim.planning.steps import StepResult, overall_error, step_result
 
@@ -230,30 +230,29 @@ class EpmPlanner:
         s = self.settings
         eq = self._solve(poses, q)
         r, jac, pts, dpts = self._linearize(eq, poses)
+        start = Linearization(r, jac, extra=(eq, pts, dpts))
         margin = self.margin(eq, poses)  # a step never drops it below min_margin (nor below where it starts)
-        f = float(r @ r)
-        damping = Damping()
-        for _ in range(s.max_iterations if iterations is None else iterations):
-            if f < 1e-18 or not np.any(jac):
-                break
-            d = self._subproblem(jac, r, damping.lam, poses, pts, dpts, previous, dt)
-            if np.linalg.norm(d) < 1e-12:
-                break
-            trial = poses.moved(d)
-            teq = self._solve(trial, eq.q)
+
+        def linearize(trial: EpmPoses, current: Linearization) -> Linearization:
+            """The trial from the current shape; feasible when stable, inside the constraints and
+            with its margin at least min(min_margin, the floor). The floor follows every feasible
+            trial, accepted or not."""
+            nonlocal margin
+            teq = self._solve(trial, current.extra[0].q)
             rt, jt, pt, dpt = self._linearize(teq, trial)
-            ft = float(rt @ rt)
             ok = (teq.stable and self.feasible(trial, pt, previous, dt)
                   and self.margin(teq, trial) >= min(s.min_margin, margin))
             margin = self.margin(teq, trial) if ok else margin
-            if damping.update(f, ft if ok else np.inf, f - float(np.sum((r + jac @ d) ** 2))):
-                gain = f - ft
-                poses, eq, f, r, jac, pts, dpts = trial, teq, ft, rt, jt, pt, dpt
-                if gain < 1e-8 * f:
-                    break
-            elif damping.exhausted:
-                break
-        return poses, eq
+            return Linearization(rt, jt, ok, (teq, pt, dpt))
+
+        def step(poses: EpmPoses, current: Linearization, lam: float) -> np.ndarray:
+            _, pt, dpt = current.extra
+            return self._subproblem(current.jac, current.r, lam, poses, pt, dpt, previous, dt)
+
+        poses, end = levenberg_marquardt(poses, start, linearize, step, lambda poses, d: poses.moved(d),
+                                         iterations=s.max_iterations if iterations is None else iterations,
+                                         gain_tolerance=1e-8)
+        return poses, end.extra[0]
 
     # -- a whole plan ---------------------------------------------------------------------
 

@@ -28,7 +28,7 @@ from tentacle_sim.geometry.path import DesiredPath
 from tentacle_sim.chain.energy import hessian
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.planning.deployment import Deployment
-from tentacle_sim.planning.least_squares import Ball, Damping, damped_step
+from tentacle_sim.planning.least_squares import Ball, Linearization, damped_step, levenberg_marquardt
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
 from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, interaction_coupling,
                                                moment_coupling, point_jacobian)
@@ -235,26 +235,21 @@ class Planner:
         balls = [Ball(np.arange(3), s.b_max)]
         if s.b_rate is not None and b_prev is not None:
             balls.append(Ball(np.arange(3), s.b_rate * dt, centre=np.asarray(b_prev, float)))
+
+        def linearize(b: np.ndarray, qs: list[np.ndarray]) -> Linearization:
+            """At field b [T] from shapes qs, one per error model; `extra` holds the equilibria."""
+            eqs, r, jac = self._evaluate_all(b, qs, errors, target_weight)
+            return Linearization(r, jac, extra=eqs)
+
+        def warm_started(b: np.ndarray, current: Linearization) -> Linearization:
+            """At field b from the current point's equilibria."""
+            return linearize(b, [eq.q for eq in current.extra])
+
         b = np.array(b0, float)
-        eqs, r, jac = self._evaluate_all(b, qs, errors, target_weight)
-        f = float(r @ r)
-        damping = Damping()
-        for _ in range(s.max_iterations):
-            if f < 1e-18 or not np.any(jac):  # nanometre RMS, or no exposed magnet: nothing to gain
-                break
-            d = damped_step(jac, r, b, damping.lam, balls)
-            if np.linalg.norm(d) < 1e-12:
-                break
-            trial, rt, jt = self._evaluate_all(b + d, [eq.q for eq in eqs], errors, target_weight)
-            ft = float(rt @ rt)
-            if damping.update(f, ft, f - float(np.sum((r + jac @ d) ** 2))):
-                gain = f - ft
-                b, eqs, f, r, jac = b + d, trial, ft, rt, jt
-                if gain < 1e-8 * f:
-                    break
-            elif damping.exhausted:
-                break
-        return b, eqs
+        # stops at nanometre RMS, or with no exposed magnet (zero Jacobian): nothing to gain
+        b, at = levenberg_marquardt(b, linearize(b, qs), warm_started, _step_in_balls(balls), _plus,
+                                    iterations=s.max_iterations, gain_tolerance=1e-8)
+        return b, at.extra
 
     # -- a whole plan ---------------------------------------------------------------------
 
@@ -372,28 +367,35 @@ class Planner:
             dts = np.diff(insertions) / s.speed
             balls += [Ball(np.arange(3 * k, 3 * k + 3), s.b_rate * dts[k - 1], other=np.arange(3 * k - 3, 3 * k))
                       for k in range(1, n_steps)]
-        x = np.concatenate([np.asarray(fields, float).reshape(-1), params.initial])
-        r, jac, _ = self._stacked(insertions, x[:3 * n_steps].reshape(-1, 3), params, x[3 * n_steps:])
-        f = float(r @ r)
-        damping = Damping()
-        for it in range(s.magnetization_iterations):
-            d = damped_step(jac, r, x, damping.lam, balls)
-            if np.linalg.norm(d) < 1e-12:
-                break
+
+        def linearize(x: np.ndarray, current: Linearization | None = None) -> Linearization:
+            """x = (fields [T], flattened; directions p); the stacked rows' feasibility flag is not used."""
+            r, jac, _ = self._stacked(insertions, x[:3 * n_steps].reshape(-1, 3), params, x[3 * n_steps:])
+            return Linearization(r, jac)
+
+        def move(x: np.ndarray, d: np.ndarray) -> np.ndarray:
+            """x + d with the directions renormalized."""
             trial = x + d
             trial[3 * n_steps:] = params.normalized(trial[3 * n_steps:])
-            rt, jt, _ = self._stacked(insertions, trial[:3 * n_steps].reshape(-1, 3), params, trial[3 * n_steps:])
-            ft = float(rt @ rt)
-            if damping.update(f, ft, f - float(np.sum((r + jac @ d) ** 2))):
-                gain = f - ft
-                x, r, jac, f = trial, rt, jt, ft
-                if gain < 1e-7 * f:
-                    break
-            elif damping.exhausted:
-                break
-            if on_iteration is not None:
-                on_iteration(it, np.sqrt(f))
+            return trial
+
+        x = np.concatenate([np.asarray(fields, float).reshape(-1), params.initial])
+        x, _ = levenberg_marquardt(x, linearize(x), linearize, _step_in_balls(balls), move,
+                                   iterations=s.magnetization_iterations, gain_tolerance=1e-7, stop_when_solved=False,
+                                   stop_at_zero_jacobian=False, on_iteration=on_iteration)
         p = x[3 * n_steps:]
         self.chain.moments_local[:] = params.moments_local(p)
         self.dep.state.redirect_magnets(params.design(self.chain.design, p))  # the interaction too
         return p, x[:3 * n_steps].reshape(-1, 3)
+
+
+def _step_in_balls(balls: list[Ball]):
+    """The `levenberg_marquardt` step: the damped Gauss-Newton step under `balls` (`damped_step`)."""
+    def step(x: np.ndarray, current: Linearization, lam: float) -> np.ndarray:
+        return damped_step(current.jac, current.r, x, lam, balls)
+    return step
+
+
+def _plus(x: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The trial point x + d of a step in a plain vector."""
+    return x + d
