@@ -55,11 +55,11 @@ def _spec(gravity=(0, 0, -G)) -> mujoco.MjSpec:
     return spec
 
 
-def _box_lumen(spec, method="sdf"):
+def _box_lumen(spec, method="sdf", **wall):
     """A flat floor at z = 0: the lumen is a 60 x 20 x 10 mm box (its floor is the wall). A coarse
     octree is exact for flat faces (and compiles in 0.05 s instead of 2 s)."""
     mesh = trimesh.creation.box(bounds=[[-0.03, -0.01, 0.0], [0.03, 0.01, 0.01]])
-    return add_lumen_wall(spec, mesh, method=method, octree_depth=5)
+    return add_lumen_wall(spec, mesh, method=method, octree_depth=5, **wall)
 
 
 def _tube_lumen(spec, method, radius=2.5e-3, length=0.06):
@@ -261,3 +261,19 @@ def test_bad_input_is_refused():
         add_lumen_wall(spec, None, method="tube_sdf", segments=np.zeros((2, 7)))
     with pytest.raises(InputError, match="margin"):
         add_lumen_wall(spec, trimesh.creation.box(), margin=-1.0)
+
+
+@pytest.mark.parametrize("timestep", [1e-3, 2.5e-3, 5e-3])
+def test_the_default_wall_time_constant_is_twice_the_step(timestep):
+    # the stiffest wall every integrator honours (wall.TIMECONST_STEPS); a given one is kept
+    from tentacle_sim.anatomy.lumen import WallProperties
+
+    for given, expected in ((None, 2 * timestep), (0.02, 0.02)):
+        spec = _spec()
+        spec.option.timestep = timestep
+        names = _box_lumen(spec, timeconst=given)
+        model = spec.compile()
+        solref = model.geom_solref[wall_geom_ids(model, names)]
+        np.testing.assert_array_equal(solref, [[expected, 1.0]])
+        assert WallProperties(timeconst=given).timeconst_at(timestep) == expected
+

@@ -153,6 +153,20 @@ def test_sign_test_against_known_eigenvalues(ratio, expected, monkeypatch):
     assert native_hessian.definite_sign(h) == expected
 
 
+@pytest.mark.parametrize("n", [1, 7, 480])
+def test_cholesky_solve_solves_the_system(n, monkeypatch):
+    # the static solver's Newton step: x of h x = g from numpy's Cholesky factor, against numpy's LU
+    # solve; eigenvalues 1e-3 ... n - 1 (a condition number of up to 5e5)
+    h = _known_spectrum(n, 1e-3, seed=3)
+    g = np.random.default_rng(4).normal(size=n)
+    x = native_hessian.cholesky_solve(np.linalg.cholesky(h), g, h)
+    reference = np.linalg.solve(h, g)
+    np.testing.assert_allclose(x, reference, rtol=0, atol=1e-10 * np.abs(reference).max())  # ~ condition x eps
+    assert np.abs(h @ x - g).max() <= 1e-13 * n * np.abs(g).max()  # achieved: 1.6e-11 at n = 480
+    monkeypatch.setenv(native_hessian.NUMPY_HESSIAN_ENV, "1")
+    assert np.array_equal(native_hessian.cholesky_solve(np.linalg.cholesky(h), g, h), reference)
+
+
 def test_sign_test_on_a_submatrix():
     n = 30
     free = np.ones(n, dtype=bool)

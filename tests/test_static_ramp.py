@@ -118,7 +118,7 @@ def test_a_finer_chain_takes_no_more_newton_steps(monkeypatch):
     # the work of the ramp, counted in Hessians (each a factorization), does not grow with the links
     calls = []
     hessian = equilibrium.hessian
-    monkeypatch.setattr(equilibrium, "hessian", lambda *a: calls.append(1) or hessian(*a))
+    monkeypatch.setattr(equilibrium, "hessian", lambda *a, **kw: calls.append(1) or hessian(*a, **kw))
     field = tip_couple_field(0.01, math.radians(90.0), "bend") + tip_couple_field(0.005, math.radians(90.0), "twist")
     counts = []
     for links in LINKS:

@@ -41,7 +41,7 @@ Measured (MuJoCo 4.2.0, wall defaults, --repeats 2, on a shared 2-core machine; 
     r1      curved   tube_sdf     2180    87.2    2.3   0.131     0    176.1      26.7     0.6
     r1      curved   coacd         886    35.4    5.6   0.608     0    258.2      -0.8   529.6
     r1      ytree    sdf          1855    74.2    2.7   0.201     0    178.7      26.7    11.4
-    r1      ytree    tube_sdf     1640    65.6    3.0   0.236     0    196.8      26.7     0.1
+    r1      ytree    tube_sdf     2214    88.6    2.3   0.276     0    192.0      26.7     0.2
     r1      ytree    coacd         253    10.1   19.8  45.786  8289     24.4       2.2     1.2
     r3      straight sdf          1020    51.0    4.9  -0.026     0    115.5      26.5     2.8
     r3      straight tube_sdf      808    40.4    6.2  -0.026     0    205.8      26.6     0.0
@@ -50,19 +50,22 @@ Measured (MuJoCo 4.2.0, wall defaults, --repeats 2, on a shared 2-core machine; 
     r3      curved   tube_sdf     1132    56.6    4.4  -0.024     0    137.1      26.5     0.3
     r3      curved   coacd        1466    73.3    3.4   0.918     0    400.0      -0.1   789.5
     r3      ytree    sdf           966    48.3    5.2   0.542     0     60.1      26.4     6.6
-    r3      ytree    tube_sdf     1274    63.7    3.9   0.035     0    138.7      12.2     0.1
+    r3      ytree    tube_sdf     1469    73.5    3.4   2.523     0    125.3      15.3     0.1
     r3      ytree    coacd         270    13.5   18.5   0.041     0     19.8       1.0     0.5
 
-Reading: tube_sdf (the default) kept every chain inside every lumen (leaks 0) and within 0.2 mm of
-the wall except r1 ytree, 0.24 mm in the last third, when the 0.1 N tip force pressed the 11 mg tip
-link into a 2 mm branch (0.07 mm with 0.05 N: the depth beyond the wall grows as force / link mass);
-while only pushed it never touched the wall (-0.02 mm, inside the 0.05 mm contact margin). sdf
-matched it in straight tubes; its octree (depth 7, cells of bounding box / 128) lost contacts in
+Reading (the tube_sdf ytree rows are from the release with the conservative carina blend, --repeats
+1; the other rows from the release before): tube_sdf (the default) kept every chain inside every
+lumen (leaks 0) and within 0.2 mm of the wall except in the Y: r1, 0.28 mm in the last third, when
+the 0.1 N tip force pressed the 11 mg tip link into a 2 mm branch (0.07 mm with 0.05 N: the depth
+beyond the wall grows as force / link mass), and r3, 2.5 mm for a few steps, when the 3 mm links
+snapped over the carina's nose at 0.4 m/s (2 mm in one 5 ms step); with --timestep 0.0025 (the wall's
+time constant follows: twice the step) r1 ytree reaches 0.041 mm and r3 ytree stays 0.017 mm clear,
+stopped at the carina. While only pushed the chains never touched the wall (-0.02 mm, inside the
+0.05 mm contact margin). sdf matched it in straight tubes; its octree (depth 7, cells of bounding box / 128) lost contacts in
 the long curved r1 lumen (25 mm, leaks) and let the r3 tip 0.54 mm into the Y. CoACD's hulls bulged
 0.1-0.9 mm into the lumen, stopped the insertion at their seams (insert 1-2 mm) and let the r1 chain
 out of the Y; they are the cheapest (10-35 us a capsule) and took up to 13 minutes to decompose
-(build s of 0-1 s: from the user cache). The r3 chain stops at the Y's carina (insert 12 mm): a 6 mm
-chain pushed straight at a 35 degree fork with 0.1 N jams there.
+(build s of 0-1 s: from the user cache).
 """
 
 from __future__ import annotations

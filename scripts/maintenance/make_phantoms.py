@@ -66,7 +66,8 @@ def write_phantom(name: str, out_dir: Path) -> tuple[Path, Path, Path, int]:
         f"{k}={v!r}" for k, v in kwargs.items()) + ")"
     wall = WallProperties()
     lumen = {"name": name, "description": description,
-             "wall": {"friction": wall.friction, "timeconst": wall.timeconst, "dampratio": wall.dampratio},
+             # timeconst left out: the default, twice the replay's step (WallProperties.timeconst_at)
+             "wall": {"friction": wall.friction, "dampratio": wall.dampratio},
              "branch": [_branch_table(b) for b in branches]}
     tree_file = out_dir / f"{name}.toml"
     tree_file.write_text(_header(name, call, description, sources) + dumps_toml({"lumen": lumen}))

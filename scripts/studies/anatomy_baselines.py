@@ -129,7 +129,7 @@ def _replay(plan, design, name: str, *, speed: float, b_max: float, timestep: fl
            "target_error": float(m["target.error"][-1]), "diverged": result.diverged,
            "replay_seconds": result.wall_seconds, "sim_seconds": result.sim_seconds}
     out.update(lumen_summary(result))
-    out["force_bound"] = contact_force_bound(design, b_max, timeconst=scenario.lumen.wall.timeconst)
+    out["force_bound"] = contact_force_bound(design, b_max, timeconst=scenario.lumen.wall.timeconst_at(timestep))
     out["unstable"] = bool(result.diverged) or not out["max_contact_force"] <= out["force_bound"]
     return out
 
@@ -158,8 +158,8 @@ def main(argv=None) -> int:
                              "plan keeps the plain FTL objective: without the wall, the target term pulls its body "
                              "through the wall)")
     parser.add_argument("--wall-timeconst", type=float, default=None,
-                        help="the wall's contact time constant [s] in the replays (default: the lumen file's, 0.01; "
-                             "at least twice --timestep)")
+                        help="the wall's contact time constant [s] in the replays (default: the lumen file's, which "
+                             "leaves it at twice --timestep; at least that)")
     args = parser.parse_args(argv)
     lumen = load_lumen(LUMEN)
     replay_lumen = LUMEN
@@ -167,12 +167,11 @@ def main(argv=None) -> int:
         if not 2 * args.timestep <= args.wall_timeconst <= 10.0:
             parser.error(f"--wall-timeconst: a time constant in [2 x --timestep, 10] s expected, found {args.wall_timeconst}")
         text = LUMEN.read_text()
-        wall = f"timeconst = {lumen.wall.timeconst!r}"
-        if wall not in text:
-            parser.error(f"{LUMEN}: [lumen.wall] timeconst written as {wall!r} expected")
+        if lumen.wall.timeconst is not None or text.count("\n[lumen.wall]\n") != 1:
+            parser.error(f"{LUMEN}: one [lumen.wall] table without a timeconst expected")
         OUT.mkdir(parents=True, exist_ok=True)
         replay_lumen = OUT / "bronchial_tree_wall.toml"
-        text = text.replace(wall, f"timeconst = {args.wall_timeconst!r}", 1)
+        text = text.replace("\n[lumen.wall]\n", f"\n[lumen.wall]\ntimeconst = {args.wall_timeconst!r}\n", 1)
         replay_lumen.write_text(text.replace('mesh = "meshes/', f'mesh = "{(LUMEN.parent / "meshes").as_posix()}/'))
     design, tip_design = load_design(DESIGN), load_design(TIP_DESIGN)
     results = {}

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle_sim.anatomy.wall import DEFAULT_DAMPRATIO, DEFAULT_FRICTION, DEFAULT_TIMECONST
+from tentacle_sim.anatomy.wall import DEFAULT_DAMPRATIO, DEFAULT_FRICTION, default_timeconst
 from tentacle_sim.errors import InputError
 
 __all__ = ["Branch", "Lumen", "WallProperties", "Location", "check_tree", "MIN_SEGMENT_LENGTH", "MAX_LUMEN_NAME_LENGTH",
@@ -65,14 +65,19 @@ class WallProperties:
         friction: Sliding friction coefficient between the body and the wall [-] (wet mucosa or
             endothelium on a silicone or polymer catheter, about 0.05-0.2).
         timeconst: Contact stiffness as MuJoCo's solref time constant [s]: the wall pushes a
-            penetration out over about this time (`anatomy.wall.DEFAULT_TIMECONST`, 0.01 s: twice
-            the 5 ms step, the stiffest every integrator honours; keep it at least twice the step).
+            penetration out over about this time. None (the default): twice the replay's time
+            step, the stiffest every integrator honours (`anatomy.wall.default_timeconst`); a
+            number should be at least twice the step.
         dampratio: Contact damping as MuJoCo's solref damping ratio [-] (1 = critical).
     """
 
     friction: float = DEFAULT_FRICTION
-    timeconst: float = DEFAULT_TIMECONST
+    timeconst: float | None = None
     dampratio: float = DEFAULT_DAMPRATIO
+
+    def timeconst_at(self, timestep: float) -> float:
+        """The time constant [s] a model stepping at `timestep` [s] uses."""
+        return default_timeconst(timestep) if self.timeconst is None else self.timeconst
 
 
 @dataclass(frozen=True, eq=False)

@@ -47,8 +47,8 @@ if TYPE_CHECKING:
     import trimesh
 
 __all__ = ["DEFAULT_DAMPRATIO", "DEFAULT_FRICTION", "DEFAULT_GAP", "DEFAULT_MARGIN", "DEFAULT_OCTREE_DEPTH",
-           "DEFAULT_SOLIMP_SHAPE", "DEFAULT_TIMECONST", "METHODS", "WALL_CONAFFINITY", "WALL_CONTYPE",
-           "add_lumen_wall", "tube_segments", "tube_union_mesh", "wall_contact_forces", "wall_geom_ids",
+           "DEFAULT_SOLIMP_SHAPE", "METHODS", "TIMECONST_STEPS", "WALL_CONAFFINITY", "WALL_CONTYPE",
+           "add_lumen_wall", "default_timeconst", "tube_segments", "tube_union_mesh", "wall_contact_forces", "wall_geom_ids",
            "wall_net_force"]
 
 METHODS = ("tube_sdf", "sdf", "coacd")
@@ -57,14 +57,23 @@ WALL_CONTYPE, WALL_CONAFFINITY = 2, 1
 
 DEFAULT_FRICTION = 0.1
 """Sliding friction coefficient [-] (wet mucosa on silicone, about 0.05-0.2)."""
-DEFAULT_TIMECONST = 0.01
-"""solref time constant [s]: 2 x the 5 ms step, the stiffest that MuJoCo honours under every
-integrator (others clamp it to 2 dt; under ``discrete``, rows with timeconst x dampratio < dt are
-replaced by the stiffest zero-restitution row). Deeper than the margin, a contact carrying force F on
-a link of effective mass m (in the discrete integrator's metric, which adds h^2 x the joint
-stiffness) sinks about F / m x (1 - 0.9999) x timeconst^2 x dampratio^2 [m] beyond the wall
-(measured: 0.1 N on an 11 mg link, 0.24 mm; at a 2.5 ms step 0.16 mm, and 0.04 mm with a 5 ms
-time constant). 5 ms (= dt) blew up a chain in a Y (measured)."""
+TIMECONST_STEPS = 2.0
+"""Default solref time constant, in time steps: twice the model's step, the stiffest that MuJoCo
+honours under every integrator (others clamp it to 2 dt; under ``discrete``, rows with timeconst x
+dampratio < dt are replaced by the stiffest zero-restitution row; a time constant of one step blew up
+a chain in a Y, measured). A stiff wall matters most in impacts: a body point hitting the wall at
+speed v sinks about v x timeconst / e beyond it (critical damping), and under a steady force F on a
+link of effective mass m (in the discrete integrator's metric, which adds h^2 x the joint stiffness)
+about F / m x (1 - 0.9999) x timeconst^2 [m]. Measured on the bronchial study at a 2.5 ms step: a
+tip that hit a carina at 86 mm/s sank 0.23 mm with a fixed 10 ms time constant, 0.12 mm with
+5 ms; 0.1 N on an 11 mg link 0.155 mm and 0.036 mm (scripts/benchmarks/bench_lumen_contact.py)."""
+
+
+def default_timeconst(timestep: float) -> float:
+    """The wall's solref time constant [s] at a model step of `timestep` [s]: `TIMECONST_STEPS` steps."""
+    return TIMECONST_STEPS * float(timestep)
+
+
 DEFAULT_DAMPRATIO = 1.0
 """solref damping ratio [-]: critical, no bounce."""
 DEFAULT_MARGIN = 5e-5
@@ -97,7 +106,7 @@ _CACHE: dict = {}
 
 
 def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
-                   friction: float = DEFAULT_FRICTION, timeconst: float = DEFAULT_TIMECONST,
+                   friction: float = DEFAULT_FRICTION, timeconst: float | None = None,
                    dampratio: float = DEFAULT_DAMPRATIO, method: str | None = None, name: str = "lumen",
                    solimp=None, margin: float = DEFAULT_MARGIN, gap: float = DEFAULT_GAP,
                    segments: np.ndarray | None = None, octree_depth: int = DEFAULT_OCTREE_DEPTH,
@@ -113,7 +122,7 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
         mesh: Closed cavity surface, outward normals, world frame [m]; unused by ``"tube_sdf"``.
         friction: Sliding friction coefficient [-] (torsional and rolling friction are 0; 0 makes
             the contacts frictionless, condim 1: condim 3 with zero friction diverged).
-        timeconst: solref time constant [s]; see `DEFAULT_TIMECONST`.
+        timeconst: solref time constant [s]; None: `default_timeconst` of the spec's time step.
         dampratio: solref damping ratio [-].
         method: One of `METHODS` (see the module docstring); default ``"tube_sdf"`` if `segments`
             is given, else ``"sdf"``.
@@ -157,6 +166,8 @@ def add_lumen_wall(spec: mujoco.MjSpec, mesh: trimesh.Trimesh | None = None, *,
         method = "tube_sdf" if segments is not None else "sdf"
     if method not in METHODS:
         raise InputError("add_lumen_wall", "method", f"one of {', '.join(METHODS)}", method)
+    if timeconst is None:
+        timeconst = default_timeconst(spec.option.timestep)
     for key, value in (("friction", friction), ("timeconst", timeconst), ("dampratio", dampratio),
                        ("thickness", thickness)):
         if not (np.isfinite(value) and value > 0) and not (key == "friction" and value == 0):

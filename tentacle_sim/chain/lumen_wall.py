@@ -133,7 +133,8 @@ class LumenWallEdit:
                     geom.conaffinity = TENTACLE_CONAFFINITY | WALL_GATE_BIT
             bits = {"contype": WALL_GATE_BIT, "conaffinity": 0, "gate_bit": WALL_GATE_BIT,
                     "gate_contype": TENTACLE_CONTYPE}
-        add_lumen_wall(spec, mesh, friction=wall.friction, timeconst=wall.timeconst, dampratio=wall.dampratio,
+        add_lumen_wall(spec, mesh, friction=wall.friction, timeconst=wall.timeconst_at(spec.option.timestep),
+                       dampratio=wall.dampratio,
                        method=method, name=WALL_NAME, segments=segments, **bits)
 
 

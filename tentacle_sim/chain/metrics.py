@@ -313,7 +313,7 @@ class FrameMetrics:
             # the wall force the body can physically make is affine in |B| (lumen_wall.contact_force_bound)
             from tentacle_sim.chain.lumen_wall import contact_force_bound
 
-            timeconst = lumen.wall.timeconst
+            timeconst = lumen.wall.timeconst_at(chain.model.opt.timestep)
             self._force_bound = contact_force_bound(chain.design, 0.0, timeconst=timeconst)
             self._force_per_tesla = contact_force_bound(chain.design, 1.0, timeconst=timeconst) - self._force_bound
 

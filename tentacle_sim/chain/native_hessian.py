@@ -3,12 +3,14 @@
 `hessian` computes exactly `energy.hessian`'s d2U/dq2 (elastic, homogeneous-field magnetic,
 gravity, the magnet-magnet interaction and external point dipoles) from the kinematics MuJoCo left
 in the state's MjData, in a few tens of microseconds where numpy's many small calls cost about a
-millisecond. `definite_sign` is `FrameMetrics._stable`'s pair of Cholesky factorizations.
+millisecond. `definite_sign` is `FrameMetrics._stable`'s pair of Cholesky factorizations;
+`cholesky_solve` the two triangular substitutions of a Newton step, which numpy lacks.
 
 `energy.hessian(..., native=True)` calls it wherever the library loads (`unavailable_reason`
 says why not: no C compiler, or ``TENTACLE_SIM_NUMPY_HESSIAN=1`` in the environment, which keeps
-the numpy reference for a whole process): the replay's stability check asks for it, the statics
-and planners keep numpy. The numpy path stays the reference (tests/test_native_hessian.py).
+the numpy reference for a whole process): the replay's stability check and the static ramp's
+plain-Newton continuation ask for it; the robust static solver and the planners keep numpy. The
+numpy path stays the reference (tests/test_native_hessian.py).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ if TYPE_CHECKING:
     from tentacle_sim.chain.energy import ChainState
     from tentacle_sim.chain.magnet_points import MagneticPoints
 
-__all__ = ["NUMPY_HESSIAN_ENV", "unavailable_reason", "available", "hessian", "definite_sign"]
+__all__ = ["NUMPY_HESSIAN_ENV", "unavailable_reason", "available", "hessian", "definite_sign", "cholesky_solve"]
 
 NUMPY_HESSIAN_ENV = "TENTACLE_SIM_NUMPY_HESSIAN"
 """Environment variable: ``1`` keeps the numpy Hessian and sign test in this process."""
@@ -63,6 +65,8 @@ def _library() -> ctypes.CDLL | None:
         lib.th_energy_hessian.restype = ctypes.c_int
         lib.th_definite_sign.argtypes = [_P, ctypes.c_int, _P, ctypes.c_int]
         lib.th_definite_sign.restype = ctypes.c_int
+        lib.th_cholesky_solve.argtypes = [_P, ctypes.c_int, _P, _P]
+        lib.th_cholesky_solve.restype = None
         _LIB["lib"] = lib
     return _LIB.get("lib")
 
@@ -193,3 +197,22 @@ def definite_sign(h: np.ndarray, free: np.ndarray | None = None) -> int:
     if _positive_definite(h, -delta):
         return 1
     return 0 if _positive_definite(h, delta) else -1
+
+
+def cholesky_solve(chol: np.ndarray, g: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """x with ``h x = g``, from ``chol = numpy.linalg.cholesky(h)``: two triangular substitutions in C,
+    O(n^2), where the library loads; numpy's general solve of `h` otherwise (an O(n^3) LU, the same x
+    to rounding).
+
+    Args:
+        chol: Lower-triangular Cholesky factor of `h`, shape (n, n).
+        g: Right-hand side, shape (n,).
+        h: The symmetric positive definite matrix itself, shape (n, n) (the fallback's).
+    """
+    if not available():
+        return np.linalg.solve(h, g)
+    chol = np.ascontiguousarray(chol, dtype=float)
+    g = np.ascontiguousarray(g, dtype=float)
+    x = np.empty(len(g))
+    _LIB["lib"].th_cholesky_solve(chol.ctypes.data, len(g), g.ctypes.data, x.ctypes.data)
+    return x

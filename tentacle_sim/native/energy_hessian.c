@@ -9,6 +9,7 @@
  *   th_energy_hessian: d2U/dq2 (nv, nv), row-major, symmetric [N m/rad]
  *   th_definite_sign:  +1 when h[free, free] - delta I has a Cholesky factorization, -1 when
  *                      h[free, free] + delta I has none, 0 in between, delta = 1e-9 max|h[free, free]|
+ *   th_cholesky_solve: x of (L L^T) x = b from a Cholesky factor L (the static solver's Newton steps)
  */
 #include <math.h>
 #include <stdlib.h>
@@ -452,4 +453,19 @@ int th_definite_sign(const double *h, int n, const int *idx, int m) {
     }
     free(sub);
     return sign;
+}
+
+/* Solves (L L^T) x = b for the n x n row-major lower-triangular factor L (numpy.linalg.cholesky's):
+ * the two triangular substitutions, O(n^2), that numpy has no routine for (its general solve is an
+ * O(n^3) LU factorization of a matrix already factored). */
+void th_cholesky_solve(const double *l, int n, const double *b, double *x) {
+    for (int i = 0; i < n; i++) {  /* L y = b, y in x */
+        const double *ri = l + (size_t)i * n;
+        x[i] = (b[i] - dot(ri, x, i)) / ri[i];
+    }
+    for (int i = n - 1; i >= 0; i--) {  /* L^T x = y: column i of L is row i of L^T */
+        double s = x[i];
+        for (int k = i + 1; k < n; k++) s -= l[(size_t)k * n + i] * x[k];
+        x[i] = s / l[(size_t)i * n + i];
+    }
 }

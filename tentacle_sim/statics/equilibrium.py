@@ -14,6 +14,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from tentacle_sim.chain.energy import ChainState, energy, gradient, hessian
+from tentacle_sim.chain.native_hessian import cholesky_solve
 from tentacle_sim.errors import SimulationDiverged
 
 __all__ = ["Status", "Equilibrium", "solve_equilibrium", "ramp", "sweep", "RAMP_TURN", "RAMP_STEPS"]
@@ -55,6 +56,11 @@ def _free_mask(state: ChainState, free: np.ndarray | None) -> np.ndarray:
     return np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
 
 
+def _free_block(h: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The free hinges' block of the Hessian `h` (`h` itself when every hinge is free: no copy)."""
+    return h if mask.all() else h[np.ix_(mask, mask)]
+
+
 def _newton_direction(h: np.ndarray, g: np.ndarray, small: bool):
     """(direction, smallest-curvature estimate, final status or None) of one saddle-free Newton step.
 
@@ -67,7 +73,7 @@ def _newton_direction(h: np.ndarray, g: np.ndarray, small: bool):
         lam_min = float(np.min(np.diag(chol)) ** 2)  # a positive stand-in; the exact value comes at the end
         if small:
             return None, lam_min, Status.CONVERGED
-        return -np.linalg.solve(chol.T, np.linalg.solve(chol, g)), lam_min, None
+        return -cholesky_solve(chol, g, h), lam_min, None
     except np.linalg.LinAlgError:
         lam, vec = np.linalg.eigh(h)
         lam_min = float(lam[0])
@@ -140,7 +146,7 @@ def solve_equilibrium(
         g_full = gradient(state, q, b)
         g = g_full[mask]
         residual = float(np.abs(g).max())
-        direction, lam_min, done = _newton_direction(hessian(state, q, b)[np.ix_(mask, mask)], g, residual < tol)
+        direction, lam_min, done = _newton_direction(_free_block(hessian(state, q, b), mask), g, residual < tol)
         if done is not None:
             status = done
             break
@@ -163,7 +169,7 @@ def solve_equilibrium(
         raise SimulationDiverged(f"hinge angles became non-finite at field {b} T")
     g = gradient(state, q, b)[mask]
     residual = float(np.abs(g).max())
-    h = hessian(state, q, b)[np.ix_(mask, mask)]
+    h = _free_block(hessian(state, q, b), mask)
     lam_min = float(np.linalg.eigvalsh(h)[0])
     stable = status is Status.CONVERGED and lam_min > 0
     if status is Status.CONVERGED and not stable:
@@ -184,12 +190,12 @@ RAMP_STEPS = 20
 between these levels, several at a time where it can."""
 
 
-def _positive_definite(h: np.ndarray) -> bool:
+def _cholesky(h: np.ndarray) -> np.ndarray | None:
+    """The lower Cholesky factor of `h`, or None where `h` is not positive definite."""
     try:
-        np.linalg.cholesky(h)
+        return np.linalg.cholesky(h)
     except np.linalg.LinAlgError:
-        return False
-    return True
+        return None
 
 
 def _clean_newton(state: ChainState, b: np.ndarray, q: np.ndarray, mask: np.ndarray, tol: float,
@@ -201,6 +207,9 @@ def _clean_newton(state: ChainState, b: np.ndarray, q: np.ndarray, mask: np.ndar
     residual from the second step on, and the hinges turn by at most `turn` in all (L1 norm [rad]);
     a start that is already an equilibrium must have a positive definite Hessian too (a symmetric
     state stays one past its buckling load: the fixed ramp leaves it where it first loses stability).
+    Only minima are stepped through here, so the Hessian comes from C (`energy.hessian(native=True)`,
+    numpy's to rounding) and each step solves with its Cholesky factor; `solve_equilibrium`, which
+    leaves saddles by the sign of an eigenvector, keeps numpy's.
 
     Returns:
         (q at the equilibrium, or None where not accepted; the summed turn so far [rad]).
@@ -215,16 +224,17 @@ def _clean_newton(state: ChainState, b: np.ndarray, q: np.ndarray, mask: np.ndar
         if residual < tol:
             # a start that is already balanced is judged here; after a step, the last Hessian was
             # positive definite and the step that followed it was tiny (quadratic convergence)
-            if change > turn or (it == 0 and not _positive_definite(hessian(state, q, b)[np.ix_(mask, mask)])):
+            if change > turn or (it == 0 and _cholesky(_free_block(hessian(state, q, b, native=True), mask)) is None):
                 return None, change
             return q, change
         if it > 0 and residual > 0.5 * previous:
             return None, change
         previous = residual
-        h = hessian(state, q, b)[np.ix_(mask, mask)]
-        if not _positive_definite(h):
+        h = _free_block(hessian(state, q, b, native=True), mask)
+        chol = _cholesky(h)
+        if chol is None:
             return None, change
-        step = -np.linalg.solve(h, g)
+        step = -cholesky_solve(chol, g, h)
         if np.abs(step).max() > max_step:
             return None, max(change, float(np.abs(step).sum()))
         q[mask] += step
