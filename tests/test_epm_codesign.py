@@ -27,6 +27,7 @@ from tentacle_sim.planning.epm_planner import EpmPlanner, EpmSettings, distances
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
 from tentacle_sim.planning.sensitivity import interaction_coupling
 from tentacle_sim.scenario.reader import load_scenario
+from test_epm_planning import CURVED_TUBE, assert_replay_reproduces, curved_tube_route, gap_outside_tube
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_SEGMENT = ROOT / "models" / "designs" / "two_segment_unreinforced.toml"
@@ -214,14 +215,7 @@ def test_cli_codesign_writes_the_directions_and_its_replay_reproduces_the_plan(t
     for m in scenario.design.magnets:
         np.testing.assert_allclose(m.direction, chosen[m.name], atol=1e-12)
     assert "design" in tomllib.loads(out.read_text())  # inline: the file's design is not the one planned
-    planned = [s["ftl_error_max"] for s in report["steps"]]
-    code = main(["replay", str(out), "--numpy", "--no-mcap", "--no-rrd", "--json", "--quiet"])
-    result = json.loads(capsys.readouterr().out)
-    replayed = [e["value"] for e in result["expectations"] if e["description"].startswith("ftl.error")]
-    assert len(replayed) == len(planned) == 3
-    for p, r in zip(planned, replayed):
-        assert abs(r - p) <= max(0.1 * p, 3e-4), (planned, replayed)
-    assert code == 0
+    assert_replay_reproduces(out, [s["ftl_error_max"] for s in report["steps"]], 3, capsys)
     code = main(["plan", str(TWO_SEGMENT), str(J_CURVE), "--steps", "1", "--out", str(out), "--json", "--quiet",
                  "--actuator", "epm", "--optimize-magnetization", "--magnetization-plane", "xz", "--tolerance", "1",
                  "--out-design", str(design_out)])
@@ -234,26 +228,14 @@ def test_cli_codesign_writes_the_directions_and_its_replay_reproduces_the_plan(t
 
 @pytest.mark.slow
 def test_cli_codesign_with_a_lumen_keeps_the_epms_outside_its_wall(tmp_path, capsys):
-    from tentacle_sim.anatomy import load_lumen, route, route_path_toml
-
-    design = load_design(TWO_SEGMENT)
-    tube_file = ROOT / "models" / "anatomy" / "curved_tube.toml"
-    tube = load_lumen(tube_file)
-    r = route(tube, exit_position=design.base_position, exit_direction=[0.0, 0.0, -1.0],
-              min_length=design.total_length)
-    route_file = tmp_path / "route.toml"
-    route_file.write_text(route_path_toml(r, "curved_route"))
+    tube, route_file = curved_tube_route(tmp_path)
     code = main(["plan", str(TWO_SEGMENT), str(route_file), "--steps", "2", "--out", str(tmp_path / "plan.toml"),
-                 "--json", "--quiet", "--actuator", "epm", "--lumen", str(tube_file), "--tolerance", "1",
+                 "--json", "--quiet", "--actuator", "epm", "--lumen", str(CURVED_TUBE), "--tolerance", "1",
                  "--optimize-magnetization"])
     report = json.loads(capsys.readouterr().out)
     assert code == 0 and "magnetization" in report and all("min_clearance" in s for s in report["steps"])
-    centre, radius = np.asarray(tube.root.points, float), float(np.max(tube.root.radii))
-    for step in report["steps"]:  # the tube's centreline polyline and radius, independent of the lumen's distance
-        p = np.array(step["epm"][0]["position"])
-        a, b = centre[:-1], centre[1:]
-        t = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
-        assert float(np.min(np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1))) - radius >= 0.05 * (1 - 1e-9)
+    for step in report["steps"]:
+        assert gap_outside_tube(tube, step["epm"][0]["position"]) >= 0.05 * (1 - 1e-9)
         assert step["epm"][0]["distance"] >= 0.05 * (1 - 1e-9)
 
 

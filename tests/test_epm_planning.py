@@ -23,11 +23,13 @@ from tentacle_sim.planning.epm_navigation import default_workspace, plan_epm_nav
 from tentacle_sim.planning.epm_planner import EpmSettings, distances
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity
 from tentacle_sim.scenario.reader import load_scenario
+from test_planning import run_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "models" / "designs"
 PATHS = ROOT / "models" / "paths"
 TWO_SEGMENT = DESIGNS / "two_segment_unreinforced.toml"
+CURVED_TUBE = ROOT / "models" / "anatomy" / "curved_tube.toml"
 M_CUBE = cube_moment("N52", 0.05)
 
 
@@ -185,9 +187,32 @@ def test_step_field_is_the_dipole_field_at_the_tip(two_segment):
 # -- the command line ----------------------------------------------------------------------------------
 
 def _plan(tmp_path, *extra):
-    out = tmp_path / "plan.toml"
-    return main(["plan", str(TWO_SEGMENT), str(PATHS / "j_curve.toml"), "--steps", "3", "--out", str(out),
-                 "--json", "--quiet", "--actuator", "epm", *extra]), out
+    return run_plan(tmp_path, "j_curve", 3, "--quiet", "--actuator", "epm", *extra)
+
+
+def curved_tube_route(tmp_path):
+    """The curved tube's lumen and a path file (in `tmp_path`) of its centreline route from the
+    two-segment design's exit: (lumen, path file)."""
+    from tentacle_sim.anatomy import load_lumen, route, route_path_toml
+
+    design = load_design(TWO_SEGMENT)
+    tube = load_lumen(CURVED_TUBE)
+    r = route(tube, exit_position=design.base_position, exit_direction=[0.0, 0.0, -1.0],
+              min_length=design.total_length)
+    route_file = tmp_path / "route.toml"
+    route_file.write_text(route_path_toml(r, "curved_route"))
+    return tube, route_file
+
+
+def gap_outside_tube(tube, position) -> float:
+    """How far `position` [m] lies outside the wall of the single-branch `tube` [m]: from its
+    centreline polyline and its largest radius, independent of the lumen's own distance."""
+    centre = np.asarray(tube.root.points, float)
+    radius = float(np.max(tube.root.radii))
+    p = np.array(position)
+    a, b = centre[:-1], centre[1:]
+    t = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1))) - radius
 
 
 def test_cli_epm_json_actuator_block_and_dipole_scenario(tmp_path, capsys):
@@ -254,6 +279,18 @@ def test_cli_epm_option_without_the_epm_actuator_is_refused(tmp_path, capsys):
     assert "--actuator epm" in capsys.readouterr().err
 
 
+def assert_replay_reproduces(scenario, planned: list[float], steps: int, capsys) -> None:
+    """The numpy replay of the plan's `scenario` exits 0 with its ftl.error at each of the `steps`
+    steps within 10 % (or 0.3 mm) of the `planned` one [m], both ways."""
+    code = main(["replay", str(scenario), "--numpy", "--no-mcap", "--no-rrd", "--json", "--quiet"])
+    result = json.loads(capsys.readouterr().out)
+    replayed = [e["value"] for e in result["expectations"] if e["description"].startswith("ftl.error")]
+    assert len(replayed) == len(planned) == steps
+    for p, r in zip(planned, replayed):
+        assert abs(r - p) <= max(0.1 * p, 3e-4), (planned, replayed)
+    assert code == 0
+
+
 @pytest.mark.slow
 def test_replay_of_an_epm_plan_reproduces_it(tmp_path, capsys):
     """The replayed ftl.error at each step within 10 % (or 0.3 mm) of the planned one, both ways
@@ -262,13 +299,8 @@ def test_replay_of_an_epm_plan_reproduces_it(tmp_path, capsys):
     code, out = _plan(tmp_path, "--tolerance", "1", "--steps", "6")
     assert code == 0
     planned = [s["ftl_error_max"] for s in json.loads(capsys.readouterr().out)["steps"]]
-    code = main(["replay", str(out), "--numpy", "--no-mcap", "--no-rrd", "--json", "--quiet"])
-    result = json.loads(capsys.readouterr().out)
-    replayed = [e["value"] for e in result["expectations"] if e["description"].startswith("ftl.error")]
-    assert len(replayed) == len(planned) == 6
-    for p, r in zip(planned, replayed):
-        assert abs(r - p) <= max(0.1 * p, 3e-4), (planned, replayed)
-    assert code == 0
+    assert_replay_reproduces(out, planned, 6, capsys)
+
 
 
 def test_cli_epm_robust_seeds_apply_pose_errors(tmp_path, capsys):
@@ -292,31 +324,16 @@ def test_pose_error_moves_every_epm_by_the_given_offset_and_turn():
 
 
 def test_cli_epm_with_a_lumen_keeps_the_epms_outside_its_wall(tmp_path, capsys):
-    from tentacle_sim.anatomy import load_lumen, route, route_path_toml
-
-    design = load_design(TWO_SEGMENT)
-    tube_file = ROOT / "models" / "anatomy" / "curved_tube.toml"
-    tube = load_lumen(tube_file)
-    r = route(tube, exit_position=design.base_position, exit_direction=[0.0, 0.0, -1.0],
-              min_length=design.total_length)
-    route_file = tmp_path / "route.toml"
-    route_file.write_text(route_path_toml(r, "curved_route"))
+    tube, route_file = curved_tube_route(tmp_path)
     out = tmp_path / "plan.toml"
     code = main(["plan", str(TWO_SEGMENT), str(route_file), "--steps", "2", "--out", str(out), "--json", "--quiet",
-                 "--actuator", "epm", "--lumen", str(tube_file), "--tolerance", "1"])
+                 "--actuator", "epm", "--lumen", str(CURVED_TUBE), "--tolerance", "1"])
     report = json.loads(capsys.readouterr().out)
     assert code == 0 and "min_clearance" in report and all("min_clearance" in s for s in report["steps"])
-    # independent of the lumen's own distance: the tube's centreline polyline and radius
-    centre = np.asarray(tube.root.points, float)
-    radius = float(np.max(tube.root.radii))
     assert len(tube.branches) == 1
     for step in report["steps"]:
-        p = np.array(step["epm"][0]["position"])
-        a, b = centre[:-1], centre[1:]
-        t = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
-        gap = float(np.min(np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1)))
-        assert gap - radius >= 0.05 * (1 - 1e-9)
-    assert (out.parent / tomllib.loads(out.read_text())["lumen"]["file"]).resolve() == tube_file.resolve()
+        assert gap_outside_tube(tube, step["epm"][0]["position"]) >= 0.05 * (1 - 1e-9)
+    assert (out.parent / tomllib.loads(out.read_text())["lumen"]["file"]).resolve() == CURVED_TUBE.resolve()
 
 
 def test_video_draws_an_external_magnet_as_a_box_with_its_moment(tmp_path):

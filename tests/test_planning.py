@@ -359,10 +359,16 @@ def test_scenario_table_runs_the_plan_through_the_introducer(two_segment, tmp_pa
 
 # -- the command line --------------------------------------------------------------------------------
 
-def _plan(tmp_path, *extra):
+def run_plan(tmp_path, path_name: str, steps: int, *extra):
+    """`tentacle-sim plan --json` of the two-segment design along models/paths/`path_name`.toml in
+    `steps` steps, then `extra`, writing tmp_path/plan.toml; returns (exit code, that path)."""
     out = tmp_path / "plan.toml"
-    return main(["plan", str(TWO_SEGMENT), str(PATHS / "fig2_two_step.toml"), "--steps", "2", "--out", str(out),
+    return main(["plan", str(TWO_SEGMENT), str(PATHS / f"{path_name}.toml"), "--steps", str(steps), "--out", str(out),
                  "--json", *extra]), out
+
+
+def _plan(tmp_path, *extra):
+    return run_plan(tmp_path, "fig2_two_step", 2, *extra)
 
 
 def test_cli_plan_json_keys_and_written_scenario(tmp_path, capsys):

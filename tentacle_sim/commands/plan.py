@@ -7,8 +7,10 @@ import math
 import sys
 from pathlib import Path
 
-from tentacle_sim.commands.common import (check_outputs, json_safe, print_table, progress_bar,
-                                          write_text_atomically)
+from tentacle_sim.commands.common import check_outputs, json_safe, print_table, progress_bar, write_text_atomically
+from tentacle_sim.commands.plan_report import (plan_error_summary, plan_exit_code, plot_plan_if_asked,
+                                               print_lumen_clearance, print_magnetization, print_plan_files,
+                                               write_planned_design)
 from tentacle_sim.errors import InputError
 from tentacle_sim.shipped import DEFAULT_DESIGN, LOGS_DIR, PATHS_DIR
 
@@ -311,15 +313,11 @@ def run(args) -> int:
         print_report(out, report)
     if out.get("contact_free") is False and args.json:
         print(f"tentacle-sim: {out['contact']}", file=sys.stderr)
-    if not out["planned"]:
-        print(f"tentacle-sim: plan not good enough: {out['reason']}", file=sys.stderr)
-        return 1
-    return 0
+    return plan_exit_code(out)
 
 
 def _write_outputs(report, args, outputs, design) -> None:
     from tentacle_sim.magnetics.sources import FieldError
-    from tentacle_sim.design.writer import design_table, design_toml
     from tentacle_sim.planning.scenario_writer import plan_scenario_toml
 
     plan = report.plan
@@ -330,15 +328,9 @@ def _write_outputs(report, args, outputs, design) -> None:
               f"RMS {plan.ftl_error_rms * 1e3:.3f} mm; stable at every step: {plan.stable}.\n"
               "Field keyframes are the planned field per insertion step; each [[expect]] bounds the replayed\n"
               "FTL error at a step by the planned one plus 10 % or 0.3 mm.")
-    if "--out-design" in outputs:
-        write_text_atomically(outputs["--out-design"], design_toml(plan.design,
-                              header=f"{plan.design.name}{' with magnetization optimized' if optimized else ''} "
-                            f"for the path {plan.path.name} by `tentacle-sim plan`."))
-        design_path, inline = outputs["--out-design"], None
-    elif optimized:
-        design_path, inline = None, design_table(plan.design)
-    else:
-        design_path, inline = Path(args.design), None
+    design_path, inline = write_planned_design(
+        plan, args.design, outputs, header=f"{plan.design.name}{' with magnetization optimized' if optimized else ''} "
+        f"for the path {plan.path.name} by `tentacle-sim plan`.")
     text = plan_scenario_toml(plan, outputs["--out"], design_path=design_path, design_table=inline, header=header,
                               name=outputs["--out"].stem, speed=args.speed, dwell=args.dwell,
                               b_max=args.b_max, b_rate=args.b_rate,
@@ -347,11 +339,8 @@ def _write_outputs(report, args, outputs, design) -> None:
                               description=f"follow-the-leader deployment of {plan.design.name} along "
                                           f"{plan.path.name}, planned by tentacle-sim plan")
     write_text_atomically(outputs["--out"], text)
-    if "--plot" in outputs:
-        from tentacle_sim.planning.plot import plot_plan
-
-        plot_plan(outputs["--plot"], plan.path, list(plan.steps), baselines=report.baselines,
-                  title=f"{plan.design.name} along {plan.path.name}: FTL max {plan.ftl_error_max * 1e3:.2f} mm")
+    plot_plan_if_asked(report, outputs,
+                       title=f"{plan.design.name} along {plan.path.name}: FTL max {plan.ftl_error_max * 1e3:.2f} mm")
 
 
 def print_report(out: dict, report) -> None:
@@ -368,11 +357,9 @@ def print_report(out: dict, report) -> None:
                     + ([f"{s.min_clearance * 1e3:.3f}"] if lumen else []))
     print_table(["s [mm]", "Bx [mT]", "By [mT]", "Bz [mT]", "|B| [mT]", "FTL max [mm]", "FTL rms [mm]", "stable",
                  "margin"] + (["clearance [mm]"] if lumen else []), rows)
-    print(f"\nplan: FTL error max {out['ftl_error_max'] * 1e3:.3f} mm ({out['ftl_error_max_relative'] * 100:.2f} % "
-          f"of the length), RMS {out['ftl_error_rms'] * 1e3:.3f} mm")
+    print("\n" + plan_error_summary(out))
     if lumen:
-        print(f"lumen {out['lumen']}: min clearance {out['min_clearance'] * 1e3:.3f} mm (required "
-              f"{out['clearance'] * 1e3:.3g} mm); " + ("contact-free" if out["contact_free"] else out["contact"]))
+        print_lumen_clearance(out)
     rows = [[name, f"{b['ftl_error_max'] * 1e3:.3f}", f"{b['ftl_error_rms'] * 1e3:.3f}",
              f"{b['max_ratio']:.2f}x", f"{b['rms_ratio']:.2f}x", "yes" if b["stable"] else "NO"]
             + ([f"{b['min_clearance'] * 1e3:.3f}"] if lumen else [])
@@ -386,11 +373,5 @@ def print_report(out: dict, report) -> None:
               f"{r['unstable_seeds']} seed(s) with an unstable step"
               + (f"; min clearance worst {r['min_clearance_worst'] * 1e3:.3f} mm, {r['contact_seeds']} seed(s) "
                  "with contact" if "min_clearance_worst" in r else ""))
-    if "magnetization" in out:
-        print("\noptimized magnetization (local rest frame):")
-        for name, n in out["magnetization"].items():
-            print(f"  {name}: [{n[0]:+.4f}, {n[1]:+.4f}, {n[2]:+.4f}]")
-    print(f"\nscenario: {out['scenario']}  (replay: tentacle-sim replay {out['scenario']})")
-    for key in ("design_file", "plot"):
-        if key in out:
-            print(f"{key.replace('_', ' ')}: {out[key]}")
+    print_magnetization(out, "optimized magnetization")
+    print_plan_files(out)

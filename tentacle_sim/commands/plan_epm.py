@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from tentacle_sim.commands.common import json_safe, print_table, write_text_atomically
+from tentacle_sim.commands.plan_report import (plan_error_summary, plan_exit_code, plot_plan_if_asked,
+                                               print_lumen_clearance, print_magnetization, print_plan_files,
+                                               write_planned_design)
 from tentacle_sim.errors import InputError
 
 __all__ = ["register_epm_options", "refuse_epm_options", "run_epm", "DEFAULT_EPM_SPEED", "DEFAULT_EPM_TURN_RATE"]
@@ -210,15 +212,11 @@ def run_epm(args, start: float, *, outputs, report, bar, check_duration) -> int:
         print(json.dumps(json_safe(out), indent=2))
     else:
         _print(out, result)
-    if not out["planned"]:
-        print(f"tentacle-sim: plan not good enough: {out['reason']}", file=sys.stderr)
-        return 1
-    return 0
+    return plan_exit_code(out)
 
 
 def _write(report, args, outputs):
     """Write the scenario (and the plot); returns the scenario's arrival time at each step [s]."""
-    from tentacle_sim.design.writer import design_table, design_toml
     from tentacle_sim.planning.scenario_writer import epm_scenario_toml, schedule_times
 
     plan = report.plan
@@ -235,27 +233,18 @@ def _write(report, args, outputs):
               f"{plan.stable}; closest approach {plan.min_distance * 1e3:.1f} mm.\n"
               "[[field.dipole]] keyframes are the planned EPM poses; each [[expect]] bounds the replayed\n"
               "FTL error at a step by the planned one plus 10 % or 0.3 mm.")
-    if "--out-design" in outputs:  # the co-designed magnetization travels with the scenario, as for fields
-        write_text_atomically(outputs["--out-design"], design_toml(plan.design, header=(
-            f"{plan.design.name}{' with magnetization optimized' if optimized else ''} for the path "
-            f"{plan.path.name} with {len(plan.names)} EPM(s) by `tentacle-sim plan --actuator epm`.")))
-        design_path, inline = outputs["--out-design"], None
-    elif optimized:
-        design_path, inline = None, design_table(plan.design)
-    else:
-        design_path, inline = Path(args.design), None
+    # the co-designed magnetization travels with the scenario, as for fields
+    design_path, inline = write_planned_design(plan, args.design, outputs, header=(
+        f"{plan.design.name}{' with magnetization optimized' if optimized else ''} for the path "
+        f"{plan.path.name} with {len(plan.names)} EPM(s) by `tentacle-sim plan --actuator epm`."))
     text = epm_scenario_toml(plan, outputs["--out"], design_path=design_path, design_table=inline, header=header,
                              name=outputs["--out"].stem, speed=args.speed, dwell=args.dwell,
                              lumen_path=None if args.lumen is None else Path(args.lumen),
                              description=f"follow-the-leader deployment of {plan.design.name} along "
                                          f"{plan.path.name} by {len(plan.names)} EPM(s), planned by tentacle-sim plan")
     write_text_atomically(outputs["--out"], text)
-    if "--plot" in outputs:
-        from tentacle_sim.planning.plot import plot_plan
-
-        plot_plan(outputs["--plot"], plan.path, list(plan.steps), baselines=report.baselines,
-                  title=f"{plan.design.name} along {plan.path.name} ({len(plan.names)} EPM): FTL max "
-                        f"{plan.ftl_error_max * 1e3:.2f} mm", epm=[p.positions for p in plan.poses])
+    plot_plan_if_asked(report, outputs, title=f"{plan.design.name} along {plan.path.name} ({len(plan.names)} EPM): "
+                       f"FTL max {plan.ftl_error_max * 1e3:.2f} mm", epm=[p.positions for p in plan.poses])
     return times
 
 
@@ -279,12 +268,10 @@ def _print(out: dict, report) -> None:
         heads += [f"{name} centre [mm]", "direction", "distance [mm]"]
     print_table(heads + ["peak |B| [mT]", "FTL max [mm]", "stable", "margin"] + (["clearance [mm]"] if lumen else []),
                 rows)
-    print(f"\nplan: FTL error max {out['ftl_error_max'] * 1e3:.3f} mm ({out['ftl_error_max_relative'] * 100:.2f} % "
-          f"of the length), RMS {out['ftl_error_rms'] * 1e3:.3f} mm; closest approach "
-          f"{out['epm_min_distance'] * 1e3:.1f} mm; peak field on the tentacle {out['epm_peak_field'] * 1e3:.2f} mT")
+    print("\n" + plan_error_summary(out) + f"; closest approach {out['epm_min_distance'] * 1e3:.1f} mm; peak field "
+          f"on the tentacle {out['epm_peak_field'] * 1e3:.2f} mT")
     if lumen:
-        print(f"lumen {out['lumen']}: min clearance {out['min_clearance'] * 1e3:.3f} mm (required "
-              f"{out['clearance'] * 1e3:.3g} mm); " + ("contact-free" if out["contact_free"] else out["contact"]))
+        print_lumen_clearance(out)
     rows = [[name, f"{b['ftl_error_max'] * 1e3:.3f}", f"{b['ftl_error_rms'] * 1e3:.3f}", f"{b['max_ratio']:.2f}x",
              "yes" if b["stable"] else "NO"] for name, b in out["baselines"].items()]
     print_table(["baseline", "FTL max [mm]", "FTL rms [mm]", "max / plan's", "stable"], rows)
@@ -294,11 +281,5 @@ def _print(out: dict, report) -> None:
         print(f"\nunder EPM pose errors of {e['position'] * 1e3:g} mm and {math.degrees(e['angle']):.3g} deg "
               f"({r['seeds']} seeds): FTL error max median {r['ftl_error_max_median'] * 1e3:.3f} mm, worst "
               f"{r['ftl_error_max_worst'] * 1e3:.3f} mm; {r['unstable_seeds']} seed(s) with an unstable step")
-    if "magnetization" in out:
-        print("\nco-designed magnetization (local rest frame):")
-        for name, n in out["magnetization"].items():
-            print(f"  {name}: [{n[0]:+.4f}, {n[1]:+.4f}, {n[2]:+.4f}]")
-    print(f"\nscenario: {out['scenario']}  (replay: tentacle-sim replay {out['scenario']})")
-    for key in ("design_file", "plot"):
-        if key in out:
-            print(f"{key.replace('_', ' ')}: {out[key]}")
+    print_magnetization(out, "co-designed magnetization")
+    print_plan_files(out)

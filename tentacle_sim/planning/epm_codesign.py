@@ -39,6 +39,7 @@ from tentacle_sim.chain.energy import ChainState, hessian, set_hinges
 from tentacle_sim.chain.magnet_points import MagneticPoints, field_points
 from tentacle_sim.planning.epm import (EPM_PARAMETERS, EpmPoses, epm_coupling, field_at, field_point_jacobian,
                                        tangent_basis)
+from tentacle_sim.planning.epm_planner import distance_rows, wall_rows
 from tentacle_sim.planning.magnetization import DirectionParameters, design_with_directions
 from tentacle_sim.planning.least_squares import Linearization, damped_normal_equations, levenberg_marquardt
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, interaction_coupling, point_jacobian
@@ -212,22 +213,14 @@ class EpmCoDesign:
                 base = n_e * k + EPM_PARAMETERS * e
                 for i in range(3):
                     bounds[base + i] = (lo[i] - centre[i], hi[i] - centre[i])
-                diff = centre - pts[k]
-                dist = np.linalg.norm(diff, axis=1)
-                near = dist < s.min_distance + 0.5 * max(dist.min() - s.min_distance, 0) + 0.02
-                for i in np.flatnonzero(near):
-                    n = diff[i] / dist[i]
-                    row = -n @ dpts[k][i]
-                    row[base:base + 3] += n
-                    lin_a.append(row)
-                    lin_b.append(dist[i] - s.min_distance)
+                rows, offsets = distance_rows(centre, base, pts[k], dpts[k], s.min_distance)
+                lin_a += rows
+                lin_b += offsets
             wall = pl._lumen_distance(pose.positions)
             if wall is not None:
-                for e in range(k_e):
-                    row = np.zeros(n_x)
-                    row[n_e * k + EPM_PARAMETERS * e:n_e * k + EPM_PARAMETERS * e + 3] = wall[1][e]
-                    lin_a.append(row)
-                    lin_b.append(wall[0][e] - s.min_distance)
+                rows, offsets = wall_rows(wall, n_e * k, n_x, s.min_distance)
+                lin_a += rows
+                lin_b += offsets
         if lin_a:
             la, lb = np.array(lin_a), np.array(lin_b)
             cons.append({"type": "ineq", "fun": lambda d: lb + la @ d, "jac": lambda d: la})

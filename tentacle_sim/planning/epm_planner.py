@@ -25,41 +25,62 @@ import time
 import numpy as np
 import scipy.optimize
 
-from tentacle_sim.chain.builder import Chain
 from tentacle_sim.chain.energy import hessian, set_hinges
-from tentacle_sim.geometry.path import DesiredPath
 from tentacle_sim.magnetics.external import NO_DIPOLES
-from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.epm import EPM_PARAMETERS, EpmPoses, epm_coupling, field_at, tangent_basis
 from tentacle_sim.planning.epm_results import (FEASIBILITY_TOLERANCE, EpmPlan, EpmSettings, EpmStepResult, PoseError,
                                                distances, feasible, lumen_distance)
 from tentacle_sim.planning.least_squares import Linearization, damped_normal_equations, levenberg_marquardt
+from tentacle_sim.planning.planner import FollowTheLeaderPlanner
 from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, point_jacobian
 from tentacle_sim.planning.steps import StepResult, overall_error, step_result
 
 # the plan's parts live in `epm_results`; they are re-exported here, beside the planner that makes them
 __all__ = ["EpmPlanner", "EpmSettings", "EpmStepResult", "EpmPlan", "PoseError", "FEASIBILITY_TOLERANCE",
-           "feasible", "lumen_distance", "distances"]
+           "feasible", "lumen_distance", "distances", "distance_rows", "wall_rows"]
 
 
-class EpmPlanner:
+def distance_rows(centre: np.ndarray, column: int, pts: np.ndarray, dpts: np.ndarray, min_distance: float):
+    """The linearized distance constraints of one EPM centre against the tentacle points near it.
+
+    The step d moves the centre by d[column:column + 3] and the points by their sensitivities
+    `dpts` @ d (shape (n, 3, n_x)). Returns (rows a, offsets b) of the constraints b + a . d >= 0,
+    one per point closer than `min_distance` + half the margin over it + 20 mm."""
+    diff = centre - pts
+    dist = np.linalg.norm(diff, axis=1)
+    near = dist < min_distance + 0.5 * max(dist.min() - min_distance, 0) + 0.02
+    rows, offsets = [], []
+    for i in np.flatnonzero(near):
+        n = diff[i] / dist[i]
+        row = -n @ dpts[i]
+        row[column:column + 3] += n
+        rows.append(row)
+        offsets.append(dist[i] - min_distance)
+    return rows, offsets
+
+
+def wall_rows(wall, first_column: int, n_x: int, min_distance: float):
+    """The linearized wall-distance constraints of one step's EPM centres, `wall` their
+    (distances, gradients) outside the lumen wall (`lumen_distance`): EPM e's centre moves by
+    d[c:c + 3], c = `first_column` + EPM_PARAMETERS e. Returns (rows a, offsets b) of b + a . d >= 0."""
+    rows, offsets = [], []
+    for e in range(len(wall[0])):
+        row = np.zeros(n_x)
+        row[first_column + EPM_PARAMETERS * e:first_column + EPM_PARAMETERS * e + 3] = wall[1][e]
+        rows.append(row)
+        offsets.append(wall[0][e] - min_distance)
+    return rows, offsets
+
+
+class EpmPlanner(FollowTheLeaderPlanner):
     """Plans EPM poses for one chain (built with ``insertion=True``) and path.
 
     Args:
         chain: The chain.
         path: Desired centreline from the exit.
-        settings: Options.
+        settings: Options (`EpmSettings`).
         wall: A lumen wall penalty (`lumen_terms.WallPenalty`), or None (free space).
     """
-
-    def __init__(self, chain: Chain, path: DesiredPath, settings: EpmSettings, wall=None):
-        self.chain = chain
-        self.path = path
-        self.settings = settings
-        self.wall = wall
-        self.dep = Deployment(chain)
-        self.solves = 0
-        self.design = chain.design
 
     # -- model ----------------------------------------------------------------------------
 
@@ -67,23 +88,6 @@ class EpmPlanner:
         self.solves += 1
         self.dep.state.external = poses.dipoles(scale)
         return self.dep.solve(np.zeros(3), q)
-
-    def _points(self, q):
-        dep = self.dep
-        sigma = dep.sigma()
-        return sigma, dep.points(q, sigma), dep.length - dep.insertion + sigma
-
-    def residual(self, q):
-        """(r, sigma, points, arcs, wall gradient or None, scale) at hinge angles `q`: the FTL residual
-        (and the wall penalty's) as `Planner._linearize` stacks it, scaled by 1/sqrt(samples)."""
-        sigma, pts, arcs = self._points(q)
-        scale = 1.0 / np.sqrt(sigma.size)
-        r = (pts - self.path.points(sigma)).reshape(-1) * scale
-        wall_grad = None
-        if self.wall is not None:
-            r_wall, wall_grad = self.wall.residual(pts, arcs)
-            r = np.concatenate([r, r_wall * scale])
-        return r, sigma, pts, arcs, wall_grad, scale
 
     def _linearize(self, eq, poses: EpmPoses):
         """(r, dr/dx, points, d points/dx): residual as `Planner._linearize`, x the poses' step."""
@@ -157,22 +161,14 @@ class EpmPlanner:
         # distances to the tentacle points, linearized with the points' sensitivities
         lin_a, lin_b = [], []
         for e, centre in enumerate(poses.positions):
-            diff = centre - pts
-            dist = np.linalg.norm(diff, axis=1)
-            near = dist < s.min_distance + 0.5 * max(dist.min() - s.min_distance, 0) + 0.02
-            for i in np.flatnonzero(near):
-                n = diff[i] / dist[i]
-                row = -n @ dpts[i]
-                row[EPM_PARAMETERS * e:EPM_PARAMETERS * e + 3] += n
-                lin_a.append(row)
-                lin_b.append(dist[i] - s.min_distance)
+            rows, offsets = distance_rows(centre, EPM_PARAMETERS * e, pts, dpts, s.min_distance)
+            lin_a += rows
+            lin_b += offsets
         wall = self._lumen_distance(poses.positions)
         if wall is not None:
-            for e in range(k):
-                row = np.zeros(n_x)
-                row[EPM_PARAMETERS * e:EPM_PARAMETERS * e + 3] = wall[1][e]
-                lin_a.append(row)
-                lin_b.append(wall[0][e] - s.min_distance)
+            rows, offsets = wall_rows(wall, 0, n_x, s.min_distance)
+            lin_a += rows
+            lin_b += offsets
         if lin_a:
             la, lb = np.array(lin_a), np.array(lin_b)
             cons.append({"type": "ineq", "fun": lambda d: lb + la @ d, "jac": lambda d: la})

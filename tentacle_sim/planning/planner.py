@@ -34,7 +34,8 @@ from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_co
                                                moment_coupling, point_jacobian)
 from tentacle_sim.planning.steps import StepResult, continuation, follow, overall_error
 
-__all__ = ["PlanSettings", "Plan", "Planner", "default_insertions", "ROBUST_PLANNING_FIRST_SEED"]
+__all__ = ["PlanSettings", "Plan", "FollowTheLeaderPlanner", "Planner", "default_insertions",
+           "ROBUST_PLANNING_FIRST_SEED"]
 
 ROBUST_PLANNING_FIRST_SEED = 1001
 
@@ -138,7 +139,48 @@ def default_insertions(length: float, steps: int) -> np.ndarray:
     return length * np.arange(1, steps + 1) / steps
 
 
-class Planner:
+class FollowTheLeaderPlanner:
+    """What the field planner (`Planner`) and the EPM planner (`epm_planner.EpmPlanner`) share: one
+    chain (built with ``insertion=True``), its deployment and path, and the FTL residual.
+
+    Args:
+        chain: The chain.
+        path: Desired centreline from the exit.
+        settings: The planner's options.
+        wall: A lumen wall penalty (`lumen_terms.WallPenalty`) added to the objective, or None
+            (free space).
+    """
+
+    def __init__(self, chain: Chain, path: DesiredPath, settings, wall=None):
+        self.chain = chain
+        self.path = path
+        self.settings = settings
+        self.wall = wall
+        self.dep = Deployment(chain)
+        self.solves = 0
+        self.design = chain.design  # the design the chain's moments now belong to
+
+    def _points(self, q):
+        """(sigma, points, arcs) at hinge angles `q`: the arc lengths from the exit where the error is
+        measured, the body points there and their arc lengths along the whole body."""
+        dep = self.dep
+        sigma = dep.sigma()
+        return sigma, dep.points(q, sigma), dep.length - dep.insertion + sigma
+
+    def residual(self, q):
+        """(r, sigma, points, arcs, wall gradient or None, scale) at hinge angles `q`: the FTL residual
+        (and, with a lumen, the wall penalty's after it), scaled by 1/sqrt(samples)."""
+        sigma, pts, arcs = self._points(q)
+        scale = 1.0 / np.sqrt(sigma.size)
+        r = (pts - self.path.points(sigma)).reshape(-1) * scale
+        wall_grad = None
+        if self.wall is not None:
+            r_wall, wall_grad = self.wall.residual(pts, arcs)
+            r = np.concatenate([r, r_wall * scale])
+        return r, sigma, pts, arcs, wall_grad, scale
+
+
+class Planner(FollowTheLeaderPlanner):
     """Plans field sequences for one chain (built with ``insertion=True``) and path.
 
     Args:
@@ -150,13 +192,7 @@ class Planner:
     """
 
     def __init__(self, chain: Chain, path: DesiredPath, settings: PlanSettings = PlanSettings(), wall=None):
-        self.chain = chain
-        self.path = path
-        self.settings = settings
-        self.wall = wall
-        self.dep = Deployment(chain)
-        self.solves = 0
-        self.design = chain.design  # the design the chain's moments now belong to
+        super().__init__(chain, path, settings, wall)
 
     # -- one step -------------------------------------------------------------------------
 
@@ -173,15 +209,7 @@ class Planner:
         w_t > 0 appends the target rows w_t (x_tip - P(s)), unscaled: a 1 mm tip error then weighs
         as much as a w_t mm RMS FTL error (`PlanSettings.target_weight`, the last step only)."""
         dep = self.dep
-        sigma = dep.sigma()
-        pts = dep.points(eq.q, sigma)
-        arcs = dep.length - dep.insertion + sigma
-        scale = 1.0 / np.sqrt(sigma.size)
-        r = (pts - self.path.points(sigma)).reshape(-1) * scale
-        wall_grad = None
-        if self.wall is not None:
-            r_wall, wall_grad = self.wall.residual(pts, arcs)
-            r = np.concatenate([r, r_wall * scale])
+        r, sigma, pts, arcs, wall_grad, scale = self.residual(eq.q)
         n3 = 3 * sigma.size
         if target_weight > 0:  # the tip is the last sample (sigma = s)
             r = np.concatenate([r, target_weight / scale * r[n3 - 3:n3]])
