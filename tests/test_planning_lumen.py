@@ -68,8 +68,10 @@ def _tight_lumen_file(tmp_path, lumen, radius):
 
 # -- the Jacobian ------------------------------------------------------------------------------------
 
-def _wall_state(design, lumen, path, clearance):
-    planner = Planner(build_chain(design, insertion=True), path, PlanSettings(),
+def _wall_state(design, lumen, path, clearance, settings=PlanSettings()):
+    """A planner at 30 mm out under a field that presses the body into the wall; (planner, the
+    equilibrium, the field)."""
+    planner = Planner(build_chain(design, insertion=True), path, settings,
                       WallPenalty(lumen, design, clearance, 10.0))
     dep = planner.dep
     dep.set_insertion(0.030)
@@ -136,9 +138,32 @@ def test_body_radius_is_the_thicker_of_segment_and_magnet(two_segment):
 
 # -- planning on the curved tube ---------------------------------------------------------------------
 
+def _wall_penalty_on_the_way(design, lumen, clearance, insertions, fields):
+    """(sum over the steps, sum over the shapes between them) of the unit-weight wall penalty
+    sum_i max(0, c0 - c_i)^2 / n of each quasi-static shape of the deployment (`continuation`)."""
+    from tentacle_sim.planning.deployment import Deployment
+    from tentacle_sim.planning.steps import continuation
+
+    dep = Deployment(build_chain(design, insertion=True))
+    wall = WallPenalty(lumen, design, clearance, 1.0)
+    total = [0.0, 0.0]
+
+    def add(q, where):
+        sigma = dep.sigma()
+        r, _ = wall.residual(dep.points(q, sigma), dep.length - dep.insertion + sigma)
+        total[where] += float(r @ r) / sigma.size
+
+    for _, eq in continuation(dep, insertions, fields, on_substep=lambda k, a, eq: add(eq.q, 1)):
+        add(eq.q, 0)
+    return total
+
+
 def test_lumen_plan_keeps_the_required_clearance_on_the_curved_tube(two_segment, curved_tube, route_file):
     """The 6 mm tentacle in the 8 mm tube: 1 mm to spare on the centreline. Asking for 0.9 mm makes
-    the penalty bite where the free-space plan cuts the bend; the lumen-aware plan keeps more."""
+    the penalty bite where the free-space plan cuts the bend. Planned at the steps only, the plan
+    keeps more at its steps but less between them; planned on the way too (the default), its wall
+    penalty over the whole deployment is below the free-space plan's (measured: 7.2e-9 against
+    9.9e-9 m^2, and 1.3e-8 with the steps only)."""
     path = _path(two_segment, route_file)
     clearance = 9e-4
     free = plan_navigation(two_segment, path, steps=5)
@@ -146,14 +171,22 @@ def test_lumen_plan_keeps_the_required_clearance_on_the_curved_tube(two_segment,
     dep_len = two_segment.total_length
     free_min = min(wall.min_clearance(s.shape, dep_len - s.insertion + s.sigma) for s in free.plan.steps)
     aware = plan_navigation(two_segment, path, steps=5, lumen=curved_tube, clearance=clearance)
-    assert aware.plan.min_clearance is not None
-    assert aware.plan.min_clearance >= free_min - 1e-9
-    assert aware.plan.min_clearance >= 0 and aware.plan.contact_free
+    at_steps = plan_navigation(two_segment, path, steps=5, lumen=curved_tube, clearance=clearance,
+                               settings=PlanSettings(wall_between_steps=False))
+    penalty = {name: sum(_wall_penalty_on_the_way(r.plan.design, curved_tube, clearance, r.plan.insertions,
+                                                  r.plan.fields))
+               for name, r in (("free", free), ("aware", aware), ("at_steps", at_steps))}
+    assert penalty["aware"] < penalty["free"] and penalty["aware"] < penalty["at_steps"], penalty
+    assert aware.plan.contact_free and aware.plan.transition_clearance >= 0
+    # planned at the steps alone, the steps keep more than the free-space plan's
+    assert at_steps.plan.min_clearance is not None
+    assert at_steps.plan.min_clearance >= free_min - 1e-9
+    assert at_steps.plan.min_clearance >= 0 and at_steps.plan.contact_free
     assert free_min < clearance  # the penalty had something to do
-    assert aware.plan.min_clearance > free_min
-    for b in aware.baseline_errors().values():
+    assert at_steps.plan.min_clearance > free_min
+    for b in at_steps.baseline_errors().values():
         assert "min_clearance" in b and "contact_free" in b
-    assert all(s.min_clearance is not None for s in aware.plan.steps)
+    assert all(s.min_clearance is not None for s in at_steps.plan.steps)
     assert all(s.min_clearance is None for s in free.plan.steps)
 
 

@@ -232,6 +232,8 @@ def report_dict(report, args, outputs, wall: float) -> dict:
         out["lumen"] = penalty.file
         out["clearance"] = penalty.clearance
         out["min_clearance"] = plan.min_clearance
+        if plan.transition_clearance is not None:
+            out["transition_clearance"] = plan.transition_clearance
         out["contact_free"] = plan.contact_free
         out["contact"] = None if plan.contact_free else (
             f"no contact-free plan found: the planned body cuts {-plan.min_clearance * 1e3:.3f} mm into the wall of "
@@ -354,9 +356,10 @@ def print_report(out: dict, report) -> None:
         rows.append([f"{s.insertion * 1e3:.2f}", f"{b[0] * 1e3:.2f}", f"{b[1] * 1e3:.2f}", f"{b[2] * 1e3:.2f}",
                      f"{float((b @ b) ** 0.5) * 1e3:.2f}", f"{s.ftl_error_max * 1e3:.3f}",
                      f"{s.ftl_error_rms * 1e3:.3f}", "yes" if s.stable else "NO", f"{s.stability_margin:.3f}"]
-                    + ([f"{s.min_clearance * 1e3:.3f}"] if lumen else []))
+                    + ([f"{s.min_clearance * 1e3:.3f}", "-" if s.transition_clearance is None
+                        else f"{s.transition_clearance * 1e3:.3f}"] if lumen else []))
     print_table(["s [mm]", "Bx [mT]", "By [mT]", "Bz [mT]", "|B| [mT]", "FTL max [mm]", "FTL rms [mm]", "stable",
-                 "margin"] + (["clearance [mm]"] if lumen else []), rows)
+                 "margin"] + (["clearance [mm]", "on the way [mm]"] if lumen else []), rows)
     print("\n" + plan_error_summary(out))
     if lumen:
         print_lumen_clearance(out)

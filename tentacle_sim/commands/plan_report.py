@@ -47,8 +47,13 @@ def plan_error_summary(out: dict) -> str:
 
 def print_lumen_clearance(out: dict) -> None:
     """The lumen line of a plan's report `out`: its min clearance, the required one, any contact."""
-    print(f"lumen {out['lumen']}: min clearance {out['min_clearance'] * 1e3:.3f} mm (required "
-          f"{out['clearance'] * 1e3:.3g} mm); " + ("contact-free" if out["contact_free"] else out["contact"]))
+    between = (f", {out['transition_clearance'] * 1e3:.3f} mm between the steps" if "transition_clearance" in out
+               else "")
+    on_the_way = out.get("transition_clearance", 0.0) < 0.0
+    state = ("contact-free" + (" at the steps, but the body cuts into the wall between them" if on_the_way else "")
+             if out["contact_free"] else out["contact"])
+    print(f"lumen {out['lumen']}: min clearance {out['min_clearance'] * 1e3:.3f} mm{between} (required "
+          f"{out['clearance'] * 1e3:.3g} mm); " + state)
 
 
 def print_magnetization(out: dict, title: str) -> None:

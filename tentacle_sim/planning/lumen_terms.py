@@ -32,6 +32,16 @@ spring's energy): the planner minimizes the contact. The plan stays a free-space
 wall's reaction is not in the model), so this is a proxy, exact only as contact vanishes.
 A step reports `min_clearance` =
 min_i c_i [m]; < 0 means the planned body cuts into the wall (contact).
+
+Between the steps: a replay moves the insertion and the field linearly from one step to the next,
+and the quasi-static shapes on the way can cut into the wall while both ends are clear (measured on
+the shipped tree, the contact-aware plan to B111 with steps only: 0.25 mm clear at its tenth step,
+0.36 mm at its eleventh, -0.49 mm a quarter of the way between them). With
+`PlanSettings.wall_between_steps` the same penalty is put on the shapes at the planner's
+increments between steps (`steps.continuation`'s, the path a replay follows), through
+`wall_rows`: a shape a fraction a of the way from step k - 1 to step k feels the field
+(1 - a) B_k-1 + a B_k, so its rows' Jacobian in the two fields is (1 - a) and a times that in the
+field it feels.
 """
 
 from __future__ import annotations
@@ -52,6 +62,7 @@ __all__ = [
     "body_radius_at",
     "check_lumen_for_plan",
     "corridor",
+    "wall_rows",
 ]
 
 DEFAULT_CLEARANCE = 2e-4
@@ -166,3 +177,49 @@ def check_lumen_for_plan(lumen: Lumen, lumen_file: str, design, design_file: str
         raise InputError(path_file, "path", f"a path inside the lumen {lumen.name!r} of {lumen_file}",
                          f"<it leaves the lumen {arc[i] * 1e3:.4g} mm from the exit, at "
                          f"{np.round(points[i], 6).tolist()}, by {-c[i] * 1e3:.4g} mm>")
+
+
+def wall_rows(dep, wall: WallPenalty, q: np.ndarray, b: np.ndarray, extra_coupling=None, n_extra: int = 0
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The wall penalty's rows at the equilibrium `q` [rad] under the field `b` [T] it feels, at the
+    deployment's current insertion, and their exact Jacobian.
+
+    The rows are `WallPenalty.residual`'s over the FTL samples, scaled by 1/sqrt(n samples) as the
+    planner's step rows are; the Jacobian's first 3 columns are d/dB, then `n_extra` columns of
+    further parameters p (e.g. the magnetization's), whose coupling d2U/dq dp, shape (n_hinges,
+    n_extra), `extra_coupling()` returns at the kinematics of `q`; all through the
+    implicit-function-theorem sensitivity of the equilibrium. Where no sample is closer than the
+    clearance the rows are zero and so is the Jacobian (nothing else is computed).
+
+    Args:
+        dep: The `planning.deployment.Deployment`, at the insertion of `q`.
+        wall: The penalty.
+        q: Equilibrium hinge angles [rad], shape (n_hinges,).
+        b: The field the body feels [T], shape (3,).
+        extra_coupling: A callable giving the further parameters' coupling, or None.
+        n_extra: Its number of columns (0 without it).
+
+    Returns:
+        (rows (n,), Jacobian (n, 3 + n_extra)).
+    """
+    from tentacle_sim.chain.energy import hessian
+    from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, field_coupling, point_jacobian
+
+    sigma = dep.sigma()
+    points = dep.points(q, sigma)
+    arcs = dep.length - dep.insertion + sigma
+    scale = 1.0 / np.sqrt(sigma.size)
+    r, grad = wall.residual(points, arcs)
+    n_x = 3 + n_extra
+    jac = np.zeros((r.size, n_x))
+    free = dep.free()
+    if not np.any(r) or not free.any():
+        return r * scale, jac
+    coupling = field_coupling(dep.state)  # the kinematics are q's (dep.points set them)
+    if extra_coupling is not None:
+        coupling = np.hstack([coupling, extra_coupling()])
+    h = hessian(dep.state, q, b)[np.ix_(free, free)]
+    jp = point_jacobian(dep.state, arcs, points)
+    jp = jp.reshape(-1, jp.shape[-1])[:, free]
+    dpoints = (jp @ equilibrium_sensitivity(h, coupling[free])).reshape(sigma.size, 3, n_x)
+    return r * scale, np.einsum("ni,nix->nx", grad, dpoints) * scale

@@ -29,6 +29,7 @@ from tentacle_sim.chain.energy import hessian
 from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.planning.deployment import Deployment
 from tentacle_sim.planning.least_squares import Ball, Linearization, damped_step, levenberg_marquardt
+from tentacle_sim.planning.lumen_terms import wall_rows
 from tentacle_sim.planning.magnetization import DirectionParameters, magnetization_groups
 from tentacle_sim.planning.sensitivity import (equilibrium_sensitivity, field_coupling, interaction_coupling,
                                                moment_coupling, point_jacobian)
@@ -69,6 +70,12 @@ class PlanSettings:
             (0: none, the plain FTL objective). Where the last stretch cannot be followed exactly
             (a fillet within the last ~20 mm of the 80 mm bronchial catheter, `bronchial_ftl_limit.py`)
             it trades body error at the last step for the tip's position.
+        wall_between_steps: With a lumen, also hold the quasi-static shapes between steps (the
+            `substeps` increments of the insertion and the field, the path a replay moves the body
+            along) to the wall penalty (`lumen_terms.wall_rows`); each step's evaluation then
+            solves `substeps` - 1 more equilibria (the nominal field's only). False: the steps
+            alone, as before (a plan clear at its steps cut 0.49 mm into the wall between two of
+            them, measured on the shipped bronchial tree).
     """
 
     b_max: float = 0.02
@@ -82,6 +89,7 @@ class PlanSettings:
     robust_error: float = 0.02
     wall_weight: float = 10.0
     target_weight: float = 0.0
+    wall_between_steps: bool = True
 
 
 @dataclass(frozen=True)
@@ -128,8 +136,16 @@ class Plan:
         return min(values) if values else None
 
     @property
+    def transition_clearance(self) -> float | None:
+        """Smallest clearance to the lumen wall of the quasi-static shapes between the steps [m]
+        (`StepResult.transition_clearance`), or None without a lumen or with one step."""
+        values = [s.transition_clearance for s in self.steps if s.transition_clearance is not None]
+        return min(values) if values else None
+
+    @property
     def contact_free(self) -> bool | None:
-        """Whether no planned body cuts into the wall (None without a lumen)."""
+        """Whether no planned body cuts into the wall at a step (None without a lumen; the shapes
+        between the steps are `transition_clearance`'s)."""
         c = self.min_clearance
         return None if c is None else bool(c >= 0.0)
 
@@ -238,22 +254,49 @@ class Planner(FollowTheLeaderPlanner):
         return [FieldError()] + [FieldError(relative=s.robust_error, seed=ROBUST_PLANNING_FIRST_SEED + i)
                                  for i in range(s.robust_seeds)]
 
-    def _evaluate_all(self, b, qs, errors, target_weight: float = 0.0):
-        """Equilibria, stacked residual and Jacobian over the error models, for commanded field b."""
+    def _evaluate_all(self, b, qs, errors, target_weight: float = 0.0, transition=None):
+        """Equilibria, stacked residual and Jacobian over the error models, for commanded field b;
+        with `transition` = (previous insertion [m], its field [T], its nominal shape [rad]), the
+        wall rows of the nominal shapes on the way there too (`_transition_rows`)."""
         eqs = [self._solve(e.apply(b), q) for e, q in zip(errors, qs)]
         scale = 1.0 / np.sqrt(len(errors))
         parts = [self._linearize(eq, e.apply(b), target_weight=target_weight) for eq, e in zip(eqs, errors)]
+        if transition is not None:
+            parts.append(self._transition_rows(b, *transition))
         r = np.concatenate([p[0] for p in parts]) * scale
-        jac = np.vstack([p[1] @ e.jacobian(b) for p, e in zip(parts, errors)]) * scale
+        jacobians = [e.jacobian(b) for e in errors] + ([np.eye(3)] if transition is not None else [])
+        jac = np.vstack([p[1] @ j for p, j in zip(parts, jacobians)]) * scale
         return eqs, r, jac
 
+    def _transition_rows(self, b, s_prev: float, b_prev, q_prev):
+        """Wall rows (and d/db) of the nominal quasi-static shapes between the previous step
+        (insertion `s_prev` [m], field `b_prev` [T], shape `q_prev` [rad]) and the current insertion
+        under the field b: `settings.substeps` - 1 increments of both, each solved from the last,
+        as `steps.continuation` moves them; the deployment is left at the current insertion."""
+        dep = self.dep
+        s_k = dep.insertion
+        q = np.asarray(q_prev, float)
+        rows, jacs = [], []
+        for a in np.linspace(0.0, 1.0, self.settings.substeps + 1)[1:-1]:
+            dep.set_insertion(s_prev + a * (s_k - s_prev))
+            b_a = b_prev + a * (b - b_prev)
+            q = self._solve(b_a, q).q
+            r, jac = wall_rows(dep, self.wall, q, b_a)
+            rows.append(r)
+            jacs.append(a * jac)  # d b_a / d b = a I
+        dep.set_insertion(s_k)
+        if not rows:
+            return np.zeros(0), np.zeros((0, 3))
+        return np.concatenate(rows), np.vstack(jacs)
+
     def optimize_step(self, b0: np.ndarray, qs: list[np.ndarray], b_prev: np.ndarray | None, dt: float,
-                      target_weight: float = 0.0):
+                      target_weight: float = 0.0, transition=None):
         """Best field at the current insertion, from field `b0` and shapes `qs` (one per error model).
 
         The objective is the mean over the error models (`_errors`: the nominal field, plus
         `robust_seeds` seeded field errors) of the squared FTL error (with the wall's rows, and the
-        target rows when `target_weight` > 0, see `_linearize`).
+        target rows when `target_weight` > 0, see `_linearize`), plus with `transition` (previous
+        insertion, field and nominal shape) the wall rows of the shapes between (`_evaluate_all`).
 
         Returns:
             (field [T], equilibria, one per error model).
@@ -266,7 +309,7 @@ class Planner(FollowTheLeaderPlanner):
 
         def linearize(b: np.ndarray, qs: list[np.ndarray]) -> Linearization:
             """At field b [T] from shapes qs, one per error model; `extra` holds the equilibria."""
-            eqs, r, jac = self._evaluate_all(b, qs, errors, target_weight)
+            eqs, r, jac = self._evaluate_all(b, qs, errors, target_weight, transition)
             return Linearization(r, jac, extra=eqs)
 
         def warm_started(b: np.ndarray, current: Linearization) -> Linearization:
@@ -289,15 +332,17 @@ class Planner(FollowTheLeaderPlanner):
         qs = [np.zeros(self.dep.n_hinges) for _ in errors]
         b = np.zeros(3)
         fields = []
+        between = self.wall is not None and s.wall_between_steps
         for k, sk in enumerate(insertions):
             # push out to s_k under the previous field, then move the field
             previous = insertions[k - 1] if k else sk
+            transition = (previous, b.copy(), qs[0]) if between and k else None
             for a in np.linspace(0.0, 1.0, s.substeps + 1)[1:] if k else [1.0]:
                 self.dep.set_insertion(previous + a * (sk - previous))
                 qs = [self._solve(e.apply(b), q).q for e, q in zip(errors, qs)]
             dt = (sk - previous) / s.speed
             last = s.target_weight if k == len(insertions) - 1 else 0.0
-            b, eqs = self.optimize_step(b, qs, fields[-1] if fields else None, dt, last)
+            b, eqs = self.optimize_step(b, qs, fields[-1] if fields else None, dt, last, transition)
             qs = [eq.q for eq in eqs]
             fields.append(b.copy())
             if on_step is not None:
@@ -338,15 +383,36 @@ class Planner(FollowTheLeaderPlanner):
         dmoments = params.moments_jacobian(p)
         design_at = functools.partial(params.design, self.chain.design)
         n_steps = len(insertions)
+        n_x = 3 * n_steps + params.size
         rows, jacs = [], []
         ok = True
-        for k, eq in continuation(self.dep, insertions, fields, substeps=self.settings.substeps, solve=self._solve):
+
+        def between(k: int, a: float, eq) -> None:
+            """The wall rows of the shape a of the way from step k - 1 to step k: its field
+            (1 - a) B_k-1 + a B_k, so (1 - a) and a times d/dB in the two steps' columns."""
+            b_a = fields[k - 1] + a * (fields[k] - fields[k - 1])
+
+            def coupling():
+                return (moment_coupling(self.dep.state, b_a, dmoments)
+                        + interaction_coupling(self.dep.state, eq.q, design_at, p))
+
+            r, jac = wall_rows(self.dep, self.wall, eq.q, b_a, coupling, params.size)
+            full = np.zeros((r.size, n_x))
+            full[:, 3 * k - 3:3 * k] = (1.0 - a) * jac[:, :3]
+            full[:, 3 * k:3 * k + 3] = a * jac[:, :3]
+            full[:, 3 * n_steps:] = jac[:, 3:]
+            rows.append(r / np.sqrt(n_steps))
+            jacs.append(full / np.sqrt(n_steps))
+
+        on_substep = between if self.wall is not None and self.settings.wall_between_steps else None
+        for k, eq in continuation(self.dep, insertions, fields, substeps=self.settings.substeps, solve=self._solve,
+                                  on_substep=on_substep):
             b = fields[k]
             ok = ok and eq.stable
             interaction = interaction_coupling(self.dep.state, eq.q, design_at, p)
             last = self.settings.target_weight if k == n_steps - 1 else 0.0
             r, jac = self._linearize(eq, b, dmoments, interaction, last)
-            full = np.zeros((r.size, 3 * n_steps + params.size))
+            full = np.zeros((r.size, n_x))
             full[:, 3 * k:3 * k + 3] = jac[:, :3]
             full[:, 3 * n_steps:] = jac[:, 3:]
             rows.append(r / np.sqrt(n_steps))

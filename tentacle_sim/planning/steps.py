@@ -20,7 +20,7 @@ from tentacle_sim.magnetics.sources import FieldError
 from tentacle_sim.chain.metrics import magnet_poses
 from tentacle_sim.planning.deployment import Deployment
 
-__all__ = ["StepResult", "step_result", "continuation", "follow", "overall_error"]
+__all__ = ["StepResult", "step_result", "clearance_now", "continuation", "follow", "overall_error"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,9 @@ class StepResult:
         magnets: Per magnet name, (bend, twist) [rad] of the equilibrium (`metrics.swing_twist`).
         min_clearance: Smallest clearance of the exposed body to the lumen wall [m] (< 0: it cuts
             into the wall), over `shape`; None without a lumen.
+        transition_clearance: The same, smallest over the quasi-static shapes between the previous
+            step and this one (`continuation`'s increments before this step's: the path a replay
+            moves the body along); None without a lumen and for the first step.
     """
 
     insertion: float
@@ -60,6 +63,7 @@ class StepResult:
     sigma: np.ndarray
     magnets: dict = field(default_factory=dict)
     min_clearance: float | None = None
+    transition_clearance: float | None = None
 
     def as_dict(self) -> dict:
         out = {"insertion": self.insertion, "field": self.field.tolist(),
@@ -70,13 +74,16 @@ class StepResult:
                             for name, (b, t) in self.magnets.items()}}
         if self.min_clearance is not None:
             out["min_clearance"] = self.min_clearance
+        if self.transition_clearance is not None:
+            out["transition_clearance"] = self.transition_clearance
         return out
 
 
 def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: np.ndarray,
-                eq: Equilibrium, wall=None) -> StepResult:
+                eq: Equilibrium, wall=None, transition_clearance: float | None = None) -> StepResult:
     """Evaluate the equilibrium `eq` at the deployment's current insertion (and its clearance to
-    the lumen of `wall`, a `lumen_terms.WallPenalty`, when given)."""
+    the lumen of `wall`, a `lumen_terms.WallPenalty`, when given; `transition_clearance` is passed
+    through)."""
     sigma = dep.sigma()
     shape = dep.points(eq.q, sigma)
     worst, rms = arc_matched_error(shape, path, sigma)
@@ -88,17 +95,26 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
     return StepResult(dep.insertion, np.array(field, float), np.array(applied, float), eq.q.copy(), worst, rms,
                       bool(eq.stable and lam > 0), lam,
                       1.0 if np.isinf(lam0) else (lam / lam0 if lam0 > 0 else np.nan), eq.status,
-                      shape, sigma, magnets, clearance)
+                      shape, sigma, magnets, clearance, transition_clearance)
+
+
+def clearance_now(dep: Deployment, wall, q: np.ndarray) -> float:
+    """Smallest wall clearance [m] of the exposed body at hinge angles `q` and the deployment's
+    current insertion (`wall`: a `lumen_terms.WallPenalty`)."""
+    sigma = dep.sigma()
+    return wall.min_clearance(dep.points(q, sigma), dep.length - dep.insertion + sigma)
 
 
 def continuation(dep: Deployment, insertions, fields, *, error: FieldError = FieldError(), substeps: int = 4,
-                 ramp_steps: int = 10, solve=None):
+                 ramp_steps: int = 10, solve=None, on_substep=None):
     """Yield (k, equilibrium) for each step of a quasi-static deployment from rest.
 
     The first step's field is ramped up from zero at the first insertion in `ramp_steps`
     increments (as the written scenario does); each later step inserts and moves the field in
     `substeps` linear increments, each solved from the last. `solve(b, q)` defaults to
-    `dep.solve`; `error` is applied to every field solved for.
+    `dep.solve`; `error` is applied to every field solved for. `on_substep(k, level, eq)`, when
+    given, is called at each increment of a step k >= 1 before its last (level in (0, 1): the
+    fraction of the way from step k - 1; the deployment is at that increment's insertion).
     """
     solve = solve or dep.solve
     insertions = np.asarray(insertions, float)
@@ -112,10 +128,12 @@ def continuation(dep: Deployment, insertions, fields, *, error: FieldError = Fie
             levels = np.linspace(0.0, 1.0, substeps + 1)[1:]
             path_s = insertions[k - 1] + levels * (s - insertions[k - 1])
             path_b = [fields[k - 1] + a * (b - fields[k - 1]) for a in levels]
-        for si, bi in zip(path_s, path_b):
+        for i, (si, bi) in enumerate(zip(path_s, path_b)):
             dep.set_insertion(si)
             eq = solve(error.apply(bi), q)
             q = eq.q
+            if on_substep is not None and k > 0 and i < len(levels) - 1:
+                on_substep(k, float(levels[i]), eq)
         yield k, eq
 
 
@@ -137,8 +155,16 @@ def follow(dep: Deployment, path: DesiredPath, insertions, fields, *, error: Fie
     """
     fields = np.asarray(fields, float).reshape(-1, 3)
     out = []
-    for k, eq in continuation(dep, insertions, fields, error=error, substeps=substeps, ramp_steps=ramp_steps):
-        out.append(step_result(dep, path, fields[k], error.apply(fields[k]), eq, wall))
+    between: list[float] = []  # clearances of the current step's increments
+
+    def on_substep(k, level, eq):
+        between.append(clearance_now(dep, wall, eq.q))
+
+    for k, eq in continuation(dep, insertions, fields, error=error, substeps=substeps, ramp_steps=ramp_steps,
+                              on_substep=on_substep if wall is not None else None):
+        transition = min(between) if between else None
+        between.clear()
+        out.append(step_result(dep, path, fields[k], error.apply(fields[k]), eq, wall, transition))
         if on_step is not None:
             on_step(k)
     return out
