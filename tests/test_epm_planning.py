@@ -333,7 +333,9 @@ def test_cli_epm_with_a_lumen_keeps_the_epms_outside_its_wall(tmp_path, capsys):
     assert len(tube.branches) == 1
     for step in report["steps"]:
         assert gap_outside_tube(tube, step["epm"][0]["position"]) >= 0.05 * (1 - 1e-9)
-    assert (out.parent / tomllib.loads(out.read_text())["lumen"]["file"]).resolve() == CURVED_TUBE.resolve()
+    table = tomllib.loads(out.read_text())
+    assert (out.parent / table["lumen"]["file"]).resolve() == CURVED_TUBE.resolve()
+    assert table["simulation"]["timestep"] == 2.5e-3  # scenario_writer.LUMEN_TIMESTEP (5 ms without a lumen)
 
 
 def test_video_draws_an_external_magnet_as_a_box_with_its_moment(tmp_path):

@@ -23,6 +23,7 @@ from tentacle_sim.planning.magnetization import (
     magnetization_groups,
 )
 from tentacle_sim.planning.planner import Planner
+from tentacle_sim.planning.scenario_writer import LUMEN_TIMESTEP
 from tentacle_sim.planning.sensitivity import interaction_coupling
 from tentacle_sim.scenario.reader import load_scenario
 
@@ -217,6 +218,8 @@ def test_cli_plan_with_a_lumen_json_keys_table_and_scenario(tmp_path, route_file
         assert "min_clearance" in report["baselines"][name]
     table = tomllib.loads(out.read_text())
     assert (out.parent / table["lumen"]["file"]).resolve() == CURVED_TUBE.resolve()
+    assert table["simulation"]["timestep"] == LUMEN_TIMESTEP == 2.5e-3  # 5 ms without a lumen
+    assert report["transition_clearance"] == min(s["transition_clearance"] for s in report["steps"][1:])
     assert "--lumen" in out.read_text().splitlines()[0]
     load_scenario(out)  # the written scenario loads (the reader knows [lumen])
     # the printed table has the clearance column
@@ -293,3 +296,15 @@ def test_cli_plan_refuses_to_overwrite_the_lumen(tmp_path, capsys, route_file):
                  "--out", str(lumen)])
     assert code == 2 and "lumen" in capsys.readouterr().err
     assert lumen.read_text() == CURVED_TUBE.read_text()
+
+
+def test_a_scenario_written_with_a_lumen_steps_at_the_lumen_timestep(two_segment, curved_tube, route_file, tmp_path):
+    from tentacle_sim.planning.scenario_writer import plan_scenario_toml
+
+    plan = plan_navigation(two_segment, _path(two_segment, route_file), steps=2).plan
+    out = tmp_path / "plan.toml"
+    written = {name: tomllib.loads(plan_scenario_toml(plan, out, design_path=TWO_SEGMENT, design_table=None,
+                                                      name="p", speed=2.5e-3, **kw))["simulation"]["timestep"]
+               for name, kw in (("free", {}), ("lumen", {"lumen_path": CURVED_TUBE}),
+                                ("asked", {"lumen_path": CURVED_TUBE, "timestep": 1e-3}))}
+    assert written == {"free": 5e-3, "lumen": LUMEN_TIMESTEP, "asked": 1e-3}

@@ -60,7 +60,8 @@ the 0.1 N tip force pressed the 11 mg tip link into a 2 mm branch (0.07 mm with 
 beyond the wall grows as force / link mass), and r3, 2.5 mm for a few steps, when the 3 mm links
 snapped over the carina's nose at 0.4 m/s (2 mm in one 5 ms step); with --timestep 0.0025 (the wall's
 time constant follows: twice the step) r1 ytree reaches 0.041 mm and r3 ytree stays 0.017 mm clear,
-stopped at the carina. While only pushed the chains never touched the wall (-0.02 mm, inside the
+stopped at the carina, and every tube_sdf run stays within 0.041 mm (straight -0.014 / -0.026, curved
+0.010 / -0.026 mm for r1 / r3). While only pushed the chains never touched the wall (-0.02 mm, inside the
 0.05 mm contact margin). sdf matched it in straight tubes; its octree (depth 7, cells of bounding box / 128) lost contacts in
 the long curved r1 lumen (25 mm, leaks) and let the r3 tip 0.54 mm into the Y. CoACD's hulls bulged
 0.1-0.9 mm into the lumen, stopped the insertion at their seams (insert 1-2 mm) and let the r1 chain

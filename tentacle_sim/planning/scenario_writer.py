@@ -28,10 +28,16 @@ from tentacle_sim.tomlio import dumps_toml
 from tentacle_sim.magnetics.sources import FieldError
 
 __all__ = ["schedule_times", "plan_scenario_table", "plan_scenario_toml", "REPLAY_TOLERANCE", "epm_dipole_tables",
-           "epm_scenario_toml"]
+           "epm_scenario_toml", "LUMEN_TIMESTEP"]
 
 REPLAY_TOLERANCE = (0.10, 3e-4)
 """(relative, absolute [m]): how far a replayed step's FTL error may exceed the planned one."""
+LUMEN_TIMESTEP = 2.5e-3
+"""Simulation step of a scenario written with a lumen [s] (5 ms without): the wall contact needs
+it. At 5 ms the bronchial catheter's 2.5 mm links (a bending period of about 1.5 ms) wedged on
+carinas and the contact went unstable (0.5-12 kN, measured in scripts/studies/anatomy_baselines.py),
+and the wall's time constant, twice the step (`anatomy.wall.default_timeconst`), let a fast tip
+sink twice as deep."""
 
 
 def schedule_times(insertions, *, speed: float, ramp_time: float, record_interval: float,
@@ -140,8 +146,10 @@ def plan_scenario_toml(plan, out_path: str | Path, *, design_path: str | Path | 
     """The scenario file text; the design is referenced relative to `out_path`, or inlined.
 
     With `lumen_path`, a ``[lumen]`` table references the lumen file (``file``, relative to
-    `out_path` as the design is)."""
+    `out_path` as the design is), and the scenario steps at `LUMEN_TIMESTEP` unless `options` say."""
     design = _relative(design_path, out_path) if design_path is not None else design_table
+    if lumen_path is not None:
+        options.setdefault("timestep", LUMEN_TIMESTEP)
     table = plan_scenario_table(plan, design=design, **options)
     if lumen_path is not None:
         table["lumen"] = {"file": _relative(lumen_path, out_path)}
@@ -184,6 +192,8 @@ def epm_scenario_toml(plan, out_path: str | Path, *, design_path: str | Path | N
     """The scenario file text of an EPM plan: `plan_scenario_toml`'s, with ``[[field.dipole]]``
     keyframes (`epm_dipole_tables`) and no homogeneous field."""
     design = _relative(design_path, out_path) if design_path is not None else design_table
+    if lumen_path is not None:
+        options.setdefault("timestep", LUMEN_TIMESTEP)
     table = plan_scenario_table(plan, design=design, speed=speed, dwell=dwell, interpolation="linear", **options)
     table["field"] = {"dipole": epm_dipole_tables(plan, speed=speed, dwell=dwell, substeps=substeps,
                                                   record_interval=table["simulation"]["record_interval"])}
