@@ -70,7 +70,18 @@ class Deployment:
     def points(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """Body points at arc lengths `sigma` from the exit [m], shape (n, 3), for angles `q`."""
         set_hinges(self.state, q)
-        return centreline_at(self.chain, self.state.data, self.length - self.insertion + sigma)
+        return centreline_at(self.chain, self.state.data, self.material_arcs(sigma))
+
+    def material_arcs(self, sigma: np.ndarray) -> np.ndarray:
+        """Material arc lengths from the proximal end [m] of the body points `sigma` [m] from the exit."""
+        return self.length - self.insertion + sigma
+
+    def exposed(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(sigma, points, material arcs) of the exposed body at hinge angles `q`: the arc lengths
+        from the exit where the error is measured (`sigma`), the body points there [m], shape (n, 3),
+        and their arc lengths along the whole body [m]."""
+        sigma = self.sigma()
+        return sigma, self.points(q, sigma), self.material_arcs(sigma)
 
     def min_eigenvalue(self, q: np.ndarray, b: np.ndarray) -> float:
         """Smallest eigenvalue of the free-hinge Hessian [N m/rad] (> 0: stable)."""

@@ -290,18 +290,18 @@ class EpmPlanner(FollowTheLeaderPlanner):
         return out
 
     def _error(self, q) -> float:
-        sigma, pts, _ = self._points(q)
+        sigma, pts, _ = self.dep.exposed(q)
         return float(np.max(np.linalg.norm(pts - self.path.points(sigma), axis=1)))
 
     def _arrived_as_planned(self, arrived, poses, planned: float, previous, dt: float) -> bool:
         """Whether the follow-through reached the planned shape's branch: stable, feasible, and
         its FTL error within 10 % (or 0.1 mm) of the planned one."""
-        return (arrived.stable and self.feasible(poses, self._points(arrived.q)[1], previous, dt)
+        return (arrived.stable and self.feasible(poses, self.dep.exposed(arrived.q)[1], previous, dt)
                 and self._error(arrived.q) <= planned + max(0.1 * planned, 1e-4))
 
     def _score(self, arrived, poses, previous, dt: float) -> float:
         """Arrival ranking: infeasible or unstable last, then by FTL error."""
-        ok = arrived.stable and self.feasible(poses, self._points(arrived.q)[1], previous, dt)
+        ok = arrived.stable and self.feasible(poses, self.dep.exposed(arrived.q)[1], previous, dt)
         return self._error(arrived.q) + (0.0 if ok else 1e6)
 
     def evaluate(self, insertions, poses, *, error: PoseError = PoseError(), on_step=None) -> list[EpmStepResult]:

@@ -205,9 +205,7 @@ def wall_rows(dep, wall: WallPenalty, q: np.ndarray, b: np.ndarray, extra_coupli
     from tentacle_sim.chain.energy import hessian
     from tentacle_sim.planning.sensitivity import equilibrium_sensitivity, field_coupling, point_jacobian
 
-    sigma = dep.sigma()
-    points = dep.points(q, sigma)
-    arcs = dep.length - dep.insertion + sigma
+    sigma, points, arcs = dep.exposed(q)
     scale = 1.0 / np.sqrt(sigma.size)
     r, grad = wall.residual(points, arcs)
     n_x = 3 + n_extra

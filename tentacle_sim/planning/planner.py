@@ -176,17 +176,10 @@ class FollowTheLeaderPlanner:
         self.solves = 0
         self.design = chain.design  # the design the chain's moments now belong to
 
-    def _points(self, q):
-        """(sigma, points, arcs) at hinge angles `q`: the arc lengths from the exit where the error is
-        measured, the body points there and their arc lengths along the whole body."""
-        dep = self.dep
-        sigma = dep.sigma()
-        return sigma, dep.points(q, sigma), dep.length - dep.insertion + sigma
-
     def residual(self, q):
         """(r, sigma, points, arcs, wall gradient or None, scale) at hinge angles `q`: the FTL residual
         (and, with a lumen, the wall penalty's after it), scaled by 1/sqrt(samples)."""
-        sigma, pts, arcs = self._points(q)
+        sigma, pts, arcs = self.dep.exposed(q)
         scale = 1.0 / np.sqrt(sigma.size)
         r = (pts - self.path.points(sigma)).reshape(-1) * scale
         wall_grad = None

@@ -87,7 +87,7 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
     sigma = dep.sigma()
     shape = dep.points(eq.q, sigma)
     worst, rms = arc_matched_error(shape, path, sigma)
-    clearance = None if wall is None else wall.min_clearance(shape, dep.length - dep.insertion + sigma)
+    clearance = None if wall is None else wall.min_clearance(shape, dep.material_arcs(sigma))
     # judged here over the hinges free at this insertion, whatever mask `eq` was solved with
     lam = dep.min_eigenvalue(eq.q, applied)
     lam0 = dep.zero_field_eigenvalue(eq.q)  # leaves the kinematics at eq.q for magnet_poses
@@ -101,8 +101,8 @@ def step_result(dep: Deployment, path: DesiredPath, field: np.ndarray, applied: 
 def clearance_now(dep: Deployment, wall, q: np.ndarray) -> float:
     """Smallest wall clearance [m] of the exposed body at hinge angles `q` and the deployment's
     current insertion (`wall`: a `lumen_terms.WallPenalty`)."""
-    sigma = dep.sigma()
-    return wall.min_clearance(dep.points(q, sigma), dep.length - dep.insertion + sigma)
+    _, points, arcs = dep.exposed(q)
+    return wall.min_clearance(points, arcs)
 
 
 def continuation(dep: Deployment, insertions, fields, *, error: FieldError = FieldError(), substeps: int = 4,
