@@ -36,9 +36,12 @@ from tentacle_sim.lazy import lazy_exports
 # The matrices here are small (a few hundred rows): BLAS threads only fight each other and the
 # other core. Set before numpy loads; a user who imported numpy first (or MuJoCo, whose plugin
 # entry point imports this package) keeps their own setting, and so do their child processes.
+_BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 if "numpy" not in _sys.modules:
-    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    for _var in _BLAS_VARIABLES:
         _os.environ.setdefault(_var, "1")
+BLAS_SINGLE_THREADED_AT_LOAD = "numpy" not in _sys.modules and all(_os.environ[v] == "1" for v in _BLAS_VARIABLES)
+"""Whether numpy will load (or loaded) with one BLAS thread: `threads.single_threaded_blas` need not limit it."""
 
 __version__ = "0.2.0"
 

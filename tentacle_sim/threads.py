@@ -14,10 +14,15 @@ __all__ = ["single_threaded_blas"]
 
 
 def single_threaded_blas(fn):
-    """Run `fn` with BLAS limited to one thread (about 0.25 ms per call)."""
+    """Run `fn` with BLAS limited to one thread (about 0.25 ms per call, and threadpoolctl's import
+    the first time), unless numpy loaded after `tentacle_sim` had set one thread."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        import tentacle_sim
+
+        if tentacle_sim.BLAS_SINGLE_THREADED_AT_LOAD:  # numpy loaded single-threaded: nothing to limit
+            return fn(*args, **kwargs)
         from threadpoolctl import threadpool_limits
 
         with threadpool_limits(1, user_api="blas"):

@@ -2,6 +2,7 @@
 
     python scripts/benchmarks/bench_speed.py [--seeds 200 1000] [--loops 10] [--links 1 40 160]
                                              [--plan PATH] [--repeats N] [--quick] [--markdown]
+                                             [--only replays frames ensembles statics start-up]
 
 Per replay (recorders off, the default engine `run_replay` picks; the best of ``--repeats``): the
 stepping loop's cost per step and real-time factor, against a bare ``mj_step`` of the same compiled model (the native
@@ -18,12 +19,15 @@ rollouts (N x steps x the bare ``mj_step``) and against N single replay loops (`
 `run_replay` calls, extrapolated to N).
 
 Static solves: a tip-couple cantilever (the paper's 20 mm segment and tip magnet, gravity off) at
-1, 40 and 160 links: the whole ``tentacle-sim static`` process and, in this process, MuJoCo's
-compile, the adaptive ramp and the fixed 20-step ramp it replaced (each the best of ``--repeats``).
+1, 40 and 160 links: the whole ``tentacle-sim static`` process, first with an empty model cache
+(it compiles the chain) and then with the model that run stored (`tentacle_sim.chain.model_cache`;
+chains under its ``MIN_DOFS`` always compile), and, in this process, MuJoCo's compile, the cached
+load, the adaptive ramp and the fixed 20-step ramp it replaced (each the best of ``--repeats``).
 
 Start-up: ``python -X importtime -m tentacle_sim replay fig7_unreinforced.toml --no-mcap --no-rrd
 --quiet``, the top-level imports summed, next to ``python -X importtime -c "import numpy, mujoco"``
-(the floor; the best of ``--repeats``, interleaved).
+with ``MUJOCO_GL=disable``, as the command line imports MuJoCo (the floor; the best of
+``--repeats``, interleaved).
 
 Ratios are measured within this one run, so a loaded machine shifts them less than the absolute
 numbers. ``--markdown`` prints the tables as Markdown (docs/performance.md has them).
@@ -204,6 +208,12 @@ TIP_FIELD = (0.0, 0.005, 0.01)
 
 
 def _static_rows(links: list[int], repeats: int, tmp: Path) -> list[dict]:
+    """Each link count's ``tentacle-sim static`` process, first with an empty model cache (it
+    compiles) and then with the model it left (`chain.model_cache`); in this process, the compile,
+    the cached load and the two ramps."""
+    import os
+
+    from tentacle_sim.chain import model_cache
     from tentacle_sim.chain.builder import build_chain
     from tentacle_sim.design.reader import load_design
     from tentacle_sim.statics.field_response import static_equilibrium
@@ -215,36 +225,55 @@ def _static_rows(links: list[int], repeats: int, tmp: Path) -> list[dict]:
         path.write_text(TIP_DESIGN.format(n=n, h=ELASTIC_LENGTH / n))
         cmd = [sys.executable, "-m", "tentacle_sim", "static", str(path), "--no-gravity", "--json",
                "--field", *map(str, TIP_FIELD)]
-        walls = []
-        for _ in range(repeats):
+
+        def process(cache: Path) -> float:
             t0 = time.perf_counter()
-            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
-            walls.append(time.perf_counter() - t0)
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp,
+                                  env={**os.environ, model_cache.MODEL_CACHE_ENV: str(cache)})
             if proc.returncode != 0:
                 raise RuntimeError(f"static at {n} links: exit {proc.returncode}: {proc.stderr[-300:]}")
+            return time.perf_counter() - t0
+
+        cold, warm = [], []
+        for k in range(repeats):
+            cache = tmp / f"models_{n}_{k}"  # empty: the process compiles and stores the model
+            cold.append(process(cache))
+            warm.append(process(cache))  # the model it stored (none below MIN_DOFS: compiled again)
         design = load_design(path)
-        compile_s, adaptive, fixed = [], [], []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            chain = build_chain(design, gravity=False)
-            compile_s.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            static_equilibrium(chain, np.array(TIP_FIELD))
-            adaptive.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            static_equilibrium(chain, np.array(TIP_FIELD), ramp_steps=20)
-            fixed.append(time.perf_counter() - t0)
-        rows.append({"links": n, "process": min(walls), "build": min(compile_s), "adaptive": min(adaptive),
-                     "fixed": min(fixed)})
-    base = rows[0]["process"]
-    for r in rows:
-        r["extra"] = r["process"] - base
+        compile_s, cached, adaptive, fixed = [], [], [], []
+        old = os.environ.get(model_cache.MODEL_CACHE_ENV)
+        try:
+            for k in range(repeats):
+                os.environ[model_cache.MODEL_CACHE_ENV] = "off"
+                t0 = time.perf_counter()
+                chain = build_chain(design, gravity=False)
+                compile_s.append(time.perf_counter() - t0)
+                os.environ[model_cache.MODEL_CACHE_ENV] = str(tmp / f"models_{n}_0")
+                t0 = time.perf_counter()
+                build_chain(design, gravity=False)
+                cached.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                static_equilibrium(chain, np.array(TIP_FIELD))
+                adaptive.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                static_equilibrium(chain, np.array(TIP_FIELD), ramp_steps=20)
+                fixed.append(time.perf_counter() - t0)
+        finally:
+            if old is None:
+                os.environ.pop(model_cache.MODEL_CACHE_ENV, None)
+            else:
+                os.environ[model_cache.MODEL_CACHE_ENV] = old
+        rows.append({"links": n, "process": min(cold), "cached_process": min(warm), "build": min(compile_s),
+                     "cached_build": min(cached), "adaptive": min(adaptive), "fixed": min(fixed)})
+    for key in ("process", "cached_process"):
+        for r in rows:
+            r[f"extra_{key}"] = r[key] - rows[0][key]
     return rows
 
 
-def _import_seconds(args: list[str]) -> float:
+def _import_seconds(args: list[str], **env: str) -> float:
     proc = subprocess.run([sys.executable, "-X", "importtime", *args], capture_output=True, text=True, cwd=ROOT,
-                          env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+                          env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1", **env})
     total = 0
     for line in proc.stderr.splitlines():
         m = re.match(r"import time:\s+\d+ \|\s+(\d+) \| (\S.*)$", line)  # one space: a top-level import
@@ -260,7 +289,7 @@ def _startup_row(repeats: int) -> dict:
     ours, base = [], []
     for _ in range(repeats):  # interleaved: both see the same load
         ours.append(_import_seconds(replay))
-        base.append(_import_seconds(floor))
+        base.append(_import_seconds(floor, MUJOCO_GL="disable"))  # as the CLI imports it: no GLFW
     return {"replay": min(ours), "floor": min(base)}
 
 
@@ -283,6 +312,9 @@ def _section(title: str, fn, markdown: bool):
         return None
 
 
+PARTS = ("replays", "frames", "ensembles", "statics", "start-up")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[200, 1000], help="ensemble sizes (default: 200 1000)")
@@ -293,6 +325,7 @@ def main() -> None:
                     help="repeats of each timing (the best is shown: the machine's cost, not its load)")
     ap.add_argument("--quick", action="store_true", help="a smoke run: 20 and 40 seeds, 2 loops, 1 repeat")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    ap.add_argument("--only", nargs="+", choices=PARTS, help="run these parts only (default: all)")
     args = ap.parse_args()
     if args.quick:
         args.seeds, args.loops, args.repeats = [20, 40], 2, 1
@@ -347,10 +380,13 @@ def main() -> None:
             rows = _static_rows(args.links, args.repeats, tmp)
             print(f"\nstatic solve, tip-couple cantilever, field {list(TIP_FIELD)} T, gravity off (process: "
                   "`tentacle-sim static --json`)")
-            print(_table(["links", "process [ms]", "more than 1 link [ms]", "MuJoCo compile [ms]",
-                          "adaptive ramp [ms]", "fixed 20-step ramp [ms]"],
-                         [[str(r["links"]), f"{r['process'] * 1e3:.0f}", f"{r['extra'] * 1e3:+.0f}",
-                           f"{r['build'] * 1e3:.1f}", f"{r['adaptive'] * 1e3:.1f}", f"{r['fixed'] * 1e3:.1f}"]
+            print(_table(["links", "process, compiling [ms]", "more than 1 link [ms]", "process, model cached [ms]",
+                          "more than 1 link [ms]", "MuJoCo compile [ms]", "cached load [ms]", "adaptive ramp [ms]",
+                          "fixed 20-step ramp [ms]"],
+                         [[str(r["links"]), f"{r['process'] * 1e3:.0f}", f"{r['extra_process'] * 1e3:+.0f}",
+                           f"{r['cached_process'] * 1e3:.0f}", f"{r['extra_cached_process'] * 1e3:+.0f}",
+                           f"{r['build'] * 1e3:.1f}", f"{r['cached_build'] * 1e3:.1f}", f"{r['adaptive'] * 1e3:.1f}",
+                           f"{r['fixed'] * 1e3:.1f}"]
                           for r in rows], md))
 
         def startup():
@@ -358,12 +394,12 @@ def main() -> None:
             print("\nstart-up: imports before the first step (python -X importtime, top-level imports summed)")
             print(_table(["command", "imports [s]"],
                          [["tentacle-sim replay fig7_unreinforced.toml --no-mcap --no-rrd --quiet", f"{r['replay']:.3f}"],
-                          ["python -c 'import numpy, mujoco' (the floor)", f"{r['floor']:.3f}"],
+                          ["MUJOCO_GL=disable python -c 'import numpy, mujoco' (the floor)", f"{r['floor']:.3f}"],
                           ["tentacle_sim's own share", f"{r['replay'] - r['floor']:.3f}"]], md))
 
-        for title, part in (("replays", replays), ("frames", frames), ("ensembles", ensembles),
-                            ("static solves", statics), ("start-up", startup)):
-            _section(title, part, md)
+        parts = dict(zip(PARTS, (replays, frames, ensembles, statics, startup)))
+        for name in args.only or PARTS:
+            _section(name, parts[name], md)
 
 
 if __name__ == "__main__":

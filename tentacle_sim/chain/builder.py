@@ -29,6 +29,7 @@ from typing import Callable, Sequence
 import mujoco
 import numpy as np
 
+from tentacle_sim.chain import model_cache
 from tentacle_sim.chain.collision import TENTACLE_CONAFFINITY, TENTACLE_CONTYPE
 from tentacle_sim.constants import MU0, STANDARD_GRAVITY
 from tentacle_sim.design.discretization import check_body_count, elastic_stretches
@@ -360,6 +361,12 @@ def _add_magnet(body: mujoco.MjsBody, m, start: float) -> None:
     body.add_site(name=m.name, pos=[0, 0, m.position - start])
 
 
+def _model_size(layout: ChainLayout, links_per_twist: int, insertion: bool) -> tuple[int, int]:
+    """(bodies, dofs) of the compiled chain: the world, the clamp, the carriage, one body a link;
+    two bending hinges a link and the twist hinges (`twist_hinges`)."""
+    return 2 + int(insertion) + len(layout.bodies), 2 * len(layout.bodies) + len(twist_hinges(layout, links_per_twist))
+
+
 def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
                 insertion: bool = False, spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
                 links_per_twist: int = 1) -> Chain:
@@ -374,15 +381,29 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
             around the tentacle: `tentacle_sim.chain.obstacles.ObstacleEdit`, for example).
         links_per_twist: One twist hinge per this many links (see `twist_hinges`).
 
+    A chain of `model_cache.MIN_DOFS` dofs or more built without `spec_edits` is compiled once and
+    then loaded from its MJB file (`tentacle_sim.chain.model_cache`): the same model, byte for byte.
+
     Raises:
         ValueError: a bad `links_per_twist`.
     """
     layout = chain_layout(design)
-    spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion,
-                      links_per_twist=links_per_twist)
-    for edit in spec_edits:
-        edit(spec)
-    model = spec.compile()
+    model, key = None, None
+    nbody, nv = _model_size(layout, links_per_twist, insertion)
+    if not spec_edits and nv >= model_cache.MIN_DOFS:  # a long chain: its compile is ~n_dof^3
+        key = model_cache.model_key(design, layout, (timestep, gravity, insertion, links_per_twist,
+                                                     TENTACLE_CONTYPE, TENTACLE_CONAFFINITY,
+                                                     STANDARD_GRAVITY, MIN_BODY_MASS),
+                                      model_cache.source_of(__file__))
+        model = model_cache.load(key, nbody, nv)
+    if model is None:
+        spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion,
+                          links_per_twist=links_per_twist)
+        for edit in spec_edits:
+            edit(spec)
+        model = spec.compile()
+        if key is not None:
+            model_cache.store(key, model)
     body_ids = np.array([model.body(b.name).id for b in layout.bodies])
     dofs, qpos, dof_body, stiffness = [], [], [], []
     for i, b in enumerate(layout.bodies):

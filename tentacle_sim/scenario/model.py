@@ -8,17 +8,20 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tentacle_sim.anatomy.lumen import Lumen
 from tentacle_sim.chain.insertion import InsertionSchedule
-from tentacle_sim.chain.obstacles import Obstacle
 from tentacle_sim.design.model import Design
 from tentacle_sim.magnetics.external import ExternalMagnets
 from tentacle_sim.magnetics.sequences import KeyframeField, RotatingField
 from tentacle_sim.magnetics.sources import FieldError, FieldSource, PerturbedField
 from tentacle_sim.scenario.expectations import Expectation, metric_names
+
+if TYPE_CHECKING:  # annotations only: a scenario without a lumen or obstacles never imports them
+    from tentacle_sim.anatomy.lumen import Lumen
+    from tentacle_sim.chain.obstacles import Obstacle
 
 __all__ = ["SimulationSettings", "Scenario", "InsertionSchedule", "MAX_STEPS", "MAX_FRAMES", "NAME_PATTERN"]
 
