@@ -4,9 +4,10 @@
                                              [--plan PATH] [--repeats N] [--quick] [--markdown]
                                              [--only replays frames ensembles statics start-up]
 
-Per replay (recorders off, the default engine `run_replay` picks; the best of ``--repeats``): the
-stepping loop's cost per step and real-time factor, against a bare ``mj_step`` of the same compiled model (the native
-plugin loaded and its controls set, where it loads), and their ratio. The replays: the Fig. 7
+Per replay (recorders off, the default engine `run_replay` picks): the stepping loop's cost per
+step and real-time factor, against a bare ``mj_step`` of the same compiled model (the native plugin
+loaded and its controls set, where it loads), and their ratio; the replay and the bare steps are
+timed in turn, at least 5 times each (``--repeats``), and the best of each is taken. The replays: the Fig. 7
 scenario; the planned J-curve through the introducer (the README's main job: `tentacle-sim plan`,
 then `replay logs/j_curve_plan.toml`; planned here into a temporary folder unless ``--plan`` names a
 plan); a replay with an external magnet (``epm_pull_and_steer``).
@@ -16,7 +17,9 @@ time, amortized over the frames it spans) against the bare steps between two fra
 
 Ensembles of Fig. 7 (`run_ensemble`, its default engine): wall time, per seed, against N bare
 rollouts (N x steps x the bare ``mj_step``) and against N single replay loops (``--loops``
-`run_replay` calls, extrapolated to N).
+`run_replay` calls, extrapolated to N) and against ``mujoco.rollout`` alone on 2 threads (the
+nominal inputs in the ensemble's batches and blocks, no metrics: the engine's floor); the four timed
+in turn, ``--repeats`` rounds, the best of each.
 
 Static solves: a tip-couple cantilever (the paper's 20 mm segment and tip magnet, gravity off) at
 1, 40 and 160 links: the whole ``tentacle-sim static`` process, first with an empty model cache
@@ -52,10 +55,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "models" / "scenarios"
 
 
-def _bare_step(scenario, steps: int, repeats: int) -> tuple[float, str]:
-    """(seconds per bare ``mj_step`` of the scenario's model, which model): the native model with the
-    field and external magnets of mid-run held in its controls where the plugin loads, else the
-    numpy path's model (no load: the engine's floor)."""
+def _bare_stepper(scenario, steps: int):
+    """(a function timing ``min(steps, 1000)`` bare ``mj_step`` calls [s per step], which model): the
+    native model with the field and external magnets of mid-run held in its controls where the
+    plugin loads, else the numpy path's model (no load: the engine's floor); settled first."""
     from tentacle_sim.runs.replay import build_scenario_chain
 
     try:
@@ -81,25 +84,37 @@ def _bare_step(scenario, steps: int, repeats: int) -> tuple[float, str]:
         data.mocap_pos[chain.carriage_mocap] = np.asarray(design.base_position) + (exposed - design.total_length) * axis
     for _ in range(min(steps, 200)):  # settle: a bare step from rest costs what a running one does
         mujoco.mj_step(chain.model, data)
-    times = []
     n = min(steps, 1000)
-    for _ in range(max(5, repeats)):  # the best of several: the engine's cost, not the machine's load
+
+    def seconds_per_step() -> float:
         t0 = time.perf_counter()
         for _ in range(n):
             mujoco.mj_step(chain.model, data)
-        times.append((time.perf_counter() - t0) / n)
-    return min(times), label
+        return (time.perf_counter() - t0) / n
+
+    return seconds_per_step, label
+
+
+def _bare_step(scenario, steps: int, repeats: int) -> tuple[float, str]:
+    """(seconds per bare ``mj_step``, the best of several, which model): see `_bare_stepper`."""
+    timer, label = _bare_stepper(scenario, steps)
+    return min(timer() for _ in range(max(5, repeats))), label  # the engine's cost, not the machine's load
 
 
 def _replay_row(label: str, scenario, repeats: int) -> dict:
+    """The replay's loop against the bare step, timed in turn (replay, bare, replay, ...) so both
+    see the same load; the best of each."""
     from tentacle_sim.runs.replay import run_replay
 
     run_replay(scenario)  # warm: the plugin, caches, first-use imports
-    walls = [run_replay(scenario).wall_seconds for _ in range(repeats)]
     sim = scenario.simulation
     steps = int(round(sim.duration / sim.timestep))
-    wall = min(walls)  # best of the repeats, as the bare step's: both the engine's cost, not the load's
-    bare, model = _bare_step(scenario, steps, repeats)
+    timer, model = _bare_stepper(scenario, steps)
+    walls, bares = [], []
+    for _ in range(max(5, repeats)):
+        walls.append(run_replay(scenario).wall_seconds)
+        bares.append(timer())
+    wall, bare = min(walls), min(bares)  # both the engine's cost, not the load's
     return {"case": label, "steps": steps, "timestep": sim.timestep, "per_step": wall / steps, "bare": bare,
             "ratio": wall / steps / bare, "rtf": sim.duration / wall, "bare_rtf": sim.timestep / bare,
             "model": model}
@@ -120,6 +135,8 @@ def _plan(path: str | None, tmp: Path) -> Path:
 
 
 def _ensemble_rows(seeds: list[int], loops: int, repeats: int) -> list[dict]:
+    """Each ensemble size against single replay loops and bare rollouts, the three timed in turn
+    (`repeats` rounds, so all see the same load) and the best of each taken."""
     from tentacle_sim.runs.ensemble import run_ensemble
     from tentacle_sim.runs.replay import run_replay
     from tentacle_sim.scenario.reader import load_scenario
@@ -128,23 +145,69 @@ def _ensemble_rows(seeds: list[int], loops: int, repeats: int) -> list[dict]:
     scenario = load_scenario(path)
     sim = scenario.simulation
     steps = int(round(sim.duration / sim.timestep))
-    bare, _ = _bare_step(scenario, steps, repeats)
+    timer, _ = _bare_stepper(scenario, steps)
     run_replay(load_scenario(path))
-    t0 = time.perf_counter()
-    for _ in range(loops):  # a user's loop: read, build, replay, one seed at a time
-        run_replay(load_scenario(path))
-    per_loop = (time.perf_counter() - t0) / loops
+
+    def per_loop() -> float:
+        t0 = time.perf_counter()
+        for _ in range(loops):  # a user's loop: read, build, replay, one seed at a time
+            run_replay(load_scenario(path))
+        return (time.perf_counter() - t0) / loops
+
     rows = []
     for n in seeds:
         run_ensemble(path, min(n, 8))  # warm the engine (plugin, pool) outside the timing
-        t0 = time.perf_counter()
-        result = run_ensemble(path, n)
-        wall = time.perf_counter() - t0
+        walls, loop_s, bares, floors = [], [], [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = run_ensemble(path, n)
+            walls.append(time.perf_counter() - t0)
+            loop_s.append(per_loop())
+            bares.append(timer())
+            floors.append(_rollout_floor(scenario, n, steps))
+        wall, loop, bare = min(walls), min(loop_s), min(bares)
         rows.append({"case": f"ensemble, {n} seeds", "seeds": n, "wall": wall, "per_seed": wall / n,
-                     "bare_seed": steps * bare, "ratio": wall / n / (steps * bare), "loops": per_loop * n,
-                     "speedup": per_loop * n / wall, "engine": getattr(result, "engine", "?"),
+                     "floor": min(floors), "bare_seed": steps * bare, "ratio": wall / n / (steps * bare), "loops": loop * n,
+                     "speedup": loop * n / wall, "engine": getattr(result, "engine", "?"),
                      "workers": getattr(result, "workers", "?")})
     return rows
+
+
+def _rollout_floor(scenario, seeds: int, steps: int) -> float:
+    """Seconds `mujoco.rollout` alone takes for `seeds` copies of the scenario's nominal inputs on 2
+    threads, in the ensemble's batches and blocks (`ROLLOUT_BATCH` seeds, `ROLLOUT_STEPS` steps),
+    its output buffers reused: the engine's floor for the ensemble, without metrics or field errors."""
+    from mujoco import rollout
+
+    from tentacle_sim.runs.blocks import INPUT_SPEC, replay_inputs
+    from tentacle_sim.runs.ensemble import ROLLOUT_BATCH
+    from tentacle_sim.runs.replay import build_scenario_chain
+    from tentacle_sim.runs.rollout import ROLLOUT_STEPS
+
+    chain = build_scenario_chain(scenario, native=True)
+    m = chain.model
+    rows = np.ascontiguousarray(replay_inputs(chain, scenario.applied_field, steps).rows)
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start = np.empty(mujoco.mj_stateSize(m, full))
+    mujoco.mj_getState(m, mujoco.MjData(m), start, full)
+    batch = min(ROLLOUT_BATCH, seeds)
+    controls = np.ascontiguousarray(np.broadcast_to(rows, (batch,) + rows.shape))
+    out = np.empty((batch, ROLLOUT_STEPS, start.size))
+    sensors = np.empty((batch, ROLLOUT_STEPS, m.nsensordata))
+    with rollout.Rollout(nthread=2) as pool:
+        datas = [mujoco.MjData(m) for _ in range(2)]
+        t0 = time.perf_counter()
+        for first in range(0, seeds, batch):
+            k = min(batch, seeds - first)
+            state = np.tile(start, (k, 1))
+            for s in range(0, steps, ROLLOUT_STEPS):
+                n = min(ROLLOUT_STEPS, steps - s)
+                o = out[:k, :n] if (k, n) == out.shape[:2] else np.empty((k, n, start.size))
+                z = sensors[:k, :n] if (k, n) == sensors.shape[:2] else np.empty((k, n, m.nsensordata))
+                pool.rollout([m], datas, state, np.ascontiguousarray(controls[:k, s:s + n]),
+                             control_spec=int(INPUT_SPEC), state=o, sensordata=z)
+                state = o[:, -1].copy()
+        return time.perf_counter() - t0
 
 
 def _frame_rows(names: list[str], repeats: int) -> list[dict]:
@@ -235,7 +298,7 @@ def _static_rows(links: list[int], repeats: int, tmp: Path) -> list[dict]:
             return time.perf_counter() - t0
 
         cold, warm = [], []
-        for k in range(repeats):
+        for k in range(max(5, repeats)):  # a process's time is noisy: the best of at least 5
             cache = tmp / f"models_{n}_{k}"  # empty: the process compiles and stores the model
             cold.append(process(cache))
             warm.append(process(cache))  # the model it stored (none below MIN_DOFS: compiled again)
@@ -287,7 +350,7 @@ def _startup_row(repeats: int) -> dict:
               "--quiet"]
     floor = ["-c", "import numpy, mujoco"]
     ours, base = [], []
-    for _ in range(repeats):  # interleaved: both see the same load
+    for _ in range(max(5, repeats)):  # interleaved: both see the same load; the best of at least 5
         ours.append(_import_seconds(replay))
         base.append(_import_seconds(floor, MUJOCO_GL="disable"))  # as the CLI imports it: no GLFW
     return {"replay": min(ours), "floor": min(base)}
@@ -360,9 +423,10 @@ def main() -> None:
         def ensembles():
             rows = _ensemble_rows(args.seeds, args.loops, args.repeats)
             print(f"\nensembles of Fig. 7 (run_ensemble, default engine; loops: {args.loops} run_replay calls, scaled)")
-            print(_table(["case", "wall [s]", "per seed [ms]", "bare rollout per seed [ms]", "ratio",
-                          "single loops [s]", "faster than loops", "engine"],
-                         [[r["case"], f"{r['wall']:.2f}", f"{r['per_seed'] * 1e3:.1f}", f"{r['bare_seed'] * 1e3:.1f}",
+            print(_table(["case", "wall [s]", "per seed [ms]", "rollout alone, 2 threads [s]", "wall / rollout alone",
+                          "bare rollout per seed [ms]", "ratio", "single loops [s]", "faster than loops", "engine"],
+                         [[r["case"], f"{r['wall']:.2f}", f"{r['per_seed'] * 1e3:.1f}", f"{r['floor']:.2f}",
+                           f"{r['wall'] / r['floor']:.2f}", f"{r['bare_seed'] * 1e3:.1f}",
                            f"{r['ratio']:.1f}", f"{r['loops']:.1f}", f"{r['speedup']:.1f}x",
                            f"{r['engine']} x{r['workers']}"] for r in rows], md))
 

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.chain.builder import Chain, build_chain
-from tentacle_sim.chain.collision import cannot_collide
+from tentacle_sim.chain.collision import cannot_collide, skip_collision_detection
 from tentacle_sim.errors import InputError, NotAvailableError, SimulationDiverged
 from tentacle_sim.scenario.expectations import ExpectationResult, evaluate_all
 from tentacle_sim.chain.insertion import Introducer
@@ -96,11 +96,13 @@ def build_scenario_chain(scenario: Scenario, *, native: bool = False) -> Chain:
 
         extra = {"external": scenario.external}
     try:
-        return build(design, timestep=sim.timestep, gravity=sim.gravity,
-                     insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
-                     spec_edits=_spec_edits(scenario), **extra)
+        chain = build(design, timestep=sim.timestep, gravity=sim.gravity,
+                      insertion=scenario.insertion is not None, links_per_twist=sim.links_per_twist,
+                      spec_edits=_spec_edits(scenario), **extra)
     except ValueError as exc:  # MuJoCo refused the model: the input is at fault, say which file
         raise InputError(scenario.path, "<model>", "a design and scenario MuJoCo can compile", f"<{exc}>") from None
+    skip_collision_detection(chain.model)  # nothing to touch (no obstacle, no lumen): no broad phase either
+    return chain
 
 
 def _spec_edits(scenario: Scenario) -> list:
