@@ -137,3 +137,14 @@ def test_the_least_recently_used_models_go_when_the_folder_is_full(folder, monke
     build_chain(tip_magnet_design(link_length=LONG, stiffness={"EI": 3e-5, "GJ": 1e-5}))
     left = _files(folder)
     assert len(left) == 3 and oldest not in left
+
+
+def test_a_full_folder_never_removes_files_that_are_not_its_own(folder, monkeypatch):
+    folder.mkdir(parents=True)
+    mine = folder / "my_robot.mjb"
+    mine.write_bytes(b"x" * 4096)
+    os.utime(mine, (1.0, 1.0))  # the oldest file there
+    monkeypatch.setattr(model_cache, "MAX_BYTES", 1)  # every file is one too many
+    build_chain(tip_magnet_design(link_length=LONG))
+    assert mine.read_bytes() == b"x" * 4096
+    assert len(_files(folder)) == 2  # the user's file and the model just stored

@@ -11,7 +11,8 @@ every time.
 The key is a SHA-256 of everything `build_spec` reads: the design (without its file name), its
 layout, the build options, the builder's own source, and MuJoCo's version. A file that does not load,
 or loads as another model, is removed and the chain compiled again; a folder that cannot be written
-only means no cache. The folder keeps at most `MAX_BYTES`, least recently used files going first.
+only means no cache. The folder keeps at most `MAX_BYTES` of its own files (named by their keys; any other file there is
+never touched), least recently used first.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import functools
 import hashlib
 import os
 import pickle
+import re
 import tempfile
 from pathlib import Path
 
@@ -42,6 +44,7 @@ FORMAT_VERSION = 1
 """Part of every key: raise it when what is stored (not the builder) changes."""
 
 _OFF = ("off", "0", "no", "false", "disable", "disabled")
+_KEY_NAME = re.compile(r"[0-9a-f]{64}\.mjb")
 
 
 def cache_dir() -> Path | None:
@@ -105,7 +108,7 @@ def store(key: str, model: mujoco.MjModel) -> None:
         return
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".mjb")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".mjb.part")  # not a *.mjb to `_evict`
         os.close(fd)
         try:
             mujoco.mj_saveModel(model, tmp)
@@ -122,6 +125,8 @@ def _evict(folder: Path, keep: Path) -> None:
     """Remove the least recently used models until the folder holds at most `MAX_BYTES`."""
     files = []
     for p in folder.glob("*.mjb"):
+        if not _KEY_NAME.fullmatch(p.name):  # not one of ours: a user's own model in that folder stays
+            continue
         try:
             st = p.stat()
         except OSError:
