@@ -148,3 +148,23 @@ def test_a_full_folder_never_removes_files_that_are_not_its_own(folder, monkeypa
     build_chain(tip_magnet_design(link_length=LONG))
     assert mine.read_bytes() == b"x" * 4096
     assert len(_files(folder)) == 2  # the user's file and the model just stored
+
+
+def test_an_ensemble_of_perturbed_designs_leaves_no_files(folder):
+    with model_cache.bypassed():
+        assert model_cache.cache_dir() is None
+        build_chain(tip_magnet_design(link_length=LONG))
+    assert _files(folder) == [] and model_cache.cache_dir() == folder
+    build_chain(tip_magnet_design(link_length=LONG))
+    assert len(_files(folder)) == 1
+
+
+def test_the_bypass_is_this_threads_only(folder):
+    import threading
+
+    seen = []
+    with model_cache.bypassed():
+        t = threading.Thread(target=lambda: seen.append(model_cache.cache_dir()))
+        t.start()
+        t.join()
+    assert seen == [folder]

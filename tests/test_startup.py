@@ -66,3 +66,26 @@ def test_a_static_solve_imports_no_heavy_package():
     loaded = _loaded_after(code, env={k: v for k, v in os.environ.items() if k != "MUJOCO_GL"})
     assert "mujoco" in loaded
     assert not loaded & set(HEAVY + ("glfw",)), sorted(loaded & set(HEAVY + ("glfw",)))
+
+
+def test_a_replay_without_a_lumen_imports_no_anatomy_nor_threadpoolctl():
+    # the scenario model names Lumen in an annotation only; BLAS is single-threaded from
+    # numpy's load (tentacle_sim sets it first), so threadpoolctl has nothing to limit
+    import os
+
+    code = """
+import json, sys
+from tentacle_sim.runs.replay import run_replay
+from tentacle_sim.scenario.reader import load_scenario
+from tentacle_sim.shipped import shipped_model
+run_replay(load_scenario(shipped_model("scenarios", "fig7_unreinforced")))
+print(json.dumps(sorted(sys.modules)))
+"""
+    blas = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    env = {k: v for k, v in os.environ.items() if k not in blas}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    loaded = set(json.loads(out.stdout.strip().splitlines()[-1]))
+    assert "tentacle_sim.runs.replay" in loaded
+    for module in ("tentacle_sim.anatomy.lumen", "threadpoolctl"):
+        assert module not in loaded, module

@@ -17,6 +17,7 @@ never touched), least recently used first.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import hashlib
@@ -24,11 +25,12 @@ import os
 import pickle
 import re
 import tempfile
+import threading
 from pathlib import Path
 
 import mujoco
 
-__all__ = ["MODEL_CACHE_ENV", "MIN_DOFS", "MAX_BYTES", "cache_dir", "source_of", "model_key", "load", "store"]
+__all__ = ["MODEL_CACHE_ENV", "MIN_DOFS", "MAX_BYTES", "bypassed", "cache_dir", "source_of", "model_key", "load", "store"]
 
 MODEL_CACHE_ENV = "TENTACLE_SIM_MODEL_CACHE"
 """Environment variable: the cache folder, or ``off`` (also ``0``, ``no``, ``false``) for none."""
@@ -47,8 +49,26 @@ _OFF = ("off", "0", "no", "false", "disable", "disabled")
 _KEY_NAME = re.compile(r"[0-9a-f]{64}\.mjb")
 
 
+_LOCAL = threading.local()
+
+
+@contextlib.contextmanager
+def bypassed():
+    """Within this block, on this thread, chains compile without the cache (neither read nor
+    written): for models built once and never again, such as an ensemble's perturbed designs,
+    whose files would only push the reused ones out."""
+    _LOCAL.depth = getattr(_LOCAL, "depth", 0) + 1
+    try:
+        yield
+    finally:
+        _LOCAL.depth -= 1
+
+
 def cache_dir() -> Path | None:
-    """The folder models are kept in, or None when ``$TENTACLE_SIM_MODEL_CACHE`` turns the cache off."""
+    """The folder models are kept in, or None when ``$TENTACLE_SIM_MODEL_CACHE`` turns the cache off
+    (or within `bypassed`)."""
+    if getattr(_LOCAL, "depth", 0):
+        return None
     env = os.environ.get(MODEL_CACHE_ENV, "").strip()
     if env.lower() in _OFF:
         return None

@@ -190,7 +190,12 @@ def _replay_sample(scenario: Scenario, index: int, variations, field_error, nati
     from tentacle_sim.runs.replay import run_replay
 
     sample, drawn = sample_scenario(scenario, index, variations, field_error)
-    return _sample_of(index, run_replay(sample, native=native), drawn)
+    if not variations:
+        return _sample_of(index, run_replay(sample, native=native), drawn)
+    from tentacle_sim.chain import model_cache
+
+    with model_cache.bypassed():  # a perturbed design is built once: no file for it
+        return _sample_of(index, run_replay(sample, native=native), drawn)
 
 
 def _sample_of(index: int, result, drawn: dict) -> Sample:

@@ -131,8 +131,13 @@ def rollout_replays(samples: Sequence, *, threads: int = 1,
     if reason:
         raise NotAvailableError(f"{first.path}: {reason}")
     shared = all(s.design is first.design for s in samples)
-    chains = [build_scenario_chain(first, native=True)] if shared else [build_scenario_chain(s, native=True)
-                                                                        for s in samples]
+    if shared:
+        chains = [build_scenario_chain(first, native=True)]
+    else:
+        from tentacle_sim.chain import model_cache
+
+        with model_cache.bypassed():  # each perturbed design is built once: no file for it
+            chains = [build_scenario_chain(s, native=True) for s in samples]
     models = [c.model for c in chains]
     introducers = [Introducer(c, first.insertion) if first.insertion is not None else None for c in chains]
     settings = first.simulation

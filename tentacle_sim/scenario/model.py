@@ -19,7 +19,7 @@ from tentacle_sim.magnetics.sequences import KeyframeField, RotatingField
 from tentacle_sim.magnetics.sources import FieldError, FieldSource, PerturbedField
 from tentacle_sim.scenario.expectations import Expectation, metric_names
 
-if TYPE_CHECKING:  # annotations only: a scenario without a lumen or obstacles never imports them
+if TYPE_CHECKING:  # annotations only: a scenario without a lumen never imports the anatomy package
     from tentacle_sim.anatomy.lumen import Lumen
     from tentacle_sim.chain.obstacles import Obstacle
 
