@@ -19,7 +19,7 @@ Ensembles of Fig. 7 (`run_ensemble`, its default engine): wall time, per seed, a
 rollouts (N x steps x the bare ``mj_step``) and against N single replay loops (``--loops``
 `run_replay` calls, extrapolated to N) and against ``mujoco.rollout`` alone on 2 threads (the
 nominal inputs in the ensemble's batches and blocks, no metrics: the engine's floor); the four timed
-in turn, ``--repeats`` rounds, the best of each.
+in turn, ``--repeats`` rounds (at least 5 for up to 200 seeds, a second or two each), the best of each.
 
 Static solves: a tip-couple cantilever (the paper's 20 mm segment and tip magnet, gravity off) at
 1, 40 and 160 links: the whole ``tentacle-sim static`` process, first with an empty model cache
@@ -158,7 +158,7 @@ def _ensemble_rows(seeds: list[int], loops: int, repeats: int) -> list[dict]:
     for n in seeds:
         run_ensemble(path, min(n, 8))  # warm the engine (plugin, pool) outside the timing
         walls, loop_s, bares, floors = [], [], [], []
-        for _ in range(repeats):
+        for _ in range(max(5, repeats) if n <= 200 else repeats):  # a short ensemble: more rounds, same for all four
             t0 = time.perf_counter()
             result = run_ensemble(path, n)
             walls.append(time.perf_counter() - t0)
