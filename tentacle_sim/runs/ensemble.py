@@ -22,6 +22,7 @@ replay sample by sample (`replay.run_replay`). docs/ensembles.md says what each 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -189,12 +190,11 @@ class Sample:
 def _replay_sample(scenario: Scenario, index: int, variations, field_error, native: bool | None = None) -> Sample:
     from tentacle_sim.runs.replay import run_replay
 
-    sample, drawn = sample_scenario(scenario, index, variations, field_error)
-    if not variations:
-        return _sample_of(index, run_replay(sample, native=native), drawn)
     from tentacle_sim.chain import model_cache
 
-    with model_cache.bypassed():  # a perturbed design is built once: no file for it
+    sample, drawn = sample_scenario(scenario, index, variations, field_error)
+    # a perturbed design is built once: no model file for it
+    with model_cache.bypassed() if variations else contextlib.nullcontext():
         return _sample_of(index, run_replay(sample, native=native), drawn)
 
 
