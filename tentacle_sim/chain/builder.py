@@ -23,6 +23,7 @@ along a 3D-bent stretch moves, by up to k/2 links.
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -38,7 +39,8 @@ from tentacle_sim.errors import InputError
 from tentacle_sim.design.stiffness import segment_stiffness
 
 __all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
-           "MIN_BODY_MASS", "MAX_LINKS_PER_TWIST", "twist_hinges"]
+           "MIN_BODY_MASS", "MAX_LINKS_PER_TWIST", "twist_hinges", "STATIC_TREE_BODIES", "MIN_STATIC_SPLIT",
+           "STATIC_TREES", "static_trees", "tree_starts", "forward_kinematics", "build_static_chain"]
 
 
 CLAMP = -1
@@ -211,6 +213,10 @@ class Chain:
         moments_local: Dipole moment of each body in its local frame [A m^2], shape (nbody, 3).
         carriage_mocap: mocap index of the insertion carriage, or -1 without an introducer.
         links_per_twist: Links per twist hinge it was built with (see `twist_hinges`).
+        tree_bases: For a chain built in several kinematic trees (`kinematic_trees`), one row per
+            tree after the first: (mocap index of its base, MuJoCo id of the body whose frame the
+            base takes), in chain order; shape (trees - 1, 2), empty for the one serial tree.
+            `forward_kinematics` follows them; such a chain is for quasi-static solves only.
     """
 
     design: Design
@@ -224,6 +230,7 @@ class Chain:
     moments_local: np.ndarray
     carriage_mocap: int = -1
     links_per_twist: int = 1
+    tree_bases: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2), dtype=int))
 
     @property
     def root_body_id(self) -> int:
@@ -250,7 +257,8 @@ class Chain:
         return out
 
     def to_xml(self) -> str:
-        """The MJCF of this chain, for inspection."""
+        """The MJCF of this chain, for inspection (as one serial tree, whatever `kinematic_trees` it
+        was built with: the model to simulate)."""
         return build_spec(self.design, self.layout, insertion=self.carriage_mocap >= 0,
                           links_per_twist=self.links_per_twist).to_xml()
 
@@ -281,8 +289,35 @@ def twist_hinges(layout: ChainLayout, links_per_twist: int = 1) -> dict[int, flo
     return {g[len(g) // 2]: 1.0 / sum(1.0 / layout.bodies[i].stiffness[2] for i in g) for g in groups}
 
 
+STATIC_TREE_BODIES = 40
+"""Bodies per kinematic tree of a chain built for quasi-static solves (`build_static_chain`)."""
+
+MIN_STATIC_SPLIT = 60
+"""Fewest bodies a quasi-static chain is split at (below it, one serial tree compiles in ~15 ms)."""
+
+
+def static_trees(nbody: int) -> int:
+    """Kinematic trees of a quasi-static chain of `nbody` bodies: one below `MIN_STATIC_SPLIT`, else
+    one per `STATIC_TREE_BODIES` bodies (pure)."""
+    return 1 if nbody < MIN_STATIC_SPLIT else -(-nbody // STATIC_TREE_BODIES)
+
+
+def tree_starts(nbody: int, trees: int) -> list[int]:
+    """Layout indices of the first body of each kinematic tree after the first, in chain order:
+    `trees` pieces as equal as the body count allows (pure).
+
+    Raises:
+        ValueError: `trees` is not an integer >= 1.
+    """
+    if isinstance(trees, bool) or not isinstance(trees, (int, np.integer)) or trees < 1:
+        raise ValueError(f"kinematic_trees must be an integer >= 1, got {trees!r}")
+    trees = min(int(trees), max(nbody, 1))
+    return sorted({round(t * nbody / trees) for t in range(1, trees)} - {0})
+
+
 def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: float = 1e-3,
-               gravity: bool = True, insertion: bool = False, links_per_twist: int = 1) -> mujoco.MjSpec:
+               gravity: bool = True, insertion: bool = False, links_per_twist: int = 1,
+               kinematic_trees: int = 1) -> mujoco.MjSpec:
     """The MuJoCo spec of `design`.
 
     Args:
@@ -294,11 +329,19 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
             the tentacle can be pushed out of an introducer (see `tentacle_sim.chain.insertion`).
         links_per_twist: One twist hinge per this many links (see `twist_hinges`); 1, the
             default, gives every link its own.
+        kinematic_trees: Build the chain as this many serial trees (`tree_starts`), each after the
+            first hanging from a mocap base ``tree<t>_base`` that `forward_kinematics` puts at the
+            frame of the body before it: the same kinematics, for the quasi-static solvers only (a
+            mocap base passes no force). MuJoCo's compile costs about bodies x dofs^2 per tree
+            (`mj_setConst` solves the dense mass matrix of a serial tree for every body and dof), so
+            four trees of 40 links compile about 15 times faster than one of 160. 1, the default, is
+            the one serial chain that is simulated.
 
     Raises:
-        ValueError: a bad `links_per_twist`.
+        ValueError: a bad `links_per_twist` or `kinematic_trees`.
     """
     layout = layout or chain_layout(design)
+    starts = set(tree_starts(len(layout.bodies), kinematic_trees))
     twists = twist_hinges(layout, links_per_twist)
     spec = mujoco.MjSpec()
     spec.modelname = design.name
@@ -330,7 +373,13 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
                         rgba=[0.3, 0.75, 0.4, 1])
     for mi in layout.clamp_magnets:  # flush with the clamp: carried by the root, never moves
         _add_magnet(parent, design.magnets[mi], 0.0)
+    base_rot = np.zeros(9)
+    mujoco.mju_quat2Mat(base_rot, np.asarray(design.base_quaternion, dtype=float))
     for i, body in enumerate(layout.bodies):
+        if i in starts:  # a new tree: its base stands where body i - 1's frame is (at rest, here)
+            rest = np.asarray(design.base_position, dtype=float) + parent_start * base_rot.reshape(3, 3)[:, 2]
+            parent = world.add_body(name=f"tree{len([k for k in starts if k <= i])}_base", pos=rest,
+                                    quat=design.base_quaternion, mocap=True)
         b = parent.add_body(name=body.name, pos=[0, 0, body.start - parent_start])
         b.explicitinertial = True
         b.mass = max(body.mass, MIN_BODY_MASS)
@@ -361,15 +410,36 @@ def _add_magnet(body: mujoco.MjsBody, m, start: float) -> None:
     body.add_site(name=m.name, pos=[0, 0, m.position - start])
 
 
-def _model_size(layout: ChainLayout, links_per_twist: int, insertion: bool) -> tuple[int, int]:
-    """(bodies, dofs) of the compiled chain: the world, the clamp, the carriage, one body a link;
-    two bending hinges a link and the twist hinges (`twist_hinges`)."""
-    return 2 + int(insertion) + len(layout.bodies), 2 * len(layout.bodies) + len(twist_hinges(layout, links_per_twist))
+def _model_size(layout: ChainLayout, links_per_twist: int, insertion: bool, bases: int = 0) -> tuple[int, int]:
+    """(bodies, dofs) of the compiled chain: the world, the clamp, the carriage, one body a link, the
+    trees' `bases`; two bending hinges a link and the twist hinges (`twist_hinges`)."""
+    return (2 + int(insertion) + len(layout.bodies) + bases,
+            2 * len(layout.bodies) + len(twist_hinges(layout, links_per_twist)))
+
+
+def forward_kinematics(chain: Chain, data: mujoco.MjData) -> None:
+    """``mj_kinematics`` of `chain` at ``data.qpos``; a chain in several trees (`Chain.tree_bases`)
+    takes one pass per tree, each putting the next tree's base at the frame it hangs from."""
+    mujoco.mj_kinematics(chain.model, data)
+    for mocap, upstream in chain.tree_bases:
+        data.mocap_pos[mocap] = data.xpos[upstream]
+        data.mocap_quat[mocap] = data.xquat[upstream]
+        mujoco.mj_kinematics(chain.model, data)
+
+
+def build_static_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True) -> Chain:
+    """`build_chain` for the quasi-static solvers: a long chain in `static_trees` kinematic trees
+    (`build_spec`'s `kinematic_trees`), which compiles in a fraction of the time; never stepped."""
+    return build_chain(design, timestep=timestep, gravity=gravity, kinematic_trees=STATIC_TREES)
+
+
+STATIC_TREES = "static"
+"""`build_chain`'s ``kinematic_trees`` for `static_trees` of the chain's body count."""
 
 
 def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
                 insertion: bool = False, spec_edits: Sequence[Callable[[mujoco.MjSpec], None]] = (),
-                links_per_twist: int = 1) -> Chain:
+                links_per_twist: int = 1, kinematic_trees: int | str = 1) -> Chain:
     """Compile `design` into a `Chain`.
 
     Args:
@@ -380,6 +450,7 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
         spec_edits: Callables that edit the spec before it is compiled, in order (the world
             around the tentacle: `tentacle_sim.chain.obstacles.ObstacleEdit`, for example).
         links_per_twist: One twist hinge per this many links (see `twist_hinges`).
+        kinematic_trees: As `build_spec`'s, or `STATIC_TREES` for `static_trees` of the layout.
 
     A chain of `model_cache.MIN_DOFS` dofs or more built without `spec_edits` is compiled once and
     then loaded from its MJB file (`tentacle_sim.chain.model_cache`): the same model, byte for byte.
@@ -388,17 +459,20 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
         ValueError: a bad `links_per_twist`.
     """
     layout = chain_layout(design)
+    if kinematic_trees == STATIC_TREES:
+        kinematic_trees = static_trees(len(layout.bodies))
+    starts = tree_starts(len(layout.bodies), kinematic_trees)
     model, key = None, None
-    nbody, nv = _model_size(layout, links_per_twist, insertion)
+    nbody, nv = _model_size(layout, links_per_twist, insertion, len(starts))
     if not spec_edits and nv >= model_cache.MIN_DOFS:  # a long chain: its compile is ~n_dof^3
-        key = model_cache.model_key(design, layout, (timestep, gravity, insertion, links_per_twist,
+        key = model_cache.model_key(design, layout, (timestep, gravity, insertion, links_per_twist, len(starts),
                                                      TENTACLE_CONTYPE, TENTACLE_CONAFFINITY,
                                                      STANDARD_GRAVITY, MIN_BODY_MASS),
                                       model_cache.source_of(__file__))
         model = model_cache.load(key, nbody, nv)
     if model is None:
         spec = build_spec(design, layout, timestep=timestep, gravity=gravity, insertion=insertion,
-                          links_per_twist=links_per_twist)
+                          links_per_twist=links_per_twist, kinematic_trees=kinematic_trees)
         for edit in spec_edits:
             edit(spec)
         model = spec.compile()
@@ -417,5 +491,7 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
             stiffness.append(model.jnt_stiffness[jid])
     carriage = model.body("carriage").mocapid[0] if insertion else -1
     moments = np.array([b.moment for b in layout.bodies])
+    bases = np.array([[model.body(f"tree{t + 1}_base").mocapid[0], body_ids[j - 1]] for t, j in enumerate(starts)],
+                     dtype=int).reshape(-1, 2)
     return Chain(design, layout, model, body_ids, np.array(dof_body), np.array(dofs), np.array(qpos),
-                 np.array(stiffness), moments, int(carriage), links_per_twist)
+                 np.array(stiffness), moments, int(carriage), links_per_twist, bases)

@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 
 from tentacle_sim.chain import native_hessian
-from tentacle_sim.chain.builder import Chain
+from tentacle_sim.chain.builder import Chain, forward_kinematics
 from tentacle_sim.magnetics.dipoles import pair_derivatives, pair_energy
 from tentacle_sim.magnetics.external import NO_DIPOLES, DipoleSet
 from tentacle_sim.chain.magnet_points import MagneticPoints, field_points, interaction_active, magnet_points
@@ -112,7 +112,7 @@ class Loads:
 def set_hinges(state: ChainState, q: np.ndarray) -> None:
     """Write hinge angles `q` [rad], shape (nv_hinge,), and update the kinematics."""
     state.data.qpos[state.chain.hinge_qpos] = q
-    mujoco.mj_kinematics(state.chain.model, state.data)
+    forward_kinematics(state.chain, state.data)
 
 
 def loads(state: ChainState) -> Loads:

@@ -37,6 +37,9 @@ class Simulator:
     """
 
     def __init__(self, chain: Chain, force_sources: Sequence[ForceSource] = (), hooks: Sequence = ()):
+        if len(chain.tree_bases):  # its trees hang from mocap bases, which pass no force
+            raise ValueError(f"this chain is built in {len(chain.tree_bases) + 1} kinematic trees for quasi-static "
+                             "solves (builder.build_static_chain) and cannot be stepped: build it with build_chain")
         self.chain = chain
         self.model = chain.model
         self.data = mujoco.MjData(chain.model)

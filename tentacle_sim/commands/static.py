@@ -35,7 +35,7 @@ def run(args) -> int:
     import numpy as np
 
     from tentacle_sim.statics.field_response import critical_field, static_equilibrium
-    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.chain.builder import build_static_chain
     from tentacle_sim.design.reader import load_design
 
     field = finite_vector(args.field, "--field")
@@ -49,7 +49,7 @@ def run(args) -> int:
         import dataclasses
 
         design = dataclasses.replace(design, magnet_interaction=False)
-    chain = build_chain(design, gravity=not args.no_gravity)
+    chain = build_static_chain(design, gravity=not args.no_gravity)
     if args.mjcf:
         write_text_atomically(args.mjcf, _mjcf(chain, field))
     result = static_equilibrium(chain, field, error=error)

@@ -63,7 +63,7 @@ def run(args) -> int:
     import numpy as np
 
     from tentacle_sim.statics.field_response import field_sweep
-    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.chain.builder import build_static_chain
     from tentacle_sim.design.reader import load_design
     from tentacle_sim.geometry.vectors import unit_vector
 
@@ -78,7 +78,7 @@ def run(args) -> int:
 
         design = dataclasses.replace(design, magnet_interaction=False)
     t0 = time.perf_counter()
-    chain = build_chain(design, gravity=not args.no_gravity)
+    chain = build_static_chain(design, gravity=not args.no_gravity)
     with progress_bar(len(mags), "sweep") as bar:
         results = field_sweep(chain, direction, mags, error=error, progress=lambda i: bar.update(1))
     elapsed = time.perf_counter() - t0

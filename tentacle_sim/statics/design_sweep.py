@@ -115,12 +115,12 @@ def default_grid(variable: str) -> list[DesignPoint]:
 def sample_response(sample: Design, stiffness: Stiffness | None) -> tuple[float, float]:
     """(bend, |twist|) [rad] of the sample's tip magnet under the bend and twist fields."""
     from tentacle_sim.statics.field_response import static_equilibrium
-    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.chain.builder import build_static_chain
 
     if stiffness is not None:
         sample = dataclasses.replace(sample, segments=tuple(
             dataclasses.replace(s, stiffness=stiffness, reinforcement=None) for s in sample.segments))
-    chain = build_chain(sample, gravity=False)
+    chain = build_static_chain(sample, gravity=False)
     bend = static_equilibrium(chain, BEND_FIELD).magnets[0].bend
     twist = abs(static_equilibrium(chain, TWIST_FIELD).magnets[0].twist)
     return bend, twist

@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from tentacle_sim.chain.builder import Chain, build_chain
+from tentacle_sim.chain.builder import Chain, build_static_chain
 from tentacle_sim.design.model import Design
 from tentacle_sim.chain.energy import ChainState, gradient, hessian, set_hinges
 from tentacle_sim.statics.equilibrium import Equilibrium, ramp, solve_equilibrium, sweep
@@ -82,7 +82,7 @@ def static_equilibrium(design: Design | Chain, field: np.ndarray, *, error: Fiel
             allows, so a fine chain costs no more steps than a coarse one); a number: that many equal
             load steps, each solved from the last.
     """
-    chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
+    chain = design if isinstance(design, Chain) else build_static_chain(design, gravity=gravity)
     state = ChainState.create(chain)
     b = np.asarray(field, dtype=float)
     if ramp_steps is None:
@@ -102,7 +102,7 @@ def field_sweep(design: Design | Chain, direction: np.ndarray, magnitudes: np.nd
     if not np.all(np.isfinite(unit)):
         raise ValueError(f"direction must be a non-zero finite vector, got {direction.tolist()}")
     direction = unit
-    chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
+    chain = design if isinstance(design, Chain) else build_static_chain(design, gravity=gravity)
     state = ChainState.create(chain)
     fields = [error.apply(m * direction) for m in magnitudes]
     out = []
@@ -133,7 +133,7 @@ def critical_field(design: Design | Chain, direction: np.ndarray, b_max: float, 
     Returns:
         (critical magnitude or None if stable up to `b_max`, [(magnitude, min eigenvalue), ...]).
     """
-    chain = design if isinstance(design, Chain) else build_chain(design, gravity=gravity)
+    chain = design if isinstance(design, Chain) else build_static_chain(design, gravity=gravity)
     state = ChainState.create(chain)
     direction = unit_vector(direction)
     mask = planar_mask(chain, normal_local)
