@@ -23,9 +23,11 @@ in turn, ``--repeats`` rounds (at least 5 for up to 200 seeds, a second or two e
 
 Static solves: a tip-couple cantilever (the paper's 20 mm segment and tip magnet, gravity off) at
 1, 40 and 160 links: the whole ``tentacle-sim static`` process, first with an empty model cache
-(it compiles the chain) and then with the model that run stored (`tentacle_sim.chain.model_cache`;
-chains under its ``MIN_DOFS`` always compile), and, in this process, MuJoCo's compile, the cached
-load, the adaptive ramp and the fixed 20-step ramp it replaced (each the best of ``--repeats``).
+(it compiles the chain, in kinematic trees: `builder.build_static_chain`) and then with the model
+that run stored (`tentacle_sim.chain.model_cache`; chains under its ``MIN_DOFS`` always compile),
+and, in this process, the compile of the serial chain a replay steps and of the static chain's
+trees, the cached load, the adaptive ramp and the fixed 20-step ramp it replaced (each the best of
+``--repeats``).
 
 Start-up: ``python -X importtime -m tentacle_sim replay fig7_unreinforced.toml --no-mcap --no-rrd
 --quiet``, the top-level imports summed, next to ``python -X importtime -c "import numpy, mujoco"``
@@ -277,7 +279,7 @@ def _static_rows(links: list[int], repeats: int, tmp: Path) -> list[dict]:
     import os
 
     from tentacle_sim.chain import model_cache
-    from tentacle_sim.chain.builder import build_chain
+    from tentacle_sim.chain.builder import build_chain, build_static_chain
     from tentacle_sim.design.reader import load_design
     from tentacle_sim.statics.field_response import static_equilibrium
     from tentacle_sim.testing.reference import ELASTIC_LENGTH
@@ -303,17 +305,20 @@ def _static_rows(links: list[int], repeats: int, tmp: Path) -> list[dict]:
             cold.append(process(cache))
             warm.append(process(cache))  # the model it stored (none below MIN_DOFS: compiled again)
         design = load_design(path)
-        compile_s, cached, adaptive, fixed = [], [], [], []
+        compile_s, trees_s, cached, adaptive, fixed = [], [], [], [], []
         old = os.environ.get(model_cache.MODEL_CACHE_ENV)
         try:
             for k in range(repeats):
                 os.environ[model_cache.MODEL_CACHE_ENV] = "off"
                 t0 = time.perf_counter()
-                chain = build_chain(design, gravity=False)
+                chain = build_chain(design, gravity=False)  # the one serial tree a replay steps
                 compile_s.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                build_static_chain(design, gravity=False)  # what `static` builds: kinematic trees
+                trees_s.append(time.perf_counter() - t0)
                 os.environ[model_cache.MODEL_CACHE_ENV] = str(tmp / f"models_{n}_0")
                 t0 = time.perf_counter()
-                build_chain(design, gravity=False)
+                build_static_chain(design, gravity=False)
                 cached.append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
                 static_equilibrium(chain, np.array(TIP_FIELD))
@@ -327,6 +332,7 @@ def _static_rows(links: list[int], repeats: int, tmp: Path) -> list[dict]:
             else:
                 os.environ[model_cache.MODEL_CACHE_ENV] = old
         rows.append({"links": n, "process": min(cold), "cached_process": min(warm), "build": min(compile_s),
+                     "trees": min(trees_s),
                      "cached_build": min(cached), "adaptive": min(adaptive), "fixed": min(fixed)})
     for key in ("process", "cached_process"):
         for r in rows:
@@ -445,11 +451,12 @@ def main() -> None:
             print(f"\nstatic solve, tip-couple cantilever, field {list(TIP_FIELD)} T, gravity off (process: "
                   "`tentacle-sim static --json`)")
             print(_table(["links", "process, compiling [ms]", "more than 1 link [ms]", "process, model cached [ms]",
-                          "more than 1 link [ms]", "MuJoCo compile [ms]", "cached load [ms]", "adaptive ramp [ms]",
-                          "fixed 20-step ramp [ms]"],
+                          "more than 1 link [ms]", "serial chain's compile [ms]", "kinematic trees' compile [ms]",
+                          "cached load [ms]", "adaptive ramp [ms]", "fixed 20-step ramp [ms]"],
                          [[str(r["links"]), f"{r['process'] * 1e3:.0f}", f"{r['extra_process'] * 1e3:+.0f}",
                            f"{r['cached_process'] * 1e3:.0f}", f"{r['extra_cached_process'] * 1e3:+.0f}",
-                           f"{r['build'] * 1e3:.1f}", f"{r['cached_build'] * 1e3:.1f}", f"{r['adaptive'] * 1e3:.1f}",
+                           f"{r['build'] * 1e3:.1f}", f"{r['trees'] * 1e3:.1f}", f"{r['cached_build'] * 1e3:.1f}",
+                           f"{r['adaptive'] * 1e3:.1f}",
                            f"{r['fixed'] * 1e3:.1f}"]
                           for r in rows], md))
 
