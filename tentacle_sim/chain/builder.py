@@ -333,9 +333,10 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
             first hanging from a mocap base ``tree<t>_base`` that `forward_kinematics` puts at the
             frame of the body before it: the same kinematics, for the quasi-static solvers only (a
             mocap base passes no force). MuJoCo's compile costs about bodies x dofs^2 per tree
-            (`mj_setConst` solves the dense mass matrix of a serial tree for every body and dof), so
-            four trees of 40 links compile about 15 times faster than one of 160. 1, the default, is
-            the one serial chain that is simulated.
+            (`mj_setConst` solves the dense mass matrix of a serial tree for every body and dof): at
+            160 links, five trees are built in 33-60 ms against 160-257 ms for one
+            (``scripts/benchmarks/bench_speed.py``). 1, the default, is the one serial chain that is
+            simulated.
 
     Raises:
         ValueError: a bad `links_per_twist` or `kinematic_trees`.
