@@ -8,7 +8,7 @@ import pytest
 
 from tentacle_sim.chain import model_cache
 from tentacle_sim.chain.builder import (MIN_STATIC_SPLIT, STATIC_TREE_BODIES, build_chain, build_static_chain,
-                                        chain_layout, forward_kinematics, static_trees, tree_starts)
+                                        forward_kinematics, static_trees, tree_starts)
 from tentacle_sim.chain.insertion import place_carriage
 from tentacle_sim.chain.simulator import Simulator
 from tentacle_sim.design.reader import load_design
@@ -38,9 +38,8 @@ def test_tree_starts_cut_the_chain_into_near_equal_pieces():
 
 
 def test_a_chain_is_split_only_from_min_static_split_bodies_on():
-    assert static_trees(MIN_STATIC_SPLIT - 1) == 1
-    assert static_trees(MIN_STATIC_SPLIT) == -(-MIN_STATIC_SPLIT // STATIC_TREE_BODIES)
-    assert static_trees(164) == 5
+    assert (MIN_STATIC_SPLIT, STATIC_TREE_BODIES) == (60, 40)  # the documented rule the numbers below follow
+    assert [static_trees(n) for n in (1, 59, 60, 80, 81, 164, 400)] == [1, 1, 2, 2, 3, 5, 10]
 
 
 def _pair(design, **kw):
@@ -50,6 +49,7 @@ def _pair(design, **kw):
 @pytest.mark.parametrize("insertion", [False, True])
 def test_the_kinematics_are_those_of_the_serial_chain_bit_for_bit(insertion):
     serial, split = _pair(tip_magnet_design(link_length=LONG), insertion=insertion)
+    assert len(serial.layout.bodies) == 164
     assert len(split.tree_bases) == 4 and len(serial.tree_bases) == 0
     assert split.model.nv == serial.model.nv and split.model.nmocap == serial.model.nmocap + 4
     ds, dp = mujoco.MjData(serial.model), mujoco.MjData(split.model)
@@ -108,8 +108,3 @@ def test_the_model_cache_keeps_split_and_serial_models_apart(tmp_path, monkeypat
     assert len(list(tmp_path.glob("*.mjb"))) == 2
     assert len(build_chain(design, kinematic_trees=5).tree_bases) == 4  # from its file
     assert build_chain(design).model.nmocap == serial.model.nmocap
-
-
-def test_the_layout_is_one_for_both():
-    design = tip_magnet_design(link_length=LONG)
-    assert len(chain_layout(design).bodies) == 164
