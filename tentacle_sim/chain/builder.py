@@ -40,7 +40,8 @@ from tentacle_sim.design.stiffness import segment_stiffness
 
 __all__ = ["BodyLayout", "ChainLayout", "Chain", "chain_layout", "build_spec", "build_chain", "CLAMP",
            "MIN_BODY_MASS", "MAX_LINKS_PER_TWIST", "twist_hinges", "STATIC_TREE_BODIES", "MIN_STATIC_SPLIT",
-           "STATIC_TREES", "static_trees", "tree_starts", "forward_kinematics", "build_static_chain"]
+           "STATIC_TREES", "static_trees", "tree_starts", "tree_base_name", "forward_kinematics",
+           "build_static_chain"]
 
 
 CLAMP = -1
@@ -295,6 +296,9 @@ STATIC_TREE_BODIES = 40
 MIN_STATIC_SPLIT = 60
 """Fewest bodies a quasi-static chain is split at (below it, one serial tree compiles in ~15 ms)."""
 
+STATIC_TREES = "static"
+"""`build_chain`'s ``kinematic_trees`` for `static_trees` of the chain's body count."""
+
 
 def static_trees(nbody: int) -> int:
     """Kinematic trees of a quasi-static chain of `nbody` bodies: one below `MIN_STATIC_SPLIT`, else
@@ -313,6 +317,11 @@ def tree_starts(nbody: int, trees: int) -> list[int]:
         raise ValueError(f"kinematic_trees must be an integer >= 1, got {trees!r}")
     trees = min(int(trees), max(nbody, 1))
     return sorted({round(t * nbody / trees) for t in range(1, trees)} - {0})
+
+
+def tree_base_name(tree: int) -> str:
+    """Name of the mocap base of kinematic tree `tree` (1 for the second tree, ...)."""
+    return f"tree{tree}_base"
 
 
 def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: float = 1e-3,
@@ -342,7 +351,7 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
         ValueError: a bad `links_per_twist` or `kinematic_trees`.
     """
     layout = layout or chain_layout(design)
-    starts = set(tree_starts(len(layout.bodies), kinematic_trees))
+    tree_of = {j: t for t, j in enumerate(tree_starts(len(layout.bodies), kinematic_trees), start=1)}
     twists = twist_hinges(layout, links_per_twist)
     spec = mujoco.MjSpec()
     spec.modelname = design.name
@@ -377,10 +386,10 @@ def build_spec(design: Design, layout: ChainLayout | None = None, *, timestep: f
     base_rot = np.zeros(9)
     mujoco.mju_quat2Mat(base_rot, np.asarray(design.base_quaternion, dtype=float))
     for i, body in enumerate(layout.bodies):
-        if i in starts:  # a new tree: its base stands where body i - 1's frame is (at rest, here)
+        if i in tree_of:  # a new tree: its base stands where body i - 1's frame is (at rest, here)
             rest = np.asarray(design.base_position, dtype=float) + parent_start * base_rot.reshape(3, 3)[:, 2]
-            parent = world.add_body(name=f"tree{len([k for k in starts if k <= i])}_base", pos=rest,
-                                    quat=design.base_quaternion, mocap=True)
+            parent = world.add_body(name=tree_base_name(tree_of[i]), pos=rest, quat=design.base_quaternion,
+                                    mocap=True)
         b = parent.add_body(name=body.name, pos=[0, 0, body.start - parent_start])
         b.explicitinertial = True
         b.mass = max(body.mass, MIN_BODY_MASS)
@@ -433,9 +442,6 @@ def build_static_chain(design: Design, *, timestep: float = 1e-3, gravity: bool 
     (`build_spec`'s `kinematic_trees`), which compiles in a fraction of the time; never stepped."""
     return build_chain(design, timestep=timestep, gravity=gravity, kinematic_trees=STATIC_TREES)
 
-
-STATIC_TREES = "static"
-"""`build_chain`'s ``kinematic_trees`` for `static_trees` of the chain's body count."""
 
 
 def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
@@ -492,7 +498,7 @@ def build_chain(design: Design, *, timestep: float = 1e-3, gravity: bool = True,
             stiffness.append(model.jnt_stiffness[jid])
     carriage = model.body("carriage").mocapid[0] if insertion else -1
     moments = np.array([b.moment for b in layout.bodies])
-    bases = np.array([[model.body(f"tree{t + 1}_base").mocapid[0], body_ids[j - 1]] for t, j in enumerate(starts)],
-                     dtype=int).reshape(-1, 2)
+    bases = np.array([[model.body(tree_base_name(t)).mocapid[0], body_ids[j - 1]]
+                      for t, j in enumerate(starts, start=1)], dtype=int).reshape(-1, 2)
     return Chain(design, layout, model, body_ids, np.array(dof_body), np.array(dofs), np.array(qpos),
                  np.array(stiffness), moments, int(carriage), links_per_twist, bases)
